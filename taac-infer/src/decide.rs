@@ -1,0 +1,248 @@
+//! The deployed two-stage decision: the actor proposes `a_hat`, the critic compares
+//! keeping the previous action with switching to the proposal, and the switch `b` picks.
+
+use crate::error::{DecideError, Dim, FormatError};
+use crate::format::{F32Bytes, Model, Policy};
+use crate::forward::{Input, critic_pair, linear, mlp};
+use crate::math;
+use crate::rng::Rng;
+
+/// How the actor's proposal and the switch are chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Evaluation mode: `a_hat = tanh(mu)` and `b = (q1 > q0)` (a tie repeats).
+    #[default]
+    Greedy,
+    /// Rollout mode: `a_hat = tanh(mu + std * eps)`, `eps ~ N(0, I)`, and
+    /// `b ~ Bernoulli(sigmoid((q1 - q0) / alpha'))`, from the core's seeded generator.
+    Sampled,
+}
+
+/// What one tick decided, with the terms it was decided from (for telemetry).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decision<const ACT: usize> {
+    action: [f32; ACT],
+    net_action: [f32; ACT],
+    len: usize,
+    /// `Q(s, a_prev)`: the value of repeating (min over replicas).
+    pub q_repeat: f32,
+    /// `Q(s, a_hat)`: the value of switching to the proposal (min over replicas).
+    pub q_switch: f32,
+    /// The switch `b`: true means the proposal was taken, false that `a_prev` was repeated.
+    pub switched: bool,
+}
+
+impl<const ACT: usize> Decision<ACT> {
+    /// The command, in actuator units (scaled from `[-1, 1]` to the file's bounds).
+    pub fn action(&self) -> &[f32] {
+        self.action.get(..self.len).unwrap_or(&self.action)
+    }
+
+    /// The same command in network units, `[-1, 1]`; this becomes the next `a_prev`.
+    pub fn net_action(&self) -> &[f32] {
+        self.net_action.get(..self.len).unwrap_or(&self.net_action)
+    }
+}
+
+/// Activation memory, sized by the compile-time capacities.
+#[derive(Clone, Debug)]
+struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
+    obs: [f32; OBS],
+    projection: [f32; OBS],
+    hidden: [[f32; HID]; 2],
+    mean: [f32; ACT],
+    log_std: [f32; ACT],
+    proposal: [f32; ACT],
+}
+
+/// A policy with its decision state: the previous action, the PRNG and fixed scratch.
+///
+/// `OBS`, `ACT` and `HID` are capacities: a file whose observation dimension, action
+/// dimension or any hidden width exceeds them is refused with
+/// [`FormatError::OverCapacity`]. Nothing is allocated; the size of this struct is all the
+/// RAM a decision uses besides a few scalars on the stack.
+#[derive(Clone, Debug)]
+pub struct Decider<'a, const OBS: usize, const ACT: usize, const HID: usize> {
+    policy: Policy<'a>,
+    prev: [f32; ACT],
+    rng: Rng,
+    scratch: Scratch<OBS, ACT, HID>,
+}
+
+impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, ACT, HID> {
+    /// Binds a decoded policy to fresh state (`a_prev = 0`) and a seeded generator.
+    ///
+    /// # Errors
+    /// [`FormatError::OverCapacity`] when a dimension of the policy exceeds `OBS`, `ACT`
+    /// or `HID`.
+    pub fn new(policy: Policy<'a>, seed: u64) -> Result<Self, FormatError> {
+        let m = policy.model();
+        fits(Dim::Obs, m.obs_dim, OBS)?;
+        fits(Dim::Act, m.act_dim, ACT)?;
+        for (i, &h) in m.hidden.iter().enumerate() {
+            fits(Dim::Hidden(i as u8), h, HID)?;
+        }
+        Ok(Self {
+            policy,
+            prev: [0.0; ACT],
+            rng: Rng::new(seed),
+            scratch: Scratch {
+                obs: [0.0; OBS],
+                projection: [0.0; OBS],
+                hidden: [[0.0; HID]; 2],
+                mean: [0.0; ACT],
+                log_std: [0.0; ACT],
+                proposal: [0.0; ACT],
+            },
+        })
+    }
+
+    /// Decodes `bytes` ([`Policy::from_bytes`]) and binds it ([`Decider::new`]).
+    ///
+    /// # Errors
+    /// Any [`FormatError`] of either step.
+    pub fn from_bytes(bytes: &'a [u8], seed: u64) -> Result<Self, FormatError> {
+        Self::new(Policy::from_bytes(bytes)?, seed)
+    }
+
+    /// The policy this decider runs.
+    pub fn policy(&self) -> &Policy<'a> {
+        &self.policy
+    }
+
+    /// Starts a new episode: `a_prev` becomes the zero vector. The generator runs on.
+    pub fn reset(&mut self) {
+        self.prev = [0.0; ACT];
+    }
+
+    /// Restarts the generator's stream from `seed`.
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = Rng::new(seed);
+    }
+
+    /// The previous executed action, in network units `[-1, 1]`.
+    pub fn prev_action(&self) -> &[f32] {
+        let n = usize::from(self.policy.model().act_dim);
+        self.prev.get(..n).unwrap_or(&self.prev)
+    }
+
+    /// Takes one decision for observation `obs` and makes its action the new `a_prev`.
+    ///
+    /// # Errors
+    /// A wrong-length or non-finite observation, or networks that overflow on an extreme
+    /// one. On any error the state (previous action and generator) is unchanged.
+    pub fn decide(&mut self, obs: &[f32], mode: Mode) -> Result<Decision<ACT>, DecideError> {
+        let m = self.policy.model();
+        let (n_obs, n_act) = (usize::from(m.obs_dim), usize::from(m.act_dim));
+        if obs.len() != n_obs {
+            return Err(DecideError::ObservationLength {
+                expected: m.obs_dim,
+                found: u32::try_from(obs.len()).unwrap_or(u32::MAX),
+            });
+        }
+        if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(DecideError::NonFiniteObservation { index: index as u16 });
+        }
+        let sc = &mut self.scratch;
+        let s = sc.obs.split_at_mut(n_obs.min(OBS)).0;
+        normalise(m, obs, s);
+        let prev = self.prev.split_at(n_act.min(ACT)).0;
+        let mut rng = self.rng.clone();
+
+        // Stage 1: the actor's proposal.
+        let proj = sc.projection.split_at_mut(n_obs.min(OBS)).0;
+        linear(&m.actor.prev_projection, Input::concat(prev, &[]), proj);
+        let mean = sc.mean.split_at_mut(n_act.min(ACT)).0;
+        let log_std = sc.log_std.split_at_mut(n_act.min(ACT)).0;
+        let [h0, h1] = &mut sc.hidden;
+        mlp(
+            &m.actor.trunk,
+            m.activation,
+            Input::concat(s, proj),
+            [h0, h1],
+            [(&m.actor.mean, mean), (&m.actor.log_std, log_std)],
+        );
+        let proposal = sc.proposal.split_at_mut(n_act.min(ACT)).0;
+        for ((p, &mu), &ls) in proposal.iter_mut().zip(mean.iter()).zip(log_std.iter()) {
+            let z = match mode {
+                Mode::Greedy => mu,
+                Mode::Sampled => {
+                    let std = math::exp(ls.clamp(m.log_std_min, m.log_std_max));
+                    mu + std * rng.normal()
+                }
+            };
+            *p = math::tanh(z);
+        }
+
+        // Stage 2: repeat or switch, from the critic's two values (min over replicas).
+        let (mut q0, mut q1) = (f32::INFINITY, f32::INFINITY);
+        for critic in m.critics() {
+            let [h0, h1] = &mut sc.hidden;
+            let (c0, c1) = critic_pair(critic, m.activation, s, prev, proposal, [h0, h1]);
+            q0 = q0.min(c0);
+            q1 = q1.min(c1);
+        }
+        let finite = q0.is_finite() && q1.is_finite() && proposal.iter().all(|p| p.is_finite());
+        if !finite {
+            return Err(DecideError::NumericOverflow);
+        }
+        let switched = match mode {
+            Mode::Greedy => q1 > q0,
+            Mode::Sampled => {
+                let mut advantage = q1 - q0;
+                if m.advantage_clip {
+                    advantage = advantage.max(0.0);
+                }
+                rng.uniform() < math::sigmoid(advantage / m.switch_alpha)
+            }
+        };
+
+        let mut decision = Decision {
+            action: [0.0; ACT],
+            net_action: [0.0; ACT],
+            len: n_act.min(ACT),
+            q_repeat: q0,
+            q_switch: q1,
+            switched,
+        };
+        let chosen = if switched { &*proposal } else { prev };
+        for (d, &c) in decision.net_action.iter_mut().zip(chosen) {
+            *d = c;
+        }
+        let bounds = m.action_low.iter().zip(m.action_high.iter());
+        for ((out, &a), (lo, hi)) in decision.action.iter_mut().zip(chosen).zip(bounds) {
+            *out = (lo + (a + 1.0) * 0.5 * (hi - lo)).clamp(lo, hi);
+        }
+        self.prev = decision.net_action;
+        self.rng = rng;
+        Ok(decision)
+    }
+}
+
+/// `s = (obs - mean) / std`, or a copy when the file has no normalisation.
+fn normalise(m: &Model<F32Bytes<'_>>, obs: &[f32], s: &mut [f32]) {
+    match &m.obs_norm {
+        Some(norm) => {
+            let stats = norm.mean.iter().zip(norm.std.iter());
+            for ((s, &o), (mu, sd)) in s.iter_mut().zip(obs).zip(stats) {
+                *s = (o - mu) / sd;
+            }
+        }
+        None => {
+            for (s, &o) in s.iter_mut().zip(obs) {
+                *s = o;
+            }
+        }
+    }
+}
+
+fn fits(dim: Dim, found: u16, capacity: usize) -> Result<(), FormatError> {
+    if usize::from(found) > capacity {
+        return Err(FormatError::OverCapacity {
+            dim,
+            capacity: u32::try_from(capacity).unwrap_or(u32::MAX),
+            found: u32::from(found),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,235 @@
+//! The policy file: one definition, used by the trainer to write and by the target to read.
+//!
+//! Byte layout (documented with a worked example in `docs/policy-format.md`):
+//!
+//! | field | encoding |
+//! |---|---|
+//! | magic | 4 bytes, [`MAGIC`] |
+//! | version | postcard varint `u16`, [`FORMAT_VERSION`] |
+//! | payload | postcard byte string: varint length, then a postcard-encoded [`Model`] |
+//! | crc32 | 4 bytes little-endian, CRC-32/ISO-HDLC of every byte before it |
+//!
+//! Decoding checks, in this order: magic, version, envelope lengths, checksum, payload
+//! structure, then every tensor's length and finiteness ([`validate`]). Nothing is
+//! copied: the decoded [`Policy`] borrows the weights from the input bytes.
+
+mod model;
+mod tensor;
+mod validate;
+
+pub use model::{Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, Model, ObsNorm};
+pub use tensor::{F32Bytes, F32Slice, Floats};
+pub use validate::validate;
+
+use crate::error::{Dim, FormatError};
+use serde::Serialize;
+
+/// The first four bytes of every policy file.
+pub const MAGIC: [u8; 4] = *b"TAAC";
+
+/// The layout version this build reads and writes. Bumped on any change to [`Model`].
+pub const FORMAT_VERSION: u16 = 1;
+
+/// CRC-32/ISO-HDLC (the zlib/PNG CRC) with a 256-entry table: 1 KiB of flash.
+const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// Largest envelope header: magic, a 3-byte varint u16 and a 5-byte varint u32.
+const MAX_HEAD: usize = 4 + 3 + 5;
+
+/// A decoded, validated policy whose tensors borrow the file's bytes.
+///
+/// Obtained only through [`Policy::from_bytes`], so holding one means every check has
+/// passed and the forward passes cannot fail on its shapes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Policy<'a> {
+    model: Model<F32Bytes<'a>>,
+    file_len: usize,
+    crc32: u32,
+}
+
+impl<'a> Policy<'a> {
+    /// Decodes and validates a policy file, reading the weights in place.
+    ///
+    /// # Errors
+    /// A [`FormatError`] naming the first problem; see the module docs for the order.
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, FormatError> {
+        let (magic, rest) = bytes
+            .split_first_chunk::<4>()
+            .ok_or(FormatError::Truncated)?;
+        if *magic != MAGIC {
+            return Err(FormatError::BadMagic { found: *magic });
+        }
+        let (version, rest) = postcard::take_from_bytes::<u16>(rest).map_err(decode_error)?;
+        if version != FORMAT_VERSION {
+            return Err(FormatError::UnsupportedVersion { found: version });
+        }
+        let (payload, rest) = postcard::take_from_bytes::<&[u8]>(rest).map_err(decode_error)?;
+        let (stored, rest) = rest
+            .split_first_chunk::<4>()
+            .ok_or(FormatError::Truncated)?;
+        if !rest.is_empty() {
+            return Err(FormatError::TrailingBytes {
+                count: u32::try_from(rest.len()).unwrap_or(u32::MAX),
+            });
+        }
+        let covered = bytes.len() - rest.len() - 4;
+        let computed = CRC32.checksum(bytes.get(..covered).unwrap_or_default());
+        let stored = u32::from_le_bytes(*stored);
+        if stored != computed {
+            return Err(FormatError::Checksum { stored, computed });
+        }
+        check_depth(payload)?;
+        let (model, extra) =
+            postcard::take_from_bytes::<Model<F32Bytes<'a>>>(payload).map_err(decode_error)?;
+        if !extra.is_empty() {
+            return Err(FormatError::Malformed);
+        }
+        validate(&model)?;
+        Ok(Self {
+            model,
+            file_len: bytes.len(),
+            crc32: stored,
+        })
+    }
+
+    /// The decoded model; its tensors borrow the file.
+    pub fn model(&self) -> &Model<F32Bytes<'a>> {
+        &self.model
+    }
+
+    /// Size of the file in bytes (its flash footprint).
+    pub fn file_len(&self) -> usize {
+        self.file_len
+    }
+
+    /// The file's CRC-32.
+    pub fn crc32(&self) -> u32 {
+        self.crc32
+    }
+
+    /// Number of `f32` parameters in the actor and critics.
+    pub fn parameter_count(&self) -> usize {
+        let m = &self.model;
+        let dense = |d: &Dense<F32Bytes<'_>>| d.weight.len() + d.bias.len();
+        let actor = dense(&m.actor.prev_projection)
+            + m.actor.trunk.iter().map(dense).sum::<usize>()
+            + dense(&m.actor.mean)
+            + dense(&m.actor.log_std);
+        let critics: usize = m
+            .critics()
+            .map(|c| c.trunk.iter().map(dense).sum::<usize>() + dense(&c.output))
+            .sum();
+        actor + critics
+    }
+}
+
+/// Reports a hidden-layer count over [`MAX_HIDDEN_LAYERS`] as a capacity error rather
+/// than the generic `Malformed` the fixed-capacity list would give.
+///
+/// The payload starts `obs_dim, act_dim, hidden.len()`, all varints, so the count can be
+/// read without decoding the rest.
+fn check_depth(payload: &[u8]) -> Result<(), FormatError> {
+    let ((_, _, depth), _) =
+        postcard::take_from_bytes::<(u16, u16, u32)>(payload).map_err(decode_error)?;
+    if depth as usize > MAX_HIDDEN_LAYERS {
+        return Err(FormatError::OverCapacity {
+            dim: Dim::Depth,
+            capacity: MAX_HIDDEN_LAYERS as u32,
+            found: depth,
+        });
+    }
+    Ok(())
+}
+
+fn decode_error(e: postcard::Error) -> FormatError {
+    match e {
+        postcard::Error::DeserializeUnexpectedEnd => FormatError::Truncated,
+        _ => FormatError::Malformed,
+    }
+}
+
+/// Size in bytes of the file [`encode`] writes for `model`.
+///
+/// # Errors
+/// As [`encode`], except [`FormatError::BufferTooSmall`].
+pub fn encoded_len<T: Floats + Serialize>(model: &Model<T>) -> Result<usize, FormatError> {
+    validate(model)?;
+    let payload = payload_len(model)?;
+    Ok(head_len(payload)? + payload + 4)
+}
+
+/// Validates `model` and writes it as a policy file into `out`; returns the bytes written.
+///
+/// # Errors
+/// Any [`validate`] error (the encoder refuses to write a file the decoder would reject),
+/// or [`FormatError::BufferTooSmall`] with the size needed.
+pub fn encode<T: Floats + Serialize>(model: &Model<T>, out: &mut [u8]) -> Result<usize, FormatError> {
+    let needed = encoded_len(model)?;
+    let too_small = FormatError::BufferTooSmall {
+        needed: u32::try_from(needed).unwrap_or(u32::MAX),
+    };
+    let out = out.get_mut(..needed).ok_or(too_small)?;
+    let payload = payload_len(model)?;
+    let (head, body) = out.split_at_mut(head_len(payload)?);
+    write_head(payload, head)?;
+    postcard::to_slice(model, body.get_mut(..payload).ok_or(too_small)?).map_err(|_| too_small)?;
+    let (covered, crc) = out.split_at_mut(needed - 4);
+    if let Some(crc) = crc.first_chunk_mut::<4>() {
+        *crc = CRC32.checksum(covered).to_le_bytes();
+    }
+    Ok(needed)
+}
+
+/// Encodes `model` into a new vector (host tools only).
+///
+/// # Errors
+/// As [`encode`], never [`FormatError::BufferTooSmall`].
+#[cfg(feature = "std")]
+pub fn encode_to_vec<T: Floats + Serialize>(model: &Model<T>) -> Result<std::vec::Vec<u8>, FormatError> {
+    let mut out = std::vec![0u8; encoded_len(model)?];
+    let n = encode(model, &mut out)?;
+    out.truncate(n);
+    Ok(out)
+}
+
+fn payload_len<T: Serialize>(model: &Model<T>) -> Result<usize, FormatError> {
+    postcard::serialize_with_flavor(model, Counter(0)).map_err(|_| FormatError::Malformed)
+}
+
+fn head_len(payload: usize) -> Result<usize, FormatError> {
+    let mut scratch = [0u8; MAX_HEAD];
+    write_head(payload, &mut scratch)
+}
+
+/// Writes magic, version and payload length into `out`; returns the bytes used.
+fn write_head(payload: usize, out: &mut [u8]) -> Result<usize, FormatError> {
+    let len = u32::try_from(payload).map_err(|_| FormatError::Malformed)?;
+    let too_small = FormatError::BufferTooSmall { needed: MAX_HEAD as u32 };
+    let (magic, rest) = out.split_first_chunk_mut::<4>().ok_or(too_small)?;
+    *magic = MAGIC;
+    let version = postcard::to_slice(&FORMAT_VERSION, rest).map_err(|_| too_small)?.len();
+    let rest = rest.get_mut(version..).ok_or(too_small)?;
+    let length = postcard::to_slice(&len, rest).map_err(|_| too_small)?.len();
+    Ok(4 + version + length)
+}
+
+/// A postcard flavor that only counts bytes, to size buffers before writing.
+struct Counter(usize);
+
+impl postcard::ser_flavors::Flavor for Counter {
+    type Output = usize;
+
+    fn try_push(&mut self, _: u8) -> postcard::Result<()> {
+        self.0 += 1;
+        Ok(())
+    }
+
+    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
+        self.0 += data.len();
+        Ok(())
+    }
+
+    fn finalize(self) -> postcard::Result<usize> {
+        Ok(self.0)
+    }
+}

@@ -1,0 +1,171 @@
+//! The payload of a policy file: dimensions, normalisation, bounds and the networks.
+//!
+//! The types are generic over the tensor representation `T`, so that one definition
+//! serves both directions: the trainer fills a `Model<F32Slice>` and encodes it, the
+//! target decodes a `Model<F32Bytes>` that borrows the file. Field order here *is* the
+//! byte order in the file (postcard is not self-describing); any change to these types
+//! must bump [`super::FORMAT_VERSION`], which the golden-file test enforces.
+
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+/// Most hidden layers a trunk may have (the paper uses at most three).
+pub const MAX_HIDDEN_LAYERS: usize = 4;
+
+/// Activation of the hidden layers (the heads and outputs are always linear).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum Activation {
+    /// `max(x, 0)`; what TAAC and SAC use.
+    Relu = 0,
+    /// `tanh(x)`.
+    Tanh = 1,
+}
+
+/// A fully connected layer `y = W x + b`, `W` row-major `[outputs][inputs]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Dense<T> {
+    /// Weights, `outputs * inputs` values, row `j` holds the weights into output `j`.
+    pub weight: T,
+    /// Biases, `outputs` values.
+    pub bias: T,
+}
+
+/// Observation normalisation `(s - mean) / std`, applied before both networks.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObsNorm<T> {
+    /// Per-dimension mean, `obs_dim` values.
+    pub mean: T,
+    /// Per-dimension standard deviation, `obs_dim` values, each `> 0`.
+    pub std: T,
+}
+
+/// The actor `pi(a_hat | s, a_prev)`: `a_prev` is projected to `obs_dim` values and
+/// concatenated after `s`; the trunk's last hidden layer feeds two linear heads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Actor<T> {
+    /// `obs_dim x act_dim` projection of the previous action, no activation.
+    pub prev_projection: Dense<T>,
+    /// Hidden layers; the first takes `2 * obs_dim` inputs `[s, proj(a_prev)]`.
+    pub trunk: Vec<Dense<T>, MAX_HIDDEN_LAYERS>,
+    /// Mean of the pre-squash Gaussian, `act_dim` outputs.
+    pub mean: Dense<T>,
+    /// Log standard deviation, `act_dim` outputs, clipped to the file's range.
+    pub log_std: Dense<T>,
+}
+
+/// One critic replica `Q(s, a)`, input `[s, a]` with `a` in `[-1, 1]^act_dim`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Critic<T> {
+    /// Hidden layers; the first takes `obs_dim + act_dim` inputs.
+    pub trunk: Vec<Dense<T>, MAX_HIDDEN_LAYERS>,
+    /// Scalar output layer.
+    pub output: Dense<T>,
+}
+
+/// Everything a target needs to take the two-stage decision.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Model<T> {
+    /// Observation dimension.
+    pub obs_dim: u16,
+    /// Action dimension.
+    pub act_dim: u16,
+    /// Hidden layer widths, shared by the actor and the critics.
+    pub hidden: Vec<u16, MAX_HIDDEN_LAYERS>,
+    /// Hidden-layer activation.
+    pub activation: Activation,
+    /// Optional observation normalisation.
+    pub obs_norm: Option<ObsNorm<T>>,
+    /// Actuator lower bounds, `act_dim` values; `-1` in network space maps here.
+    pub action_low: T,
+    /// Actuator upper bounds, `act_dim` values; `+1` in network space maps here.
+    pub action_high: T,
+    /// Lower clip of the actor's log-std (used by sampled decisions).
+    pub log_std_min: f32,
+    /// Upper clip of the actor's log-std.
+    pub log_std_max: f32,
+    /// The actor.
+    pub actor: Actor<T>,
+    /// The first critic replica.
+    pub critic: Critic<T>,
+    /// The second replica; when present every value is the min of the two.
+    pub critic2: Option<Critic<T>>,
+    /// alpha', the temperature of the sampled switch `sigmoid((q1 - q0) / alpha')`.
+    pub switch_alpha: f32,
+    /// Clip the advantage `q1 - q0` to `[0, inf)` before the sampled switch
+    /// (TAAC's Locomotion setting). The greedy switch is the same either way.
+    pub advantage_clip: bool,
+}
+
+impl<T> Model<T> {
+    /// The critic replicas in order, one or two.
+    pub fn critics(&self) -> impl Iterator<Item = &Critic<T>> {
+        core::iter::once(&self.critic).chain(self.critic2.as_ref())
+    }
+
+    /// Number of hidden layers.
+    pub fn depth(&self) -> usize {
+        self.hidden.len()
+    }
+}
+
+impl<T> Dense<T> {
+    /// The same layer with each tensor converted by `f`.
+    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Dense<U> {
+        Dense {
+            weight: f(&self.weight),
+            bias: f(&self.bias),
+        }
+    }
+}
+
+fn map_layers<'s, T, U>(layers: &'s [Dense<T>], f: &impl Fn(&'s T) -> U) -> Vec<Dense<U>, MAX_HIDDEN_LAYERS> {
+    let mut out = Vec::new();
+    for layer in layers {
+        // Cannot overflow: `layers` comes from a list of the same capacity.
+        let _ = out.push(layer.map(f));
+    }
+    out
+}
+
+impl<T> Critic<T> {
+    /// The same critic with each tensor converted by `f`.
+    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Critic<U> {
+        Critic {
+            trunk: map_layers(&self.trunk, f),
+            output: self.output.map(f),
+        }
+    }
+}
+
+impl<T> Model<T> {
+    /// The same model with each tensor converted by `f`; for example an owned
+    /// `Model<Vec<f32>>` viewed as the `Model<F32Slice>` that [`super::encode`] takes:
+    /// `model.map(&|v| F32Slice(v))`.
+    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Model<U> {
+        Model {
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            hidden: self.hidden.clone(),
+            activation: self.activation,
+            obs_norm: self.obs_norm.as_ref().map(|n| ObsNorm {
+                mean: f(&n.mean),
+                std: f(&n.std),
+            }),
+            action_low: f(&self.action_low),
+            action_high: f(&self.action_high),
+            log_std_min: self.log_std_min,
+            log_std_max: self.log_std_max,
+            actor: Actor {
+                prev_projection: self.actor.prev_projection.map(f),
+                trunk: map_layers(&self.actor.trunk, f),
+                mean: self.actor.mean.map(f),
+                log_std: self.actor.log_std.map(f),
+            },
+            critic: self.critic.map(f),
+            critic2: self.critic2.as_ref().map(|c| c.map(f)),
+            switch_alpha: self.switch_alpha,
+            advantage_clip: self.advantage_clip,
+        }
+    }
+}

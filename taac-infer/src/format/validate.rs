@@ -1,0 +1,154 @@
+//! Structural and numerical checks of a [`Model`], shared by the encoder and the decoder
+//! so that a file the trainer writes is exactly a file the target accepts.
+//!
+//! After [`validate`] returns `Ok`, every tensor has the length its dimensions call for,
+//! every value is finite, and the scalars are in range; the forward passes rely on this
+//! and need no further checks.
+
+use super::model::{Critic, Dense, Model};
+use super::tensor::Floats;
+use crate::error::{Dim, Field, FormatError, Layer, Net, Param, Tensor};
+
+/// Checks `model`; see the module docs for what `Ok` guarantees.
+///
+/// # Errors
+/// The first problem found, in file order.
+pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
+    let obs = usize::from(model.obs_dim);
+    let act = usize::from(model.act_dim);
+    nonzero(obs, Dim::Obs)?;
+    nonzero(act, Dim::Act)?;
+    for (i, &h) in model.hidden.iter().enumerate() {
+        nonzero(usize::from(h), Dim::Hidden(layer_index(i)))?;
+    }
+    if model.hidden.is_empty() {
+        return Err(FormatError::InvalidValue {
+            field: Field::ZeroDim(Dim::Depth),
+        });
+    }
+    let header = |layer| Tensor {
+        net: Net::Header,
+        layer,
+        param: Param::Values,
+    };
+    if let Some(norm) = &model.obs_norm {
+        vector(&norm.mean, obs, header(Layer::ObsMean))?;
+        vector(&norm.std, obs, header(Layer::ObsStd))?;
+        for i in 0..obs {
+            if norm.std.value(i).is_none_or(|s| s <= 0.0) {
+                return Err(invalid(Field::ObsStd(i as u16)));
+            }
+        }
+    }
+    vector(&model.action_low, act, header(Layer::ActionLow))?;
+    vector(&model.action_high, act, header(Layer::ActionHigh))?;
+    for i in 0..act {
+        let (lo, hi) = (model.action_low.value(i), model.action_high.value(i));
+        if !matches!((lo, hi), (Some(lo), Some(hi)) if lo < hi && (hi - lo).is_finite()) {
+            return Err(invalid(Field::ActionBounds(i as u16)));
+        }
+    }
+    let ls_ok = model.log_std_min.is_finite()
+        && model.log_std_max.is_finite()
+        && model.log_std_min <= model.log_std_max;
+    if !ls_ok {
+        return Err(invalid(Field::LogStdRange));
+    }
+    if !(model.switch_alpha.is_finite() && model.switch_alpha > 0.0) {
+        return Err(invalid(Field::SwitchAlpha));
+    }
+
+    let actor = &model.actor;
+    dense(&actor.prev_projection, act, obs, Net::Actor, Layer::PrevProjection)?;
+    let last = trunk(model, &actor.trunk, 2 * obs, Net::Actor)?;
+    dense(&actor.mean, last, act, Net::Actor, Layer::MeanHead)?;
+    dense(&actor.log_std, last, act, Net::Actor, Layer::LogStdHead)?;
+    for (i, critic) in model.critics().enumerate() {
+        critic_net(model, critic, Net::Critic(i as u8))?;
+    }
+    Ok(())
+}
+
+fn critic_net<T: Floats>(model: &Model<T>, critic: &Critic<T>, net: Net) -> Result<(), FormatError> {
+    let inputs = usize::from(model.obs_dim) + usize::from(model.act_dim);
+    let last = trunk(model, &critic.trunk, inputs, net)?;
+    dense(&critic.output, last, 1, net, Layer::Output)
+}
+
+/// Checks a trunk against the model's hidden sizes; returns the width of its last layer.
+fn trunk<T: Floats>(
+    model: &Model<T>,
+    layers: &[Dense<T>],
+    inputs: usize,
+    net: Net,
+) -> Result<usize, FormatError> {
+    if layers.len() != model.hidden.len() {
+        return Err(FormatError::LayerCount {
+            net,
+            expected: layer_index(model.hidden.len()),
+            found: layer_index(layers.len()),
+        });
+    }
+    let mut width = inputs;
+    for (i, (layer, &out)) in layers.iter().zip(model.hidden.iter()).enumerate() {
+        let out = usize::from(out);
+        dense(layer, width, out, net, Layer::Hidden(layer_index(i)))?;
+        width = out;
+    }
+    Ok(width)
+}
+
+fn dense<T: Floats>(
+    layer: &Dense<T>,
+    inputs: usize,
+    outputs: usize,
+    net: Net,
+    kind: Layer,
+) -> Result<(), FormatError> {
+    let id = |param| Tensor {
+        net,
+        layer: kind,
+        param,
+    };
+    vector(&layer.weight, inputs * outputs, id(Param::Weight))?;
+    vector(&layer.bias, outputs, id(Param::Bias))
+}
+
+/// Length and finiteness of one tensor.
+fn vector<T: Floats>(values: &T, expected: usize, tensor: Tensor) -> Result<(), FormatError> {
+    let expected_bytes = expected as u64 * 4;
+    let found_bytes = values.byte_len() as u64;
+    if found_bytes != expected_bytes {
+        return Err(FormatError::LengthMismatch {
+            tensor,
+            expected_bytes,
+            found_bytes,
+        });
+    }
+    for i in 0..expected {
+        if !values.value(i).is_some_and(f32::is_finite) {
+            return Err(FormatError::NonFinite {
+                tensor,
+                index: i as u32,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn nonzero(value: usize, dim: Dim) -> Result<(), FormatError> {
+    if value == 0 {
+        Err(invalid(Field::ZeroDim(dim)))
+    } else {
+        Ok(())
+    }
+}
+
+fn invalid(field: Field) -> FormatError {
+    FormatError::InvalidValue { field }
+}
+
+/// Layer indices are below [`super::MAX_HIDDEN_LAYERS`], so they fit a `u8`.
+fn layer_index(i: usize) -> u8 {
+    i as u8
+}

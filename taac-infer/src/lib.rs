@@ -1,0 +1,32 @@
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(any(test, feature = "std")), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::unreachable,
+        clippy::todo,
+        clippy::unimplemented
+    )
+)]
+
+mod decide;
+pub mod error;
+pub mod format;
+mod forward;
+mod kernel;
+mod math;
+mod rng;
+
+pub use decide::{Decider, Decision, Mode};
+pub use error::{DecideError, FormatError};
+pub use format::Policy;
+
+/// Capacities of the shipped configuration for the paper's SimpleControl networks:
+/// hidden (256, 256), up to 32 observation and 8 action dimensions.
+pub type Decider256<'a> = Decider<'a, 32, 8, 256>;

@@ -1,0 +1,182 @@
+//! Hand-computed decisions of the tiny model (see `common::tiny` for its weights).
+
+mod common;
+
+use taac_infer::{DecideError, Decider, Mode, Policy};
+
+type Tiny<'a> = Decider<'a, 2, 1, 2>;
+
+const TANH_1_25: f32 = 0.848_283_64;
+
+fn close(a: f32, b: f32) {
+    assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+}
+
+#[test]
+fn switches_when_the_proposal_is_worth_more() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    // obs [3, 0.25] -> s = [1, 0.25]; a_prev = 0 -> p = [0, 0.5];
+    // h = relu([1, 0.25 + 0]) = [1, 0.25]; mu = 1.25; a_hat = tanh(1.25).
+    // q0 = min(relu(1) + relu(0.25), relu(1) + 0.5) = min(1.25, 1.5) = 1.25
+    // q1 = min(relu(1 + t) + relu(0.25 - t), relu(1 + 2t) + 0.5) = 1 + t
+    let out = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    close(out.q_repeat, 1.25);
+    close(out.q_switch, 1.0 + TANH_1_25);
+    assert!(out.switched);
+    close(out.net_action()[0], TANH_1_25);
+    // bounds [0, 10]: (a + 1) * 5
+    close(out.action()[0], (TANH_1_25 + 1.0) * 5.0);
+    close(d.prev_action()[0], TANH_1_25);
+}
+
+#[test]
+fn repeats_when_the_previous_action_is_worth_more() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    // a_prev = t = tanh(1.25); obs [1, -2] -> s = [0, -2]; p = [t, 0.5 - t];
+    // h = relu([0, -2 + t]) = [0, 0]; mu = 0; a_hat = 0.
+    // q0 = min(relu(t) + relu(-2 - t), relu(2t) + 0.5) = t
+    // q1 = min(0 + 0, 0 + 0.5) = 0
+    let out = d.decide(&[1.0, -2.0], Mode::Greedy).unwrap();
+    close(out.q_repeat, TANH_1_25);
+    close(out.q_switch, 0.0);
+    assert!(!out.switched);
+    close(out.action()[0], (TANH_1_25 + 1.0) * 5.0);
+    close(d.prev_action()[0], TANH_1_25);
+}
+
+#[test]
+fn reset_zeroes_a_prev_and_an_exact_tie_repeats() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    d.reset();
+    assert_eq!(d.prev_action(), &[0.0]);
+    // a_prev = 0, obs [1, -2]: a_hat = tanh(0) = 0 = a_prev, so q0 == q1 exactly.
+    let out = d.decide(&[1.0, -2.0], Mode::Greedy).unwrap();
+    assert_eq!(out.q_repeat, out.q_switch);
+    assert!(!out.switched);
+    close(out.action()[0], 5.0);
+}
+
+/// With the log-std pinned at -20 the sampled proposal is tanh(mu) to f32 precision, so
+/// the switch frequency must be sigmoid(A / alpha'), A = q1 - q0 = t - 0.25.
+#[test]
+fn sampled_switch_frequency_is_sigmoid_of_advantage_over_alpha() {
+    let mut m = common::tiny();
+    m.log_std_min = -20.0;
+    m.log_std_max = -20.0;
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 42).unwrap();
+    let n = 20_000;
+    let mut switched = 0;
+    for _ in 0..n {
+        d.reset();
+        let out = d.decide(&[3.0, 0.25], Mode::Sampled).unwrap();
+        close(out.q_switch - out.q_repeat, TANH_1_25 - 0.25);
+        switched += usize::from(out.switched);
+    }
+    let expected = 1.0 / (1.0 + (-(f64::from(TANH_1_25) - 0.25) / 0.5).exp());
+    let freq = switched as f64 / n as f64;
+    assert!((freq - expected).abs() < 0.012, "{freq} vs {expected}");
+}
+
+/// Advantage clipping lifts a negative advantage to 0: P(switch) = 0.5, not sigmoid(A/alpha').
+#[test]
+fn advantage_clipping_makes_a_losing_proposal_a_coin_flip() {
+    let run = |clip: bool| {
+        let mut m = common::tiny();
+        m.log_std_min = -20.0;
+        m.log_std_max = -20.0;
+        m.advantage_clip = clip;
+        let bytes = common::bytes(&m);
+        let mut d = Tiny::from_bytes(&bytes, 7).unwrap();
+        let n = 20_000;
+        let mut switched = 0;
+        for _ in 0..n {
+            d.reset();
+            d.decide(&[3.0, 0.25], Mode::Greedy).unwrap(); // a_prev = t
+            let out = d.decide(&[1.0, -2.0], Mode::Sampled).unwrap(); // A = -t
+            switched += usize::from(out.switched);
+        }
+        switched as f64 / n as f64
+    };
+    let unclipped = 1.0 / (1.0 + (f64::from(TANH_1_25) / 0.5).exp());
+    assert!((run(false) - unclipped).abs() < 0.012);
+    assert!((run(true) - 0.5).abs() < 0.012);
+}
+
+#[test]
+fn sampled_proposals_spread_with_the_policy_std() {
+    // log_std = -1: z = 1.25 + e^-1 * eps; the mean of atanh(a_hat) is 1.25, its std e^-1.
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 3).unwrap();
+    let n = 20_000;
+    let zs: Vec<f64> = (0..n)
+        .map(|_| {
+            d.reset();
+            let out = d.decide(&[3.0, 0.25], Mode::Sampled).unwrap();
+            // recover z from q1 = 1 + tanh(z) (critic 1 on this input, for tanh(z) < 1.25)
+            f64::from(out.q_switch - 1.0).atanh()
+        })
+        .collect();
+    let mean = zs.iter().sum::<f64>() / n as f64;
+    let sd = (zs.iter().map(|z| (z - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    assert!((mean - 1.25).abs() < 0.01, "{mean}");
+    assert!((sd - (-1.0f64).exp()).abs() < 0.01, "{sd}");
+}
+
+#[test]
+fn bad_observations_are_errors_and_leave_the_state_alone() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Sampled).unwrap();
+    let before = d.clone();
+    assert_eq!(
+        d.decide(&[1.0], Mode::Greedy),
+        Err(DecideError::ObservationLength { expected: 2, found: 1 })
+    );
+    assert_eq!(
+        d.decide(&[1.0, f32::NAN], Mode::Sampled),
+        Err(DecideError::NonFiniteObservation { index: 1 })
+    );
+    assert_eq!(
+        d.decide(&[f32::INFINITY, 0.0], Mode::Greedy),
+        Err(DecideError::NonFiniteObservation { index: 0 })
+    );
+    assert_eq!(d.prev_action(), before.prev_action());
+    // the generator did not advance either: the next sampled decisions agree
+    let mut twin = before;
+    assert_eq!(
+        d.decide(&[3.0, 0.25], Mode::Sampled),
+        twin.decide(&[3.0, 0.25], Mode::Sampled)
+    );
+}
+
+#[test]
+fn overflowing_networks_are_reported_not_returned() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    // Finite but extreme: s = [1.7e38, 3.4e38], so Q1 = relu(s0 + a) + relu(s1 - a) = inf.
+    assert_eq!(
+        d.decide(&[f32::MAX, f32::MAX], Mode::Greedy),
+        Err(DecideError::NumericOverflow)
+    );
+    close(d.prev_action()[0], TANH_1_25);
+}
+
+#[test]
+fn capacity_is_checked_at_bind_time() {
+    let bytes = common::bytes(&common::tiny());
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    let err = Decider::<2, 1, 1>::new(policy.clone(), 0).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "width of hidden layer 0 is 2, over this build's capacity of 1"
+    );
+    assert!(Decider::<1, 1, 2>::new(policy.clone(), 0).is_err());
+    assert!(Decider::<2, 0, 2>::new(policy, 0).is_err());
+}

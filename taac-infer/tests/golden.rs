@@ -1,0 +1,58 @@
+//! The committed golden file pins the byte layout: if the encoding of the tiny model
+//! changes, this fails until `FORMAT_VERSION` is bumped and a new golden file is added.
+//!
+//! Regenerate with `TAAC_BLESS=1 cargo test -p taac-infer --test golden` (only after a
+//! version bump; the old files stay, as the record of what older versions wrote).
+
+mod common;
+
+use taac_infer::format::{FORMAT_VERSION, MAGIC};
+use taac_infer::{Decider, Mode, Policy};
+
+fn golden_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(format!("tiny-v{FORMAT_VERSION}.taac"))
+}
+
+#[test]
+fn encoding_of_the_tiny_model_matches_the_golden_file() {
+    let bytes = common::bytes(&common::tiny());
+    let path = golden_path();
+    if std::env::var_os("TAAC_BLESS").is_some() {
+        std::fs::write(&path, &bytes).unwrap();
+    }
+    let golden = std::fs::read(&path).unwrap_or_else(|e| {
+        panic!("{}: {e}; a layout change needs a FORMAT_VERSION bump and a new golden file", path.display())
+    });
+    assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
+}
+
+#[test]
+fn golden_file_header_bytes() {
+    let golden = std::fs::read(golden_path()).unwrap();
+    assert_eq!(golden[..4], MAGIC);
+    assert_eq!(golden[4], 1, "version 1 as a one-byte varint");
+    // payload length varint, then the payload's first fields: obs 2, act 1, hidden [2],
+    // activation ReLU, Some(norm).
+    let (len, rest) = if golden[5] < 0x80 {
+        (usize::from(golden[5]), &golden[6..])
+    } else {
+        (usize::from(golden[5] & 0x7f) | usize::from(golden[6]) << 7, &golden[7..])
+    };
+    assert_eq!(rest.len(), len + 4, "payload then a 4-byte CRC");
+    assert_eq!(&rest[..6], &[2, 1, 1, 2, 0, 1]);
+}
+
+#[test]
+fn golden_file_decides_as_computed_by_hand() {
+    let golden = std::fs::read(golden_path()).unwrap();
+    let policy = Policy::from_bytes(&golden).unwrap();
+    assert_eq!(policy.model().obs_dim, 2);
+    assert_eq!(policy.file_len(), golden.len());
+    assert_eq!(policy.parameter_count(), 2 + 2 + 8 + 2 + 2 + 1 + 2 + 1 + 2 * (6 + 2 + 2 + 1));
+    let mut d = Decider::<2, 1, 2>::new(policy, 0).unwrap();
+    let out = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    assert!(out.switched);
+    assert!((out.action()[0] - 9.241_418).abs() < 1e-5);
+}
