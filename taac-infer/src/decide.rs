@@ -176,13 +176,15 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 
         // Stage 2: repeat or switch, from the critic's two values (min over replicas).
         let (mut q0, mut q1) = (f32::INFINITY, f32::INFINITY);
+        let mut finite = proposal.iter().all(|p| p.is_finite());
         for critic in m.critics() {
             let [h0, h1] = &mut sc.hidden;
             let (c0, c1) = critic_pair(critic, m.activation, s, prev, proposal, [h0, h1]);
+            // Checked per replica: the min would hide one replica's overflow.
+            finite &= c0.is_finite() && c1.is_finite();
             q0 = q0.min(c0);
             q1 = q1.min(c1);
         }
-        let finite = q0.is_finite() && q1.is_finite() && proposal.iter().all(|p| p.is_finite());
         if !finite {
             return Err(DecideError::NumericOverflow);
         }
