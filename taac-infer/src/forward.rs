@@ -4,15 +4,16 @@
 //! last hidden layer is fused with the linear heads that read it (each of its outputs is
 //! used as soon as it is computed and never stored), so a two-layer trunk needs one
 //! vector per input. The critic is evaluated on `(s, a_prev)` and `(s, a_hat)` together
-//! when its trunk has at most two layers (each weight read once, the `s` part of the
-//! first layer computed once); deeper critics are evaluated one input at a time.
+//! when its trunk has at most two layers: row by row, so each weight comes from memory
+//! once (the second input reads the row from L1), and the `s` part of the first layer
+//! is computed once. Deeper critics are evaluated one input at a time.
 //!
 //! Every function here trusts the shapes: it is only called on a validated [`Policy`](crate::Policy)
 //! whose widths fit the scratch buffers. Out-of-shape input would give wrong numbers,
 //! never a panic.
 
 use crate::format::{Activation, Critic, Dense, F32Bytes, Floats};
-use crate::kernel::{dot, dot2, split_row};
+use crate::kernel::{dot, split_row};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
 
@@ -59,8 +60,8 @@ impl Pair<'_> {
     fn dot(&self, row: &[u8]) -> (f32, f32) {
         let (s, l) = split_row(row, self.shared.len());
         let base = dot(s, self.shared);
-        let (d0, d1) = dot2(l, self.lane0, self.lane1);
-        (base + d0, base + d1)
+        // The second pass over `l` reads it from L1 (see `kernel`).
+        (base + dot(l, self.lane0), base + dot(l, self.lane1))
     }
 }
 

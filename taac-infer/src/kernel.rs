@@ -2,25 +2,39 @@
 //!
 //! Almost all of a decision's time is spent here. The loops keep eight independent
 //! partial sums, which lets the compiler use SIMD lanes (floating-point addition is not
-//! reassociated otherwise), and [`dot2`] applies one row to two inputs so that the
-//! critic's two evaluations, `Q(s, a_prev)` and `Q(s, a_hat)`, read each weight once.
+//! reassociated otherwise).
+//!
+//! The critic's two evaluations, `Q(s, a_prev)` and `Q(s, a_hat)`, take each row twice
+//! in a row (see `forward`): the second read hits L1, so each weight comes from memory
+//! once. A fused two-input loop was measured slower (4 vs 11 GMAC/s on the dev machine:
+//! the compiler vectorised it poorly), so it is not used.
 //!
 //! A row shorter or longer than its input is not an error here: the zip stops at the
 //! shorter one. [`crate::format::validate`] has already guaranteed the lengths match.
 
 /// Number of partial sums per dot product.
-const LANES: usize = 8;
-
-/// Adds the eight partial sums in a fixed pairwise order.
-#[inline(always)]
-fn reduce(acc: [f32; LANES]) -> f32 {
-    let [a, b, c, d, e, f, g, h] = acc;
-    ((a + e) + (b + f)) + ((c + g) + (d + h))
-}
+const LANES: usize = 16;
 
 /// `w . x`, with `w` as `4 * x.len()` little-endian bytes.
+///
+/// Short inputs (the observation and action parts of a first layer, a few elements
+/// each) take an inline scalar loop; long ones the out-of-line vector loop.
 #[inline]
 pub fn dot(w: &[u8], x: &[f32]) -> f32 {
+    if x.len() < 2 * LANES {
+        let words = w.as_chunks::<4>().0.iter();
+        words.zip(x).map(|(wi, xi)| f32::from_le_bytes(*wi) * xi).sum()
+    } else {
+        dot_long(w, x)
+    }
+}
+
+/// The vector loop of [`dot`].
+///
+/// Kept out of line on purpose: inlined into the layer loops, the compiler stopped
+/// vectorising it (callgrind: about 3 instructions per multiply-add instead of 1).
+#[inline(never)]
+fn dot_long(w: &[u8], x: &[f32]) -> f32 {
     let (wc, wt) = w.as_chunks::<{ 4 * LANES }>();
     let (xc, xt) = x.as_chunks::<LANES>();
     let mut acc = [0.0f32; LANES];
@@ -29,36 +43,13 @@ pub fn dot(w: &[u8], x: &[f32]) -> f32 {
             *a += f32::from_le_bytes(*wi) * xi;
         }
     }
-    let mut sum = reduce(acc);
+    // A plain left-to-right sum: a pairwise tree here made the compiler shuffle lanes
+    // inside the main loop (twice the instructions).
+    let mut sum: f32 = acc.iter().sum();
     for (wi, xi) in wt.as_chunks::<4>().0.iter().zip(xt) {
         sum += f32::from_le_bytes(*wi) * xi;
     }
     sum
-}
-
-/// `(w . x0, w . x1)`, reading `w` once.
-#[inline]
-pub fn dot2(w: &[u8], x0: &[f32], x1: &[f32]) -> (f32, f32) {
-    let (wc, wt) = w.as_chunks::<{ 4 * LANES }>();
-    let (c0, t0) = x0.as_chunks::<LANES>();
-    let (c1, t1) = x1.as_chunks::<LANES>();
-    let mut acc0 = [0.0f32; LANES];
-    let mut acc1 = [0.0f32; LANES];
-    for ((wb, xb0), xb1) in wc.iter().zip(c0).zip(c1) {
-        let lanes = acc0.iter_mut().zip(acc1.iter_mut());
-        for ((((a0, a1), wi), xi0), xi1) in lanes.zip(wb.as_chunks::<4>().0).zip(xb0).zip(xb1) {
-            let wv = f32::from_le_bytes(*wi);
-            *a0 += wv * xi0;
-            *a1 += wv * xi1;
-        }
-    }
-    let (mut s0, mut s1) = (reduce(acc0), reduce(acc1));
-    for ((wi, xi0), xi1) in wt.as_chunks::<4>().0.iter().zip(t0).zip(t1) {
-        let wv = f32::from_le_bytes(*wi);
-        s0 += wv * xi0;
-        s1 += wv * xi1;
-    }
-    (s0, s1)
 }
 
 /// Splits a row at element `n` (the boundary between two concatenated inputs).
@@ -84,10 +75,6 @@ mod tests {
             let naive: f64 = w.iter().zip(&x).map(|(a, b)| f64::from(*a) * f64::from(*b)).sum();
             let got = dot(&bytes(&w), &x);
             assert!((f64::from(got) - naive).abs() < 1e-5, "n={n}: {got} vs {naive}");
-            let y: std::vec::Vec<f32> = x.iter().map(|v| -2.0 * v).collect();
-            let (a, b) = dot2(&bytes(&w), &x, &y);
-            assert_eq!(a, got);
-            assert_eq!(b, dot(&bytes(&w), &y));
         }
     }
 

@@ -1,10 +1,14 @@
 //! The scalar functions of a decision, from libm (correctly rounded to within 1 ulp) or,
 //! with the `micromath` feature, from micromath's fast approximations.
 //!
-//! Only these five functions differ between the two builds; the matrix-vector products,
-//! which are almost all of the work, are the same code either way. The measured error
-//! bounds of the approximations are the `MAX_ERROR` constants of the tests below and are
-//! restated in the crate docs.
+//! Only `tanh` and `exp` (and so `sigmoid`) differ between the two builds; the
+//! matrix-vector products, which are almost all of the work, are the same code either
+//! way. The measured error bounds are the `MAX_ERROR` constants of the tests below and
+//! are restated in the crate docs.
+//!
+//! `ln`, `sqrt` and `cos` (Box-Muller, sampled decisions only) stay on libm in both
+//! builds: with micromath's versions the variance of the sampled normal came out 1.12
+//! instead of 1, a change of the policy's exploration, not just of rounding.
 
 #[cfg(feature = "micromath")]
 use micromath::F32Ext;
@@ -40,40 +44,19 @@ pub fn exp(x: f32) -> f32 {
 /// Natural logarithm.
 #[inline]
 pub fn ln(x: f32) -> f32 {
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::logf(x)
-    }
-    #[cfg(feature = "micromath")]
-    {
-        F32Ext::ln(x)
-    }
+    libm::logf(x)
 }
 
 /// Square root.
 #[inline]
 pub fn sqrt(x: f32) -> f32 {
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::sqrtf(x)
-    }
-    #[cfg(feature = "micromath")]
-    {
-        F32Ext::sqrt(x)
-    }
+    libm::sqrtf(x)
 }
 
 /// Cosine.
 #[inline]
 pub fn cos(x: f32) -> f32 {
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::cosf(x)
-    }
-    #[cfg(feature = "micromath")]
-    {
-        F32Ext::cos(x)
-    }
+    libm::cosf(x)
 }
 
 /// The logistic function `1 / (1 + exp(-x))`, evaluated so that neither branch overflows.
@@ -102,15 +85,17 @@ mod tests {
             .fold(0.0, f64::max)
     }
 
-    /// Error bounds measured on this grid; the micromath ones are what the docs state.
+    /// Error bounds (tanh abs, sigmoid abs, exp relative) measured on these grids; the
+    /// micromath ones are what the crate docs state.
     #[cfg(not(feature = "micromath"))]
-    const MAX_ERROR: [f64; 4] = [1e-6, 1e-6, 1e-6, 1e-6];
+    const MAX_ERROR: [f64; 3] = [1e-7, 1e-7, 1e-7];
     #[cfg(feature = "micromath")]
-    const MAX_ERROR: [f64; 4] = [2.5e-3, 2.5e-3, 1e-3, 2e-3];
+    const MAX_ERROR: [f64; 3] = [1.1e-3, 6e-4, 2.5e-3];
 
     #[test]
     fn tanh_within_bound() {
         let e = max_abs_error(tanh, f64::tanh, -10.0, 10.0);
+        std::println!("tanh max abs error {e:.3e}");
         assert!(e <= MAX_ERROR[0], "tanh error {e}");
         assert_eq!(tanh(100.0), 1.0);
         assert_eq!(tanh(-100.0), -1.0);
@@ -119,6 +104,7 @@ mod tests {
     #[test]
     fn sigmoid_within_bound() {
         let e = max_abs_error(sigmoid, |x| 1.0 / (1.0 + (-x).exp()), -30.0, 30.0);
+        std::println!("sigmoid max abs error {e:.3e}");
         assert!(e <= MAX_ERROR[1], "sigmoid error {e}");
         assert_eq!(sigmoid(-200.0), 0.0);
         assert_eq!(sigmoid(200.0), 1.0);
@@ -128,16 +114,7 @@ mod tests {
     fn exp_within_relative_bound() {
         let rel = |x: f32| ((f64::from(exp(x)) - f64::from(x).exp()) / f64::from(x).exp()).abs();
         let e = (-400..=200).map(|i| rel(i as f32 * 0.1)).fold(0.0, f64::max);
-        assert!(e <= MAX_ERROR[2] * 10.0, "exp relative error {e}");
-    }
-
-    #[test]
-    fn box_muller_parts_within_bound() {
-        let e = max_abs_error(cos, f64::cos, -7.0, 7.0);
-        assert!(e <= MAX_ERROR[3], "cos error {e}");
-        let l = max_abs_error(ln, f64::ln, 1e-6, 1.0);
-        assert!(l <= MAX_ERROR[3] * 5.0, "ln error {l}");
-        let s = max_abs_error(sqrt, f64::sqrt, 0.0, 30.0);
-        assert!(s <= MAX_ERROR[3] * 30.0, "sqrt error {s}");
+        std::println!("exp max relative error {e:.3e}");
+        assert!(e <= MAX_ERROR[2], "exp relative error {e}");
     }
 }

@@ -8,8 +8,11 @@ type Tiny<'a> = Decider<'a, 2, 1, 2>;
 
 const TANH_1_25: f32 = 0.848_283_64;
 
+/// micromath's tanh is within 1.1e-3, times the bounds' half-range of 5.
+const TOL: f32 = if cfg!(feature = "micromath") { 6e-3 } else { 1e-6 };
+
 fn close(a: f32, b: f32) {
-    assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+    assert!((a - b).abs() < TOL, "{a} vs {b}");
 }
 
 #[test]

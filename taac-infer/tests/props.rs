@@ -1,0 +1,159 @@
+//! Property tests: round trips, hostile bytes, and decisions against an f64 reference.
+
+mod common;
+
+use common::Shape;
+use proptest::prelude::*;
+use taac_infer::format::{Activation, F32Bytes, Floats};
+use taac_infer::{DecideError, Decider, Mode, Policy};
+
+/// Capacities large enough for every generated shape.
+type Big<'a> = Decider<'a, 6, 3, 24>;
+
+fn shape() -> impl Strategy<Value = Shape> {
+    (
+        1u16..=6,
+        1u16..=3,
+        prop::collection::vec(1u16..=24, 1..=4),
+        any::<bool>(),
+        any::<bool>(),
+        prop_oneof![Just(Activation::Relu), Just(Activation::Tanh)],
+    )
+        .prop_map(|(obs, act, hidden, two_critics, norm, activation)| Shape {
+            obs,
+            act,
+            hidden,
+            two_critics,
+            norm,
+            activation,
+        })
+}
+
+fn reseal(bytes: &mut [u8]) {
+    let n = bytes.len() - 4;
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&bytes[..n]);
+    bytes[n..].copy_from_slice(&crc.to_le_bytes());
+}
+
+fn owned(t: &F32Bytes<'_>) -> Vec<f32> {
+    t.iter().collect()
+}
+
+/// Decides on a policy that may be garbage; must not panic, and any action is in bounds.
+fn decide_anything(bytes: &[u8]) {
+    if let Ok(mut d) = Big::from_bytes(bytes, 1) {
+        let m = d.policy().model().clone();
+        let obs = vec![0.5f32; usize::from(m.obs_dim)];
+        for mode in [Mode::Greedy, Mode::Sampled] {
+            if let Ok(out) = d.decide(&obs, mode) {
+                for (i, a) in out.action().iter().enumerate() {
+                    let (lo, hi) = (m.action_low.value(i).unwrap(), m.action_high.value(i).unwrap());
+                    assert!(*a >= lo && *a <= hi);
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+
+    #[test]
+    fn encode_decode_round_trip(shape in shape(), seed in any::<u64>()) {
+        let m = common::random(&shape, seed);
+        let bytes = common::bytes(&m);
+        let policy = Policy::from_bytes(&bytes).unwrap();
+        prop_assert_eq!(policy.model().map(&owned), m);
+        prop_assert_eq!(policy.file_len(), bytes.len());
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+        let _ = Policy::from_bytes(&bytes);
+        let mut framed = b"TAAC\x01".to_vec();
+        framed.extend_from_slice(&bytes);
+        decide_anything(&framed);
+    }
+
+    #[test]
+    fn truncated_and_bit_flipped_files_are_errors(
+        shape in shape(), seed in any::<u64>(), cut in any::<prop::sample::Index>(),
+        flip in any::<prop::sample::Index>(), bit in 0u8..8,
+    ) {
+        let bytes = common::bytes(&common::random(&shape, seed));
+        let n = cut.index(bytes.len());
+        prop_assert!(Policy::from_bytes(&bytes[..n]).is_err());
+        let mut flipped = bytes.clone();
+        flipped[flip.index(bytes.len())] ^= 1 << bit;
+        prop_assert!(Policy::from_bytes(&flipped).is_err());
+    }
+
+    /// With the checksum repaired, corruptions reach the payload decoder and validation.
+    #[test]
+    fn resealed_corruptions_never_panic(
+        shape in shape(), seed in any::<u64>(),
+        edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+    ) {
+        let mut bytes = common::bytes(&common::random(&shape, seed));
+        let len = bytes.len();
+        for (at, v) in edits {
+            // keep magic and version, so the payload is what gets exercised
+            let i = 5 + at.index(len - 9);
+            bytes[i] = v;
+        }
+        reseal(&mut bytes);
+        decide_anything(&bytes);
+    }
+
+    /// Greedy decisions match an f64 reference of the same networks.
+    #[test]
+    fn greedy_decisions_match_the_reference(
+        shape in shape(), seed in any::<u64>(),
+        obs in prop::collection::vec(-3.0f32..3.0, 6), steps in 1usize..4,
+    ) {
+        let m = common::random(&shape, seed);
+        let bytes = common::bytes(&m);
+        let mut d = Big::from_bytes(&bytes, seed).unwrap();
+        let obs = &obs[..usize::from(shape.obs)];
+        let mut prev = vec![0.0f64; usize::from(shape.act)];
+        for _ in 0..steps {
+            let (a_hat, q0, q1) = common::greedy_ref(&m, obs, &prev);
+            let out = d.decide(obs, Mode::Greedy).unwrap();
+            let tol = |x: f64| 1e-4 * (1.0 + x.abs());
+            prop_assert!((f64::from(out.q_repeat) - q0).abs() < tol(q0), "{} vs {}", out.q_repeat, q0);
+            prop_assert!((f64::from(out.q_switch) - q1).abs() < tol(q1), "{} vs {}", out.q_switch, q1);
+            if (q1 - q0).abs() > tol(q0) + tol(q1) {
+                prop_assert_eq!(out.switched, q1 > q0);
+            }
+            let chosen: Vec<f64> = if out.switched { a_hat } else { prev.clone() };
+            for (got, want) in out.net_action().iter().zip(&chosen) {
+                prop_assert!((f64::from(*got) - want).abs() < 1e-4);
+            }
+            prev = out.net_action().iter().map(|v| f64::from(*v)).collect();
+        }
+    }
+
+    /// Any finite observation gives a finite action within bounds, or a reported overflow.
+    #[test]
+    fn finite_observations_give_bounded_actions(
+        shape in shape(), seed in any::<u64>(),
+        obs in prop::collection::vec(prop::num::f32::NORMAL | prop::num::f32::ZERO | prop::num::f32::SUBNORMAL, 6),
+        sampled in any::<bool>(),
+    ) {
+        let m = common::random(&shape, seed);
+        let bytes = common::bytes(&m);
+        let mut d = Big::from_bytes(&bytes, seed).unwrap();
+        let mode = if sampled { Mode::Sampled } else { Mode::Greedy };
+        match d.decide(&obs[..usize::from(shape.obs)], mode) {
+            Ok(out) => {
+                for ((a, lo), hi) in out.action().iter().zip(&m.action_low).zip(&m.action_high) {
+                    prop_assert!(a.is_finite() && *a >= *lo && *a <= *hi, "{a} not in [{lo}, {hi}]");
+                }
+                for a in out.net_action() {
+                    prop_assert!((-1.0..=1.0).contains(a));
+                }
+            }
+            Err(e) => prop_assert_eq!(e, DecideError::NumericOverflow),
+        }
+    }
+}
