@@ -42,7 +42,11 @@ fn sizes() {
         } else {
             std::mem::size_of::<D256<'_>>()
         };
-        println!("| ({width}, {width}) | {} | {} | {ram} |", bytes.len(), p.parameter_count());
+        println!(
+            "| ({width}, {width}) | {} | {} | {ram} |",
+            bytes.len(),
+            p.parameter_count()
+        );
     }
 }
 
@@ -69,8 +73,12 @@ fn bench(c: &mut Criterion) {
         } else {
             decide!(D256<'_>);
         }
-        g.bench_function("stream_file_once", |b| b.iter(|| stream_sum(black_box(&bytes))));
-        g.bench_function("decode", |b| b.iter(|| Policy::from_bytes(black_box(&bytes)).unwrap()));
+        g.bench_function("stream_file_once", |b| {
+            b.iter(|| stream_sum(black_box(&bytes)))
+        });
+        g.bench_function("decode", |b| {
+            b.iter(|| Policy::from_bytes(black_box(&bytes)).unwrap())
+        });
         g.finish();
     }
     let big = vec![1u8; 256 << 20];

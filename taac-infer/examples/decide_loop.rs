@@ -17,13 +17,19 @@ fn run<const HID: usize>(bytes: &[u8], n: usize) -> f32 {
     let mut sum = 0.0;
     for i in 0..n {
         let obs = [-0.5 + 0.001 * i as f32, 0.01];
-        sum += d.decide(black_box(&obs), Mode::Greedy).expect("decides").action()[0];
+        sum += d
+            .decide(black_box(&obs), Mode::Greedy)
+            .expect("decides")
+            .action()[0];
     }
     sum
 }
 
 fn main() {
-    let args: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().expect("a number")).collect();
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("a number"))
+        .collect();
     let [width, n] = args[..] else {
         eprintln!("usage: decide_loop WIDTH N");
         std::process::exit(2);

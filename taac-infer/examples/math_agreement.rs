@@ -37,7 +37,11 @@ fn main() {
             }
         }
     }
-    let build = if cfg!(feature = "micromath") { "micromath" } else { "libm" };
+    let build = if cfg!(feature = "micromath") {
+        "micromath"
+    } else {
+        "libm"
+    };
     println!(
         "{build}: {differ} of {total} decisions ({:.3}%) switch differently from the f64 reference; \
          max |a - a_ref| where they agree: {max_diff:.2e}",

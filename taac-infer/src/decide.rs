@@ -3,7 +3,7 @@
 
 use crate::error::{DecideError, Dim, FormatError};
 use crate::format::{F32Bytes, Model, Policy};
-use crate::forward::{Input, critic_pair, linear, mlp};
+use crate::forward::{Input, critic_pair, linear, mlp, prefix, prefix_mut};
 use crate::math;
 use crate::rng::Rng;
 
@@ -141,19 +141,21 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             });
         }
         if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
-            return Err(DecideError::NonFiniteObservation { index: index as u16 });
+            return Err(DecideError::NonFiniteObservation {
+                index: index as u16,
+            });
         }
         let sc = &mut self.scratch;
-        let s = sc.obs.split_at_mut(n_obs.min(OBS)).0;
+        let s = prefix_mut(&mut sc.obs, n_obs);
         normalise(m, obs, s);
-        let prev = self.prev.split_at(n_act.min(ACT)).0;
+        let prev = prefix(&self.prev, n_act);
         let mut rng = self.rng.clone();
 
         // Stage 1: the actor's proposal.
-        let proj = sc.projection.split_at_mut(n_obs.min(OBS)).0;
+        let proj = prefix_mut(&mut sc.projection, n_obs);
         linear(&m.actor.prev_projection, Input::concat(prev, &[]), proj);
-        let mean = sc.mean.split_at_mut(n_act.min(ACT)).0;
-        let log_std = sc.log_std.split_at_mut(n_act.min(ACT)).0;
+        let mean = prefix_mut(&mut sc.mean, n_act);
+        let log_std = prefix_mut(&mut sc.log_std, n_act);
         let [h0, h1] = &mut sc.hidden;
         mlp(
             &m.actor.trunk,
@@ -162,12 +164,14 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             [h0, h1],
             [(&m.actor.mean, mean), (&m.actor.log_std, log_std)],
         );
-        let proposal = sc.proposal.split_at_mut(n_act.min(ACT)).0;
+        let proposal = prefix_mut(&mut sc.proposal, n_act);
         for ((p, &mu), &ls) in proposal.iter_mut().zip(mean.iter()).zip(log_std.iter()) {
             let z = match mode {
                 Mode::Greedy => mu,
                 Mode::Sampled => {
-                    let std = math::exp(ls.clamp(m.log_std_min, m.log_std_max));
+                    // max/min rather than clamp: clamp asserts min <= max (a panic branch), which
+                    // validation has already guaranteed.
+                    let std = math::exp(ls.max(m.log_std_min).min(m.log_std_max));
                     mu + std * rng.normal()
                 }
             };
@@ -213,7 +217,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         }
         let bounds = m.action_low.iter().zip(m.action_high.iter());
         for ((out, &a), (lo, hi)) in decision.action.iter_mut().zip(chosen).zip(bounds) {
-            *out = (lo + (a + 1.0) * 0.5 * (hi - lo)).clamp(lo, hi);
+            *out = (lo + (a + 1.0) * 0.5 * (hi - lo)).max(lo).min(hi);
         }
         self.prev = decision.net_action;
         self.rng = rng;

@@ -293,7 +293,10 @@ impl fmt::Display for FormatError {
                 net,
                 expected,
                 found,
-            } => write!(f, "{net} has {found} hidden layers, the header declares {expected}"),
+            } => write!(
+                f,
+                "{net} has {found} hidden layers, the header declares {expected}"
+            ),
             FormatError::NonFinite { tensor, index } => {
                 write!(f, "{tensor} value {index} is not finite")
             }

@@ -73,13 +73,19 @@ fn activate(activation: Activation, x: f32) -> f32 {
     }
 }
 
-fn prefix(buf: &[f32], n: usize) -> &[f32] {
+/// The first `n` elements, or all of `buf` if it is shorter (never panics).
+pub fn prefix(buf: &[f32], n: usize) -> &[f32] {
     buf.get(..n).unwrap_or(buf)
 }
 
-fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
-    let len = buf.len();
-    buf.split_at_mut(n.min(len)).0
+/// The first `n` elements, or all of `buf` if it is shorter (never panics; unlike
+/// `split_at_mut`, which keeps a panic branch the optimiser cannot always remove).
+pub fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
+    let n = n.min(buf.len());
+    match buf.split_at_mut_checked(n) {
+        Some((head, _)) => head,
+        None => &mut [],
+    }
 }
 
 /// `out = W x + b` (no activation).
@@ -142,7 +148,12 @@ pub fn mlp<const N: usize>(
     hidden(first, act, input, prefix_mut(cur, width));
     for layer in middle {
         let out = layer.bias.len();
-        hidden(layer, act, Input::one(prefix(cur, width)), prefix_mut(next, out));
+        hidden(
+            layer,
+            act,
+            Input::one(prefix(cur, width)),
+            prefix_mut(next, out),
+        );
         core::mem::swap(&mut cur, &mut next);
         width = out;
     }
@@ -160,27 +171,56 @@ pub fn critic_pair(
 ) -> (f32, f32) {
     let out = &critic.output;
     match critic.trunk.as_slice() {
-        [last] => last_with_output_pair(last, act, Pair { shared: s, lane0: a0, lane1: a1 }, out),
+        [last] => last_with_output_pair(
+            last,
+            act,
+            Pair {
+                shared: s,
+                lane0: a0,
+                lane1: a1,
+            },
+            out,
+        ),
         [first, last] => {
             let [b0, b1] = bufs;
             let width = first.bias.len();
             let (h0, h1) = (prefix_mut(b0, width), prefix_mut(b1, width));
             let rows = first.weight.rows(s.len() + a0.len()).zip(first.bias.iter());
-            let x = Pair { shared: s, lane0: a0, lane1: a1 };
+            let x = Pair {
+                shared: s,
+                lane0: a0,
+                lane1: a1,
+            };
             for ((o0, o1), (row, b)) in h0.iter_mut().zip(h1.iter_mut()).zip(rows) {
                 let (d0, d1) = x.dot(row);
                 *o0 = activate(act, b + d0);
                 *o1 = activate(act, b + d1);
             }
-            let x = Pair { shared: &[], lane0: h0, lane1: h1 };
+            let x = Pair {
+                shared: &[],
+                lane0: h0,
+                lane1: h1,
+            };
             last_with_output_pair(last, act, x, out)
         }
         _ => {
             let [b0, b1] = bufs;
             let mut q0 = [0.0f32];
             let mut q1 = [0.0f32];
-            mlp(&critic.trunk, act, Input::concat(s, a0), [&mut *b0, &mut *b1], [(out, &mut q0)]);
-            mlp(&critic.trunk, act, Input::concat(s, a1), [b0, b1], [(out, &mut q1)]);
+            mlp(
+                &critic.trunk,
+                act,
+                Input::concat(s, a0),
+                [&mut *b0, &mut *b1],
+                [(out, &mut q0)],
+            );
+            mlp(
+                &critic.trunk,
+                act,
+                Input::concat(s, a1),
+                [b0, b1],
+                [(out, &mut q1)],
+            );
             let ([q0], [q1]) = (q0, q1);
             (q0, q1)
         }
@@ -188,10 +228,19 @@ pub fn critic_pair(
 }
 
 /// The last hidden layer fused with a scalar output, for two inputs at once.
-fn last_with_output_pair(last: &Layer<'_>, act: Activation, x: Pair<'_>, out: &Layer<'_>) -> (f32, f32) {
+fn last_with_output_pair(
+    last: &Layer<'_>,
+    act: Activation,
+    x: Pair<'_>,
+    out: &Layer<'_>,
+) -> (f32, f32) {
     let b_out = out.bias.value(0).unwrap_or(0.0);
     let (mut q0, mut q1) = (b_out, b_out);
-    let rows = last.weight.rows(x.len()).zip(last.bias.iter()).zip(out.weight.iter());
+    let rows = last
+        .weight
+        .rows(x.len())
+        .zip(last.bias.iter())
+        .zip(out.weight.iter());
     for ((row, b), w) in rows {
         let (d0, d1) = x.dot(row);
         q0 += w * activate(act, b + d0);

@@ -23,7 +23,10 @@ const LANES: usize = 16;
 pub fn dot(w: &[u8], x: &[f32]) -> f32 {
     if x.len() < 2 * LANES {
         let words = w.as_chunks::<4>().0.iter();
-        words.zip(x).map(|(wi, xi)| f32::from_le_bytes(*wi) * xi).sum()
+        words
+            .zip(x)
+            .map(|(wi, xi)| f32::from_le_bytes(*wi) * xi)
+            .sum()
     } else {
         dot_long(w, x)
     }
@@ -72,9 +75,16 @@ mod tests {
         for n in 0..40 {
             let w: std::vec::Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
             let x: std::vec::Vec<f32> = (0..n).map(|i| 1.0 - i as f32 * 0.05).collect();
-            let naive: f64 = w.iter().zip(&x).map(|(a, b)| f64::from(*a) * f64::from(*b)).sum();
+            let naive: f64 = w
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| f64::from(*a) * f64::from(*b))
+                .sum();
             let got = dot(&bytes(&w), &x);
-            assert!((f64::from(got) - naive).abs() < 1e-5, "n={n}: {got} vs {naive}");
+            assert!(
+                (f64::from(got) - naive).abs() < 1e-5,
+                "n={n}: {got} vs {naive}"
+            );
         }
     }
 

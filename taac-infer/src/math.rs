@@ -113,7 +113,9 @@ mod tests {
     #[test]
     fn exp_within_relative_bound() {
         let rel = |x: f32| ((f64::from(exp(x)) - f64::from(x).exp()) / f64::from(x).exp()).abs();
-        let e = (-400..=200).map(|i| rel(i as f32 * 0.1)).fold(0.0, f64::max);
+        let e = (-400..=200)
+            .map(|i| rel(i as f32 * 0.1))
+            .fold(0.0, f64::max);
         std::println!("exp max relative error {e:.3e}");
         assert!(e <= MAX_ERROR[2], "exp relative error {e}");
     }

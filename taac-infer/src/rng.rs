@@ -24,7 +24,8 @@ impl Rng {
     pub fn normal(&mut self) -> f32 {
         let u1 = 1.0 - self.uniform(); // (0, 1]: ln is finite
         let u2 = self.uniform();
-        crate::math::sqrt(-2.0 * crate::math::ln(u1)) * crate::math::cos(core::f32::consts::TAU * u2)
+        crate::math::sqrt(-2.0 * crate::math::ln(u1))
+            * crate::math::cos(core::f32::consts::TAU * u2)
     }
 }
 

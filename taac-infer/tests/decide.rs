@@ -9,7 +9,11 @@ type Tiny<'a> = Decider<'a, 2, 1, 2>;
 const TANH_1_25: f32 = 0.848_283_64;
 
 /// micromath's tanh is within 1.1e-3, times the bounds' half-range of 5.
-const TOL: f32 = if cfg!(feature = "micromath") { 6e-3 } else { 1e-6 };
+const TOL: f32 = if cfg!(feature = "micromath") {
+    6e-3
+} else {
+    1e-6
+};
 
 fn close(a: f32, b: f32) {
     assert!((a - b).abs() < TOL, "{a} vs {b}");
@@ -139,7 +143,10 @@ fn bad_observations_are_errors_and_leave_the_state_alone() {
     let before = d.clone();
     assert_eq!(
         d.decide(&[1.0], Mode::Greedy),
-        Err(DecideError::ObservationLength { expected: 2, found: 1 })
+        Err(DecideError::ObservationLength {
+            expected: 2,
+            found: 1
+        })
     );
     assert_eq!(
         d.decide(&[1.0, f32::NAN], Mode::Sampled),

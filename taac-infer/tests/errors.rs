@@ -28,7 +28,10 @@ fn truncated_at_every_length() {
         );
     }
     assert_eq!(Policy::from_bytes(&bytes[..3]), Err(FormatError::Truncated));
-    assert_eq!(Policy::from_bytes(&bytes[..bytes.len() - 1]), Err(FormatError::Truncated));
+    assert_eq!(
+        Policy::from_bytes(&bytes[..bytes.len() - 1]),
+        Err(FormatError::Truncated)
+    );
 }
 
 #[test]
@@ -58,10 +61,16 @@ fn checksum_and_trailing_bytes() {
     let mut bytes = tiny_bytes();
     let mid = bytes.len() / 2;
     bytes[mid] ^= 0x10;
-    assert!(matches!(Policy::from_bytes(&bytes), Err(FormatError::Checksum { .. })));
+    assert!(matches!(
+        Policy::from_bytes(&bytes),
+        Err(FormatError::Checksum { .. })
+    ));
     let mut bytes = tiny_bytes();
     bytes.extend_from_slice(&[0, 0]);
-    assert_eq!(Policy::from_bytes(&bytes), Err(FormatError::TrailingBytes { count: 2 }));
+    assert_eq!(
+        Policy::from_bytes(&bytes),
+        Err(FormatError::TrailingBytes { count: 2 })
+    );
 }
 
 #[test]
@@ -85,7 +94,10 @@ fn non_finite_weight_names_the_tensor_and_index() {
     reseal(&mut bytes);
     let err = Policy::from_bytes(&bytes).unwrap_err();
     assert_eq!(err, expected);
-    assert_eq!(err.to_string(), "critic 1 hidden layer 0 weight value 4 is not finite");
+    assert_eq!(
+        err.to_string(),
+        "critic 1 hidden layer 0 weight value 4 is not finite"
+    );
 }
 
 /// Offset just past the last occurrence of `before` (here: element 4 of critic 2's
@@ -113,7 +125,10 @@ fn length_mismatch_names_the_tensor() {
             found_bytes: 8
         }
     );
-    assert_eq!(err.to_string(), "actor mean head bias is 8 bytes, expected 4 (1 f32 values)");
+    assert_eq!(
+        err.to_string(),
+        "actor mean head bias is 8 bytes, expected 4 (1 f32 values)"
+    );
 }
 
 #[test]
@@ -121,7 +136,10 @@ fn a_tensor_of_odd_byte_length_is_a_length_mismatch() {
     // Rewrite the first tensor's length prefix (obs mean: 8 bytes) to 7 and drop a byte.
     let bytes = tiny_bytes();
     let payload_start = 7; // magic 4, version 1, payload length 2 (varint 0xeb 0x01)
-    assert_eq!(&bytes[payload_start..payload_start + 7], &[2, 1, 1, 2, 0, 1, 8]);
+    assert_eq!(
+        &bytes[payload_start..payload_start + 7],
+        &[2, 1, 1, 2, 0, 1, 8]
+    );
     let mut b = bytes[..payload_start + 6].to_vec();
     b.push(7);
     b.extend_from_slice(&bytes[payload_start + 7..payload_start + 14]);
@@ -160,23 +178,45 @@ fn dims_over_capacity() {
     reseal(&mut bytes);
     assert_eq!(
         Policy::from_bytes(&bytes),
-        Err(FormatError::OverCapacity { dim: Dim::Depth, capacity: 4, found: 5 })
+        Err(FormatError::OverCapacity {
+            dim: Dim::Depth,
+            capacity: 4,
+            found: 5
+        })
     );
     let err = Decider::<2, 1, 4>::from_bytes(&ok, 0).unwrap_err();
-    assert_eq!(err, FormatError::OverCapacity { dim: Dim::Hidden(0), capacity: 4, found: 8 });
+    assert_eq!(
+        err,
+        FormatError::OverCapacity {
+            dim: Dim::Hidden(0),
+            capacity: 4,
+            found: 8
+        }
+    );
     let err = Decider::<1, 1, 8>::from_bytes(&ok, 0).unwrap_err();
-    assert_eq!(err, FormatError::OverCapacity { dim: Dim::Obs, capacity: 1, found: 2 });
+    assert_eq!(
+        err,
+        FormatError::OverCapacity {
+            dim: Dim::Obs,
+            capacity: 1,
+            found: 2
+        }
+    );
 }
 
 #[test]
 fn invalid_scalars_are_refused_by_the_encoder() {
-    let cases: Vec<(Box<dyn Fn(&mut common::Owned)>, Field)> = vec![
-        (Box::new(|m| m.switch_alpha = 0.0), Field::SwitchAlpha),
-        (Box::new(|m| m.switch_alpha = f32::NAN), Field::SwitchAlpha),
-        (Box::new(|m| m.log_std_min = 3.0), Field::LogStdRange),
-        (Box::new(|m| m.action_high[0] = 0.0), Field::ActionBounds(0)),
-        (Box::new(|m| m.obs_norm.as_mut().unwrap().std[1] = 0.0), Field::ObsStd(1)),
-        (Box::new(|m| m.obs_dim = 0), Field::ZeroDim(Dim::Obs)),
+    type Corrupt = fn(&mut common::Owned);
+    let cases: [(Corrupt, Field); 6] = [
+        (|m| m.switch_alpha = 0.0, Field::SwitchAlpha),
+        (|m| m.switch_alpha = f32::NAN, Field::SwitchAlpha),
+        (|m| m.log_std_min = 3.0, Field::LogStdRange),
+        (|m| m.action_high[0] = 0.0, Field::ActionBounds(0)),
+        (
+            |m| m.obs_norm.as_mut().unwrap().std[1] = 0.0,
+            Field::ObsStd(1),
+        ),
+        (|m| m.obs_dim = 0, Field::ZeroDim(Dim::Obs)),
     ];
     for (corrupt, field) in cases {
         let mut m = common::tiny();
@@ -194,7 +234,11 @@ fn layer_count_must_match_the_header() {
     m.critic.trunk.push(m.critic.trunk[0].clone()).unwrap();
     assert_eq!(
         encode_to_vec(&common::view(&m)),
-        Err(FormatError::LayerCount { net: Net::Critic(0), expected: 1, found: 2 })
+        Err(FormatError::LayerCount {
+            net: Net::Critic(0),
+            expected: 1,
+            found: 2
+        })
     );
 }
 
@@ -206,7 +250,9 @@ fn encoder_reports_the_size_it_needs() {
     let mut small = vec![0u8; needed - 1];
     assert_eq!(
         encode(&v, &mut small),
-        Err(FormatError::BufferTooSmall { needed: needed as u32 })
+        Err(FormatError::BufferTooSmall {
+            needed: needed as u32
+        })
     );
     let mut big = vec![0u8; needed + 10];
     assert_eq!(encode(&v, &mut big), Ok(needed));

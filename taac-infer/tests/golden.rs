@@ -23,7 +23,10 @@ fn encoding_of_the_tiny_model_matches_the_golden_file() {
         std::fs::write(&path, &bytes).unwrap();
     }
     let golden = std::fs::read(&path).unwrap_or_else(|e| {
-        panic!("{}: {e}; a layout change needs a FORMAT_VERSION bump and a new golden file", path.display())
+        panic!(
+            "{}: {e}; a layout change needs a FORMAT_VERSION bump and a new golden file",
+            path.display()
+        )
     });
     assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
 }
@@ -38,7 +41,10 @@ fn golden_file_header_bytes() {
     let (len, rest) = if golden[5] < 0x80 {
         (usize::from(golden[5]), &golden[6..])
     } else {
-        (usize::from(golden[5] & 0x7f) | usize::from(golden[6]) << 7, &golden[7..])
+        (
+            usize::from(golden[5] & 0x7f) | usize::from(golden[6]) << 7,
+            &golden[7..],
+        )
     };
     assert_eq!(rest.len(), len + 4, "payload then a 4-byte CRC");
     assert_eq!(&rest[..6], &[2, 1, 1, 2, 0, 1]);
@@ -50,7 +56,10 @@ fn golden_file_decides_as_computed_by_hand() {
     let policy = Policy::from_bytes(&golden).unwrap();
     assert_eq!(policy.model().obs_dim, 2);
     assert_eq!(policy.file_len(), golden.len());
-    assert_eq!(policy.parameter_count(), 2 + 2 + 8 + 2 + 2 + 1 + 2 + 1 + 2 * (6 + 2 + 2 + 1));
+    assert_eq!(
+        policy.parameter_count(),
+        2 + 2 + 8 + 2 + 2 + 1 + 2 + 1 + 2 * (6 + 2 + 2 + 1)
+    );
     let mut d = Decider::<2, 1, 2>::new(policy, 0).unwrap();
     let out = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
     assert!(out.switched);

@@ -47,7 +47,10 @@ fn decide_anything(bytes: &[u8]) {
         for mode in [Mode::Greedy, Mode::Sampled] {
             if let Ok(out) = d.decide(&obs, mode) {
                 for (i, a) in out.action().iter().enumerate() {
-                    let (lo, hi) = (m.action_low.value(i).unwrap(), m.action_high.value(i).unwrap());
+                    let (lo, hi) = (
+                        m.action_low.value(i).unwrap(),
+                        m.action_high.value(i).unwrap(),
+                    );
                     assert!(*a >= lo && *a <= hi);
                 }
             }

@@ -163,17 +163,22 @@ pub fn encoded_len<T: Floats + Serialize>(model: &Model<T>) -> Result<usize, For
 /// # Errors
 /// Any [`validate`] error (the encoder refuses to write a file the decoder would reject),
 /// or [`FormatError::BufferTooSmall`] with the size needed.
-pub fn encode<T: Floats + Serialize>(model: &Model<T>, out: &mut [u8]) -> Result<usize, FormatError> {
+pub fn encode<T: Floats + Serialize>(
+    model: &Model<T>,
+    out: &mut [u8],
+) -> Result<usize, FormatError> {
     let needed = encoded_len(model)?;
     let too_small = FormatError::BufferTooSmall {
         needed: u32::try_from(needed).unwrap_or(u32::MAX),
     };
     let out = out.get_mut(..needed).ok_or(too_small)?;
     let payload = payload_len(model)?;
-    let (head, body) = out.split_at_mut(head_len(payload)?);
+    let (head, body) = out
+        .split_at_mut_checked(head_len(payload)?)
+        .ok_or(too_small)?;
     write_head(payload, head)?;
     postcard::to_slice(model, body.get_mut(..payload).ok_or(too_small)?).map_err(|_| too_small)?;
-    let (covered, crc) = out.split_at_mut(needed - 4);
+    let (covered, crc) = out.split_at_mut_checked(needed - 4).ok_or(too_small)?;
     if let Some(crc) = crc.first_chunk_mut::<4>() {
         *crc = CRC32.checksum(covered).to_le_bytes();
     }
@@ -185,7 +190,9 @@ pub fn encode<T: Floats + Serialize>(model: &Model<T>, out: &mut [u8]) -> Result
 /// # Errors
 /// As [`encode`], never [`FormatError::BufferTooSmall`].
 #[cfg(feature = "std")]
-pub fn encode_to_vec<T: Floats + Serialize>(model: &Model<T>) -> Result<std::vec::Vec<u8>, FormatError> {
+pub fn encode_to_vec<T: Floats + Serialize>(
+    model: &Model<T>,
+) -> Result<std::vec::Vec<u8>, FormatError> {
     let mut out = std::vec![0u8; encoded_len(model)?];
     let n = encode(model, &mut out)?;
     out.truncate(n);
@@ -204,10 +211,14 @@ fn head_len(payload: usize) -> Result<usize, FormatError> {
 /// Writes magic, version and payload length into `out`; returns the bytes used.
 fn write_head(payload: usize, out: &mut [u8]) -> Result<usize, FormatError> {
     let len = u32::try_from(payload).map_err(|_| FormatError::Malformed)?;
-    let too_small = FormatError::BufferTooSmall { needed: MAX_HEAD as u32 };
+    let too_small = FormatError::BufferTooSmall {
+        needed: MAX_HEAD as u32,
+    };
     let (magic, rest) = out.split_first_chunk_mut::<4>().ok_or(too_small)?;
     *magic = MAGIC;
-    let version = postcard::to_slice(&FORMAT_VERSION, rest).map_err(|_| too_small)?.len();
+    let version = postcard::to_slice(&FORMAT_VERSION, rest)
+        .map_err(|_| too_small)?
+        .len();
     let rest = rest.get_mut(version..).ok_or(too_small)?;
     let length = postcard::to_slice(&len, rest).map_err(|_| too_small)?.len();
     Ok(4 + version + length)

@@ -119,7 +119,10 @@ impl<T> Dense<T> {
     }
 }
 
-fn map_layers<'s, T, U>(layers: &'s [Dense<T>], f: &impl Fn(&'s T) -> U) -> Vec<Dense<U>, MAX_HIDDEN_LAYERS> {
+fn map_layers<'s, T, U>(
+    layers: &'s [Dense<T>],
+    f: &impl Fn(&'s T) -> U,
+) -> Vec<Dense<U>, MAX_HIDDEN_LAYERS> {
     let mut out = Vec::new();
     for layer in layers {
         // Cannot overflow: `layers` comes from a list of the same capacity.

@@ -47,7 +47,11 @@ impl<'a> F32Bytes<'a> {
 
     /// The values in order.
     pub fn iter(&self) -> impl Iterator<Item = f32> + 'a {
-        self.bytes.as_chunks::<4>().0.iter().map(|b| f32::from_le_bytes(*b))
+        self.bytes
+            .as_chunks::<4>()
+            .0
+            .iter()
+            .map(|b| f32::from_le_bytes(*b))
     }
 
     /// Consecutive rows of `width` values each, as raw bytes (row-major weights).

@@ -59,7 +59,13 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     }
 
     let actor = &model.actor;
-    dense(&actor.prev_projection, act, obs, Net::Actor, Layer::PrevProjection)?;
+    dense(
+        &actor.prev_projection,
+        act,
+        obs,
+        Net::Actor,
+        Layer::PrevProjection,
+    )?;
     let last = trunk(model, &actor.trunk, 2 * obs, Net::Actor)?;
     dense(&actor.mean, last, act, Net::Actor, Layer::MeanHead)?;
     dense(&actor.log_std, last, act, Net::Actor, Layer::LogStdHead)?;
@@ -69,7 +75,11 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     Ok(())
 }
 
-fn critic_net<T: Floats>(model: &Model<T>, critic: &Critic<T>, net: Net) -> Result<(), FormatError> {
+fn critic_net<T: Floats>(
+    model: &Model<T>,
+    critic: &Critic<T>,
+    net: Net,
+) -> Result<(), FormatError> {
     let inputs = usize::from(model.obs_dim) + usize::from(model.act_dim);
     let last = trunk(model, &critic.trunk, inputs, net)?;
     dense(&critic.output, last, 1, net, Layer::Output)

@@ -2,7 +2,9 @@
 //! a seeded random model of any shape, and a plain f64 reference of the decision.
 #![allow(dead_code, missing_docs)]
 
-use taac_infer::format::{Activation, Actor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, ObsNorm, encode_to_vec};
+use taac_infer::format::{
+    Activation, Actor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, ObsNorm, encode_to_vec,
+};
 
 pub type Owned = Model<Vec<f32>>;
 
@@ -16,7 +18,7 @@ fn dense(weight: &[f32], bias: &[f32]) -> Dense<Vec<f32>> {
 fn layers(list: Vec<Dense<Vec<f32>>>) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS> {
     let mut out = heapless::Vec::new();
     for l in list {
-        out.push(l).ok().expect("too many layers");
+        assert!(out.push(l).is_ok(), "too many layers");
     }
     out
 }
@@ -44,7 +46,10 @@ pub fn tiny() -> Owned {
         log_std_max: 2.0,
         actor: Actor {
             prev_projection: dense(&[1.0, -1.0], &[0.0, 0.5]),
-            trunk: layers(vec![dense(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0], &[0.0, 0.0])]),
+            trunk: layers(vec![dense(
+                &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0],
+                &[0.0, 0.0],
+            )]),
             mean: dense(&[1.0, 1.0], &[0.0]),
             log_std: dense(&[0.0, 0.0], &[-1.0]),
         },
@@ -108,36 +113,46 @@ impl Gen {
     }
 }
 
-/// A random model with Xavier-like weight scales, so activations stay O(1).
+/// A layer with Xavier-like weight scales, so activations stay O(1).
+fn random_layer(g: &mut Gen, inputs: usize, outputs: usize) -> Dense<Vec<f32>> {
+    Dense {
+        weight: g.vec(inputs * outputs, (3.0 / inputs as f32).sqrt()),
+        bias: g.vec(outputs, 0.1),
+    }
+}
+
+/// Hidden layers of `shape` after `inputs` inputs; also returns the last width.
+fn random_trunk(
+    g: &mut Gen,
+    shape: &Shape,
+    inputs: usize,
+) -> (heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS>, usize) {
+    let mut width = inputs;
+    let mut list = Vec::new();
+    for &h in &shape.hidden {
+        list.push(random_layer(g, width, usize::from(h)));
+        width = usize::from(h);
+    }
+    (layers(list), width)
+}
+
+/// A random model of `shape`, the same for the same seed.
 pub fn random(shape: &Shape, seed: u64) -> Owned {
     let mut g = Gen(seed);
     let obs = usize::from(shape.obs);
     let act = usize::from(shape.act);
-    let mut layer = |g: &mut Gen, inputs: usize, outputs: usize| Dense {
-        weight: g.vec(inputs * outputs, (3.0 / inputs as f32).sqrt()),
-        bias: g.vec(outputs, 0.1),
-    };
-    let trunk = |g: &mut Gen, inputs: usize, layer: &mut dyn FnMut(&mut Gen, usize, usize) -> Dense<Vec<f32>>| {
-        let mut width = inputs;
-        let mut list = Vec::new();
-        for &h in &shape.hidden {
-            list.push(layer(g, width, usize::from(h)));
-            width = usize::from(h);
-        }
-        (layers(list), width)
-    };
-    let (actor_trunk, last) = trunk(&mut g, 2 * obs, &mut layer);
+    let (actor_trunk, last) = random_trunk(&mut g, shape, 2 * obs);
     let actor = Actor {
-        prev_projection: layer(&mut g, act, obs),
+        prev_projection: random_layer(&mut g, act, obs),
         trunk: actor_trunk,
-        mean: layer(&mut g, last, act),
-        log_std: layer(&mut g, last, act),
+        mean: random_layer(&mut g, last, act),
+        log_std: random_layer(&mut g, last, act),
     };
-    let mut critic = |g: &mut Gen| {
-        let (t, last) = trunk(g, obs + act, &mut layer);
+    let critic = |g: &mut Gen| {
+        let (trunk, last) = random_trunk(g, shape, obs + act);
         Critic {
-            trunk: t,
-            output: layer(g, last, 1),
+            trunk,
+            output: random_layer(g, last, 1),
         }
     };
     let c1 = critic(&mut g);
@@ -189,15 +204,18 @@ fn apply(d: &Dense<Vec<f32>>, x: &[f64]) -> Vec<f64> {
         .iter()
         .enumerate()
         .map(|(j, b)| {
-            f64::from(*b) + (0..n).map(|i| f64::from(d.weight[j * n + i]) * x[i]).sum::<f64>()
+            f64::from(*b)
+                + (0..n)
+                    .map(|i| f64::from(d.weight[j * n + i]) * x[i])
+                    .sum::<f64>()
         })
         .collect()
 }
 
 fn trunk_ref(layers: &[Dense<Vec<f32>>], a: Activation, x: Vec<f64>) -> Vec<f64> {
-    layers
-        .iter()
-        .fold(x, |h, l| apply(l, &h).into_iter().map(|v| act_fn(a, v)).collect())
+    layers.iter().fold(x, |h, l| {
+        apply(l, &h).into_iter().map(|v| act_fn(a, v)).collect()
+    })
 }
 
 pub fn normalise_ref(m: &Owned, obs: &[f32]) -> Vec<f64> {
@@ -222,7 +240,8 @@ pub fn actor_ref(m: &Owned, s: &[f64], prev: &[f64]) -> (Vec<f64>, Vec<f64>) {
 /// `min_i Q_i(s, a)`.
 pub fn critic_ref(m: &Owned, s: &[f64], a: &[f64]) -> f64 {
     let x: Vec<f64> = s.iter().chain(a).copied().collect();
-    let q = |c: &Critic<Vec<f32>>| apply(&c.output, &trunk_ref(&c.trunk, m.activation, x.clone()))[0];
+    let q =
+        |c: &Critic<Vec<f32>>| apply(&c.output, &trunk_ref(&c.trunk, m.activation, x.clone()))[0];
     let q1 = q(&m.critic);
     m.critic2.as_ref().map_or(q1, |c| q1.min(q(c)))
 }
@@ -232,5 +251,9 @@ pub fn greedy_ref(m: &Owned, obs: &[f32], prev: &[f64]) -> (Vec<f64>, f64, f64) 
     let s = normalise_ref(m, obs);
     let (mu, _) = actor_ref(m, &s, prev);
     let a_hat: Vec<f64> = mu.iter().map(|v| v.tanh()).collect();
-    (a_hat.clone(), critic_ref(m, &s, prev), critic_ref(m, &s, &a_hat))
+    (
+        a_hat.clone(),
+        critic_ref(m, &s, prev),
+        critic_ref(m, &s, &a_hat),
+    )
 }
