@@ -63,5 +63,11 @@ fn golden_file_decides_as_computed_by_hand() {
     let mut d = Decider::<2, 1, 2>::new(policy, 0).unwrap();
     let out = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
     assert!(out.switched);
-    assert!((out.action()[0] - 9.241_418).abs() < 1e-5);
+    // micromath's tanh is within 1.1e-3, times the bounds' half-range of 5
+    let tol = if cfg!(feature = "micromath") {
+        6e-3
+    } else {
+        1e-5
+    };
+    assert!((out.action()[0] - 9.241_418).abs() < tol);
 }

@@ -122,7 +122,9 @@ proptest! {
         for _ in 0..steps {
             let (a_hat, q0, q1) = common::greedy_ref(&m, obs, &prev);
             let out = d.decide(obs, Mode::Greedy).unwrap();
-            let tol = |x: f64| 1e-4 * (1.0 + x.abs());
+            // micromath's tanh is within 1.1e-3 (the crate docs); libm's within an ulp
+            let eps = if cfg!(feature = "micromath") { 5e-3 } else { 1e-4 };
+            let tol = |x: f64| eps * (1.0 + x.abs());
             prop_assert!((f64::from(out.q_repeat) - q0).abs() < tol(q0), "{} vs {}", out.q_repeat, q0);
             prop_assert!((f64::from(out.q_switch) - q1).abs() < tol(q1), "{} vs {}", out.q_switch, q1);
             if (q1 - q0).abs() > tol(q0) + tol(q1) {
@@ -130,7 +132,7 @@ proptest! {
             }
             let chosen: Vec<f64> = if out.switched { a_hat } else { prev.clone() };
             for (got, want) in out.net_action().iter().zip(&chosen) {
-                prop_assert!((f64::from(*got) - want).abs() < 1e-4);
+                prop_assert!((f64::from(*got) - want).abs() < eps);
             }
             prev = out.net_action().iter().map(|v| f64::from(*v)).collect();
         }

@@ -1,0 +1,48 @@
+//! Writes the fuzzers' seed corpora: the tiny golden model and a few random shapes, whole
+//! for `decode_then_decide` and without the trailing CRC for `resealed_payload`.
+//!
+//! `cargo run -p taac-infer --example fuzz_seeds` (from the workspace root).
+
+#![allow(missing_docs)]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use taac_infer::format::Activation;
+
+fn main() -> std::io::Result<()> {
+    let mut models = vec![("tiny".to_string(), common::tiny())];
+    let shapes = [
+        (3, 1, vec![8, 8], true),
+        (5, 2, vec![4], false),
+        (2, 3, vec![6, 5, 4], true),
+    ];
+    for (i, (obs, act, hidden, two)) in shapes.into_iter().enumerate() {
+        let shape = common::Shape {
+            obs,
+            act,
+            hidden,
+            two_critics: two,
+            norm: i % 2 == 0,
+            activation: if i == 1 {
+                Activation::Tanh
+            } else {
+                Activation::Relu
+            },
+        };
+        models.push((format!("random{i}"), common::random(&shape, i as u64)));
+    }
+    for (name, m) in &models {
+        let bytes = common::bytes(m);
+        std::fs::write(
+            format!("fuzz/corpus/decode_then_decide/{name}.taac"),
+            &bytes,
+        )?;
+        std::fs::write(
+            format!("fuzz/corpus/resealed_payload/{name}.bin"),
+            &bytes[..bytes.len() - 4],
+        )?;
+    }
+    println!("wrote {} seeds per target", models.len());
+    Ok(())
+}
