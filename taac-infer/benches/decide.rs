@@ -1,7 +1,8 @@
 //! One decision at hidden (64, 64) and (256, 256), MountainCarContinuous dims (obs 2,
 //! act 1), two critic replicas; beside it the bound set by reading every byte of the
-//! file once (a plain 8-lane sum over the same bytes, measured in the same run), and a
-//! DRAM stream over a 256 MiB buffer for the cold-memory bound.
+//! file once (a plain 32-lane sum over the same bytes, measured in the same run), a
+//! DRAM stream over a 256 MiB buffer for the cold-memory bound, and the kernel alone on a
+//! 256 x 256 matrix for the arithmetic bound.
 //!
 //! `cargo bench -p taac-infer --bench decide`; the sizes are printed first.
 
@@ -81,6 +82,22 @@ fn bench(c: &mut Criterion) {
         });
         g.finish();
     }
+    // The arithmetic bound: the kernel alone on a 256 x 256 matrix (65 536 multiply-adds).
+    let matrix: Vec<u8> = (0..256 * 256)
+        .flat_map(|i| ((i % 13) as f32 * 0.01).to_le_bytes())
+        .collect();
+    let x = vec![0.5f32; 256];
+    let mut g = c.benchmark_group("kernel");
+    g.throughput(Throughput::Elements(256 * 256));
+    g.bench_function("dot_256x256", |b| {
+        b.iter(|| {
+            matrix
+                .chunks_exact(1024)
+                .map(|row| taac_infer::__bench::dot(black_box(row), &x))
+                .sum::<f32>()
+        })
+    });
+    g.finish();
     let big = vec![1u8; 256 << 20];
     let mut g = c.benchmark_group("dram");
     g.throughput(Throughput::Bytes(big.len() as u64));

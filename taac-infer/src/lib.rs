@@ -24,6 +24,13 @@ mod math;
 mod rng;
 
 pub use decide::{Decider, Decision, Mode};
+
+/// The kernel, for the benches only (feature `_bench`); not part of the API.
+#[cfg(feature = "_bench")]
+#[doc(hidden)]
+pub mod __bench {
+    pub use crate::kernel::dot;
+}
 pub use error::{DecideError, FormatError};
 pub use format::Policy;
 

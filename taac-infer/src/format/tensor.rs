@@ -15,6 +15,9 @@ pub trait Floats {
     fn byte_len(&self) -> usize;
     /// Element `index`, or `None` past the end.
     fn value(&self, index: usize) -> Option<f32>;
+    /// All elements in order (a sequential scan, much faster than [`Floats::value`] per
+    /// index when checking a whole tensor).
+    fn values(&self) -> impl Iterator<Item = f32> + '_;
     /// Number of whole `f32` elements.
     fn len(&self) -> usize {
         self.byte_len() / 4
@@ -68,6 +71,10 @@ impl Floats for F32Bytes<'_> {
         self.bytes.len()
     }
 
+    fn values(&self) -> impl Iterator<Item = f32> + '_ {
+        self.iter()
+    }
+
     fn value(&self, index: usize) -> Option<f32> {
         let start = index.checked_mul(4)?;
         let chunk = self.bytes.get(start..start.checked_add(4)?)?;
@@ -96,6 +103,10 @@ pub struct F32Slice<'a>(pub &'a [f32]);
 impl Floats for F32Slice<'_> {
     fn byte_len(&self) -> usize {
         self.0.len().saturating_mul(4)
+    }
+
+    fn values(&self) -> impl Iterator<Item = f32> + '_ {
+        self.0.iter().copied()
     }
 
     fn value(&self, index: usize) -> Option<f32> {

@@ -34,10 +34,8 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     if let Some(norm) = &model.obs_norm {
         vector(&norm.mean, obs, header(Layer::ObsMean))?;
         vector(&norm.std, obs, header(Layer::ObsStd))?;
-        for i in 0..obs {
-            if norm.std.value(i).is_none_or(|s| s <= 0.0) {
-                return Err(invalid(Field::ObsStd(i as u16)));
-            }
+        if let Some(i) = norm.std.values().position(|s| s <= 0.0) {
+            return Err(invalid(Field::ObsStd(i as u16)));
         }
     }
     vector(&model.action_low, act, header(Layer::ActionLow))?;
@@ -135,15 +133,13 @@ fn vector<T: Floats>(values: &T, expected: usize, tensor: Tensor) -> Result<(), 
             found_bytes,
         });
     }
-    for i in 0..expected {
-        if !values.value(i).is_some_and(f32::is_finite) {
-            return Err(FormatError::NonFinite {
-                tensor,
-                index: i as u32,
-            });
-        }
+    match values.values().position(|v| !v.is_finite()) {
+        Some(i) => Err(FormatError::NonFinite {
+            tensor,
+            index: i as u32,
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 fn nonzero(value: usize, dim: Dim) -> Result<(), FormatError> {
