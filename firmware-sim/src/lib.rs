@@ -1,3 +1,14 @@
-//! Plants and the software-in-the-loop harness. Not yet built: see the open issues for
-//! the plants and the SIL harness, which will run [`taac_infer::Decider`] exactly as a
-//! target does.
+//! Plants and the software-in-the-loop harness for taac policies.
+//!
+//! - [`env`]: the environment interface the trainer, the harness and the Gymnasium
+//!   bridge share ([`Env`], [`Plant`], [`Episode`]).
+//! - [`plants`]: the built-in plants, pure Rust, each checked against golden
+//!   trajectories recorded from its reference (Gymnasium 1.4.0, dm_control 1.0.52).
+//! - [`registry`]: plants by name ([`make`], [`list`]).
+
+pub mod env;
+pub mod plants;
+pub mod registry;
+
+pub use env::{Env, EnvError, Episode, Plant, Spec, Step};
+pub use registry::{PLANTS, UnknownPlant, list, make};

@@ -1,0 +1,244 @@
+//! The environment interface shared by the trainer, the SIL harness and the Gymnasium
+//! bridge: explicit seeding, actions in `[-1, 1]^A`, termination and truncation apart.
+//!
+//! A [`Plant`] is the physics and task of one system in its own units. [`Episode`] wraps a
+//! plant into an [`Env`]: it validates and scales actions, counts steps against the time
+//! limit, and refuses to step a finished episode, so every plant gets the same contract.
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// The random generator plants draw their initial states from.
+pub type Rng = Xoshiro256PlusPlus;
+
+/// What a plant is, for users and for the code that drives it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spec {
+    /// Registry name, the id of the reference this plant reproduces.
+    pub name: &'static str,
+    /// One line on what it is and how closely it matches its reference.
+    pub description: &'static str,
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Declared observation bounds (may be infinite).
+    pub obs_low: Vec<f32>,
+    /// Declared observation bounds (may be infinite).
+    pub obs_high: Vec<f32>,
+    /// Actuator bounds, in the plant's units; `-1` and `+1` map here.
+    pub action_low: Vec<f32>,
+    /// Actuator bounds, in the plant's units.
+    pub action_high: Vec<f32>,
+    /// Steps after which an episode is truncated.
+    pub max_steps: u32,
+    /// Simulated seconds per step (the control period).
+    pub dt: f64,
+}
+
+impl Spec {
+    /// Action dimension.
+    pub fn act_dim(&self) -> usize {
+        self.action_low.len()
+    }
+}
+
+/// The result of one step besides the observation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// Reward for the transition.
+    pub reward: f64,
+    /// The plant reached a terminal state: do not bootstrap past it.
+    pub terminated: bool,
+    /// The time limit ended the episode: bootstrap from the final observation.
+    pub truncated: bool,
+}
+
+/// Why a reset or step was refused. Nothing changes when one is returned.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// The action has the wrong number of elements.
+    #[error("action has {found} elements, {plant} takes {expected}")]
+    ActionLength {
+        /// The plant.
+        plant: &'static str,
+        /// Its action dimension.
+        expected: usize,
+        /// Elements given.
+        found: usize,
+    },
+    /// An action element is NaN or infinite.
+    #[error("action element {index} is not finite ({value})")]
+    NonFiniteAction {
+        /// Index of the first offending element.
+        index: usize,
+        /// Its value.
+        value: f32,
+    },
+    /// The observation buffer has the wrong length.
+    #[error("observation buffer has {found} elements, {plant} observes {expected}")]
+    ObsBufferLength {
+        /// The plant.
+        plant: &'static str,
+        /// Its observation dimension.
+        expected: usize,
+        /// Length given.
+        found: usize,
+    },
+    /// `step` before the first `reset`, or after the episode ended.
+    #[error("the episode is over (or never started): call reset first")]
+    NeedsReset,
+}
+
+/// An environment: seeded resets and steps with actions in `[-1, 1]^A`.
+pub trait Env: Send {
+    /// What this environment is.
+    fn spec(&self) -> &Spec;
+
+    /// Starts an episode whose initial state depends only on `seed`; writes the first
+    /// observation into `obs`.
+    ///
+    /// # Errors
+    /// [`EnvError::ObsBufferLength`].
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), EnvError>;
+
+    /// Applies `action` (each element in `[-1, 1]`; values outside are clipped) for one
+    /// control period; writes the next observation into `obs`.
+    ///
+    /// # Errors
+    /// A wrong-length or non-finite action, a wrong-length buffer, or a finished episode.
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError>;
+}
+
+/// The physics and task of one system, in its own units.
+pub trait Plant: Send {
+    /// What this plant is.
+    fn spec(&self) -> Spec;
+    /// Draws an initial state.
+    fn reset(&mut self, rng: &mut Rng);
+    /// Applies `action`, in the plant's units, exactly as the reference does (including
+    /// its own clipping); returns the reward and whether the state is terminal.
+    fn step(&mut self, action: &[f32]) -> (f64, bool);
+    /// Writes the current observation.
+    fn observe(&self, obs: &mut [f32]);
+    /// The physical state, in the order the plant documents (for tests and traces).
+    fn state(&self) -> Vec<f64>;
+    /// Sets the physical state, in the order of [`Plant::state`] (for golden tests).
+    fn set_state(&mut self, state: &[f64]);
+}
+
+/// A plant driven through the [`Env`] contract.
+pub struct Episode<P> {
+    plant: P,
+    spec: Spec,
+    /// `(mid, half)` per action dimension: plant action = `mid + half * a`.
+    scale: Vec<(f64, f64)>,
+    action: Vec<f32>,
+    steps: u32,
+    running: bool,
+}
+
+impl<P: Plant> Episode<P> {
+    /// Wraps `plant`.
+    pub fn new(plant: P) -> Self {
+        let spec = plant.spec();
+        let scale = spec
+            .action_low
+            .iter()
+            .zip(&spec.action_high)
+            .map(|(&lo, &hi)| {
+                let (lo, hi) = (f64::from(lo), f64::from(hi));
+                ((lo + hi) / 2.0, (hi - lo) / 2.0)
+            })
+            .collect();
+        let action = vec![0.0; spec.act_dim()];
+        Self {
+            plant,
+            spec,
+            scale,
+            action,
+            steps: 0,
+            running: false,
+        }
+    }
+
+    /// The wrapped plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+
+    /// Steps taken in the current episode.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// Starts an episode from a given physical state (in [`Plant::state`] order) rather
+    /// than a seeded draw: for replaying recorded trajectories and scripted scenarios.
+    ///
+    /// # Errors
+    /// [`EnvError::ObsBufferLength`].
+    pub fn start_from(&mut self, state: &[f64], obs: &mut [f32]) -> Result<(), EnvError> {
+        self.check_obs(obs)?;
+        self.plant.set_state(state);
+        self.plant.observe(obs);
+        self.steps = 0;
+        self.running = true;
+        Ok(())
+    }
+
+    fn check_obs(&self, obs: &[f32]) -> Result<(), EnvError> {
+        if obs.len() == self.spec.obs_dim {
+            Ok(())
+        } else {
+            Err(EnvError::ObsBufferLength {
+                plant: self.spec.name,
+                expected: self.spec.obs_dim,
+                found: obs.len(),
+            })
+        }
+    }
+}
+
+impl<P: Plant> Env for Episode<P> {
+    fn spec(&self) -> &Spec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), EnvError> {
+        self.check_obs(obs)?;
+        self.plant.reset(&mut Rng::seed_from_u64(seed));
+        self.plant.observe(obs);
+        self.steps = 0;
+        self.running = true;
+        Ok(())
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
+        if action.len() != self.spec.act_dim() {
+            return Err(EnvError::ActionLength {
+                plant: self.spec.name,
+                expected: self.spec.act_dim(),
+                found: action.len(),
+            });
+        }
+        if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EnvError::NonFiniteAction { index, value });
+        }
+        self.check_obs(obs)?;
+        if !self.running {
+            return Err(EnvError::NeedsReset);
+        }
+        for ((out, &a), &(mid, half)) in self.action.iter_mut().zip(action).zip(&self.scale) {
+            *out = (mid + half * f64::from(a.clamp(-1.0, 1.0))) as f32;
+        }
+        let (reward, terminated) = self.plant.step(&self.action);
+        self.plant.observe(obs);
+        self.steps += 1;
+        let truncated = !terminated && self.steps >= self.spec.max_steps;
+        self.running = !(terminated || truncated);
+        Ok(Step {
+            reward,
+            terminated,
+            truncated,
+        })
+    }
+}
