@@ -124,7 +124,7 @@ fn reset_distributions_follow_the_references() {
         hi = hi.max(obs[0]);
     }
     assert!(
-        lo >= -0.6 && lo < -0.599 && hi < -0.4 && hi > -0.401,
+        (-0.6..-0.599).contains(&lo) && hi < -0.4 && hi > -0.401,
         "{lo} {hi}"
     );
     let mut env = make("cartpole-swingup").unwrap();

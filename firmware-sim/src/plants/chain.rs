@@ -85,15 +85,13 @@ pub struct Stage<const D: usize> {
     pub constraint: f64,
 }
 
-/// `R(phi) v`: a vector of a link's frame rotated into the world by the absolute angle.
-fn rotate(phi: f64, v: [f64; 2]) -> [f64; 2] {
-    let (s, c) = phi.sin_cos();
+/// `R(phi) v` given `(sin phi, cos phi)`: a vector of a link's frame in the world.
+fn rotate((s, c): (f64, f64), v: [f64; 2]) -> [f64; 2] {
     [v[0] * c + v[1] * s, -v[0] * s + v[1] * c]
 }
 
-/// `dR(phi)/dphi v`.
-fn rotate_d(phi: f64, v: [f64; 2]) -> [f64; 2] {
-    let (s, c) = phi.sin_cos();
+/// `dR(phi)/dphi v` given `(sin phi, cos phi)`.
+fn rotate_d((s, c): (f64, f64), v: [f64; 2]) -> [f64; 2] {
     [-v[0] * s + v[1] * c, -v[0] * c - v[1] * s]
 }
 
@@ -117,7 +115,7 @@ impl<const D: usize> Chain<D> {
         qd: &SVector<f64, D>,
         tau: &SVector<f64, D>,
     ) -> (SVector<f64, D>, f64) {
-        let phi = Self::absolute(q);
+        let trig = Self::absolute(q).map(f64::sin_cos);
         let phid = Self::absolute(qd);
         let mut m_u = SMatrix::<f64, D, D>::zeros();
         let mut h_u = SVector::<f64, D>::zeros();
@@ -134,13 +132,13 @@ impl<const D: usize> Chain<D> {
             let mut bias = [0.0; 2];
             for k in 1..i {
                 let p = self.bodies[k].next;
-                jac[k] = rotate_d(phi[k], p);
-                let r = rotate(phi[k], p);
+                jac[k] = rotate_d(trig[k], p);
+                let r = rotate(trig[k], p);
                 bias[0] -= r[0] * phid[k] * phid[k];
                 bias[1] -= r[1] * phid[k] * phid[k];
             }
-            jac[i] = rotate_d(phi[i], body.com);
-            let r = rotate(phi[i], body.com);
+            jac[i] = rotate_d(trig[i], body.com);
+            let r = rotate(trig[i], body.com);
             bias[0] -= r[0] * phid[i] * phid[i];
             bias[1] -= r[1] * phid[i] * phid[i];
             for a in 0..=i {
@@ -234,18 +232,18 @@ impl<const D: usize> Chain<D> {
 
     /// World position `(x, z)` of point `p` of body `i`'s frame.
     pub fn point(&self, q: &SVector<f64, D>, i: usize, p: [f64; 2]) -> [f64; 2] {
-        let phi = Self::absolute(q);
+        let trig = Self::absolute(q).map(f64::sin_cos);
         let mut pos = [q[0], 0.0];
         for k in 1..=i.min(D - 1) {
             let prev = self.bodies[k - 1].next;
             let r = if k == 1 {
                 prev
             } else {
-                rotate(phi[k - 1], prev)
+                rotate(trig[k - 1], prev)
             };
             pos = [pos[0] + r[0], pos[1] + r[1]];
         }
-        let r = rotate(phi[i.min(D - 1)], p);
+        let r = rotate(trig[i.min(D - 1)], p);
         [pos[0] + r[0], pos[1] + r[1]]
     }
 }
