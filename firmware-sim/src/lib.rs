@@ -1,6 +1,6 @@
 //! Plants and the software-in-the-loop harness for taac policies.
 //!
-//! - [`env`]: the environment interface the trainer, the harness and the Gymnasium
+//! - [`env`](mod@env): the environment interface the trainer, the harness and the Gymnasium
 //!   bridge share ([`Env`], [`Plant`], [`Episode`]).
 //! - [`plants`]: the built-in plants, pure Rust, each checked against golden
 //!   trajectories recorded from its reference (Gymnasium 1.4.0, dm_control 1.0.52).
