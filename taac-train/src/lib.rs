@@ -1,3 +1,8 @@
-//! The TAAC trainer (std, faer). Not yet built: see the open issues for the learning
-//! engine, the methods and the CLI. It will write policy files only through
-//! [`taac_infer::format::encode`], so the trainer and the target share one format.
+//! The TAAC trainer's learning engine: batched networks with hand-written backward
+//! passes on faer, the squashed Gaussian, Adam, entropy targets, the reward normaliser
+//! and segment replay. The methods, the CLI and export build on these (issue 5).
+
+pub mod entropy;
+pub mod nn;
+pub mod normalizer;
+pub mod replay;

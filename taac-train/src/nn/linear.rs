@@ -1,0 +1,141 @@
+//! A fully connected layer on batches laid out with the batch on the rows, the layout in
+//! which faer's kernels run fastest at these shapes (PEERS.md: 8-11x faster than batch
+//! on the columns for the narrow output heads).
+//!
+//! `W` is stored `inputs x outputs`, so the forward pass is one GEMM `Y = X W` plus a
+//! bias broadcast, and the backward pass two: `dW = X^T dY` and `dX = dY W^T`. Every
+//! product runs with `Par::Seq`: faer's threading costs more than it gains below
+//! 256 x 256 x 256 on two cores; the second core is used at a coarser grain.
+
+use faer::linalg::matmul::matmul;
+use faer::reborrow::ReborrowMut as _;
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+use rand::RngExt as _;
+
+/// How a layer's weights are initialised (biases start at zero).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Init {
+    /// Xavier (Glorot) uniform: `U(-l, l)`, `l = sqrt(6 / (fan_in + fan_out))`.
+    XavierUniform,
+    /// Variance scaling, fan-in, uniform: `l = gain * sqrt(3 / fan_in)`.
+    VarianceScaling {
+        /// Multiplier of the standard deviation.
+        gain: f32,
+    },
+    /// `U(-limit, limit)`.
+    Uniform {
+        /// Half-width.
+        limit: f32,
+    },
+}
+
+/// `y = x W + b` with its gradient buffers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Linear {
+    /// Weights, `inputs x outputs`.
+    pub w: Mat<f32>,
+    /// Biases, `outputs`.
+    pub b: Vec<f32>,
+    /// Gradient of the loss with respect to `w`.
+    pub grad_w: Mat<f32>,
+    /// Gradient of the loss with respect to `b`.
+    pub grad_b: Vec<f32>,
+}
+
+impl Linear {
+    /// A layer initialised by `init` from `rng`.
+    pub fn new(inputs: usize, outputs: usize, init: Init, rng: &mut impl rand::Rng) -> Self {
+        let limit = match init {
+            Init::XavierUniform => (6.0 / (inputs + outputs) as f32).sqrt(),
+            Init::VarianceScaling { gain } => gain * (3.0 / inputs as f32).sqrt(),
+            Init::Uniform { limit } => limit,
+        };
+        let w = Mat::from_fn(inputs, outputs, |_, _| rng.random_range(-limit..=limit));
+        Self {
+            w,
+            b: vec![0.0; outputs],
+            grad_w: Mat::zeros(inputs, outputs),
+            grad_b: vec![0.0; outputs],
+        }
+    }
+
+    /// Number of inputs.
+    pub fn inputs(&self) -> usize {
+        self.w.nrows()
+    }
+
+    /// Number of outputs.
+    pub fn outputs(&self) -> usize {
+        self.w.ncols()
+    }
+
+    /// `y = x W + b` for the `x.nrows()` rows of the batch.
+    pub fn forward(&self, x: MatRef<'_, f32>, mut y: MatMut<'_, f32>) {
+        matmul(
+            y.rb_mut(),
+            Accum::Replace,
+            x,
+            self.w.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        for (j, &b) in self.b.iter().enumerate() {
+            for v in y.rb_mut().col_mut(j).iter_mut() {
+                *v += b;
+            }
+        }
+    }
+
+    /// Given `dy = dL/dy` for input `x`: sets the parameter gradients (`Accum::Replace`)
+    /// or adds to them (`Accum::Add`), and writes `dL/dx` into `dx` when asked.
+    pub fn backward(
+        &mut self,
+        x: MatRef<'_, f32>,
+        dy: MatRef<'_, f32>,
+        dx: Option<MatMut<'_, f32>>,
+        accum: Accum,
+    ) {
+        matmul(
+            self.grad_w.as_mut(),
+            accum,
+            x.transpose(),
+            dy,
+            1.0,
+            Par::Seq,
+        );
+        for (j, g) in self.grad_b.iter_mut().enumerate() {
+            let sum: f32 = dy.col(j).iter().sum();
+            *g = match accum {
+                Accum::Replace => sum,
+                Accum::Add => *g + sum,
+            };
+        }
+        if let Some(dx) = dx {
+            self.input_grad(dy, dx);
+        }
+    }
+
+    /// `dL/dx = dy W^T` only, leaving the parameter gradients alone (for a loss whose
+    /// gradient must reach this layer's input but not its parameters).
+    pub fn input_grad(&self, dy: MatRef<'_, f32>, dx: MatMut<'_, f32>) {
+        matmul(dx, Accum::Replace, dy, self.w.transpose(), 1.0, Par::Seq);
+    }
+
+    /// Multiply-adds of a forward pass over `rows` rows (for FLOP bounds).
+    pub fn forward_macs(&self, rows: usize) -> usize {
+        rows * self.inputs() * self.outputs()
+    }
+
+    /// `self = (1 - tau) self + tau other`, the Polyak update of a target copy.
+    pub fn polyak_from(&mut self, other: &Linear, tau: f32) {
+        for j in 0..self.w.ncols() {
+            let (dst, src) = (self.w.as_mut().col_mut(j), other.w.as_ref().col(j));
+            for (d, s) in dst.iter_mut().zip(src.iter()) {
+                *d = (1.0 - tau) * *d + tau * s;
+            }
+        }
+        for (d, s) in self.b.iter_mut().zip(&other.b) {
+            *d = (1.0 - tau) * *d + tau * s;
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! A multilayer perceptron: ReLU hidden layers, a linear output, and a [`Cache`] of
+//! activations and gradients sized once for the largest batch, so that forward and
+//! backward passes allocate nothing.
+
+use super::linear::{Init, Linear};
+use faer::reborrow::ReborrowMut as _;
+use faer::{Accum, Mat, MatMut, MatRef};
+
+/// Which gradients a backward pass computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Grads {
+    /// Parameter gradients, replacing (`Accum::Replace`) or adding to (`Accum::Add`) what
+    /// is there, plus the input gradient if asked.
+    Params(Accum),
+    /// Only the input gradient (the actor loss differentiates the critic with respect to
+    /// its action input, never its parameters).
+    InputOnly,
+}
+
+/// Hidden layers with ReLU, then a linear output layer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    /// The layers, input to output.
+    pub layers: Vec<Linear>,
+}
+
+/// Per-layer activations and their gradients for up to `rows` rows.
+#[derive(Clone, Debug)]
+pub struct Cache {
+    acts: Vec<Mat<f32>>,
+    grads: Vec<Mat<f32>>,
+    rows: usize,
+}
+
+impl Cache {
+    /// Rows this cache holds.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+}
+
+impl Mlp {
+    /// `inputs -> hidden... -> outputs`, hidden layers initialised by `hidden_init`, the
+    /// output layer by `output_init`.
+    pub fn new(
+        inputs: usize,
+        hidden: &[usize],
+        outputs: usize,
+        hidden_init: Init,
+        output_init: Init,
+        rng: &mut impl rand::Rng,
+    ) -> Self {
+        let mut layers = Vec::with_capacity(hidden.len() + 1);
+        let mut width = inputs;
+        for &h in hidden {
+            layers.push(Linear::new(width, h, hidden_init, rng));
+            width = h;
+        }
+        layers.push(Linear::new(width, outputs, output_init, rng));
+        Self { layers }
+    }
+
+    /// Number of inputs.
+    pub fn inputs(&self) -> usize {
+        self.layers.first().map_or(0, Linear::inputs)
+    }
+
+    /// Number of outputs.
+    pub fn outputs(&self) -> usize {
+        self.layers.last().map_or(0, Linear::outputs)
+    }
+
+    /// A cache for batches of up to `rows` rows.
+    pub fn cache(&self, rows: usize) -> Cache {
+        let buffers = || {
+            self.layers
+                .iter()
+                .map(|l| Mat::zeros(rows, l.outputs()))
+                .collect()
+        };
+        Cache {
+            acts: buffers(),
+            grads: buffers(),
+            rows,
+        }
+    }
+
+    /// Forward pass over the rows of `x`; returns the output rows (also kept in `cache`).
+    ///
+    /// # Panics
+    /// If `x` has more rows than `cache` holds, or the wrong number of columns.
+    pub fn forward<'c>(&self, x: MatRef<'_, f32>, cache: &'c mut Cache) -> MatRef<'c, f32> {
+        let n = x.nrows();
+        assert!(
+            n <= cache.rows,
+            "batch of {n} rows, cache holds {}",
+            cache.rows
+        );
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate() {
+            let (done, rest) = cache.acts.split_at_mut(l);
+            let input = if l == 0 {
+                x
+            } else {
+                done[l - 1].as_ref().subrows(0, n)
+            };
+            let mut out = rest[0].as_mut().subrows_mut(0, n);
+            layer.forward(input, out.rb_mut());
+            if l < last {
+                for j in 0..out.ncols() {
+                    for v in out.rb_mut().col_mut(j).iter_mut() {
+                        *v = v.max(0.0);
+                    }
+                }
+            }
+        }
+        cache.acts[last].as_ref().subrows(0, n)
+    }
+
+    /// Backward pass for the batch last run forward on `x`, given `dout = dL/d output`.
+    /// Writes `dL/dx` into `dx` when given.
+    pub fn backward(
+        &mut self,
+        x: MatRef<'_, f32>,
+        cache: &mut Cache,
+        dout: MatRef<'_, f32>,
+        dx: Option<MatMut<'_, f32>>,
+        grads: Grads,
+    ) {
+        let n = x.nrows();
+        let last = self.layers.len() - 1;
+        let mut dx = dx;
+        for l in (0..=last).rev() {
+            let (below, here) = cache.grads.split_at_mut(l);
+            let dy = if l == last {
+                dout
+            } else {
+                here[0].as_ref().subrows(0, n)
+            };
+            let input = if l == 0 {
+                x
+            } else {
+                cache.acts[l - 1].as_ref().subrows(0, n)
+            };
+            let target = if l == 0 {
+                dx.take()
+            } else {
+                Some(below[l - 1].as_mut().subrows_mut(0, n))
+            };
+            let layer = &mut self.layers[l];
+            match grads {
+                Grads::Params(accum) => layer.backward(input, dy, target, accum),
+                Grads::InputOnly => {
+                    if let Some(t) = target {
+                        layer.input_grad(dy, t);
+                    }
+                }
+            }
+            if l > 0 {
+                // through the ReLU that produced layer l's input
+                let act = cache.acts[l - 1].as_ref();
+                let mut g = below[l - 1].as_mut();
+                for j in 0..act.ncols() {
+                    for i in 0..n {
+                        if act[(i, j)] <= 0.0 {
+                            g[(i, j)] = 0.0;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Polyak update from `online`: `self = (1 - tau) self + tau online`.
+    pub fn polyak_from(&mut self, online: &Mlp, tau: f32) {
+        for (t, o) in self.layers.iter_mut().zip(&online.layers) {
+            t.polyak_from(o, tau);
+        }
+    }
+
+    /// Multiply-adds of one forward pass over `rows` rows.
+    pub fn forward_macs(&self, rows: usize) -> usize {
+        self.layers.iter().map(|l| l.forward_macs(rows)).sum()
+    }
+}

@@ -1,0 +1,11 @@
+//! Batched networks with hand-written backward passes.
+
+pub mod adam;
+pub mod gaussian;
+pub mod linear;
+pub mod mlp;
+
+pub use adam::Adam;
+pub use gaussian::SquashedGaussian;
+pub use linear::{Init, Linear};
+pub use mlp::{Cache, Grads, Mlp};
