@@ -2,7 +2,9 @@
 //! passes on faer, the squashed Gaussian, Adam, entropy targets, the reward normaliser
 //! and segment replay. The methods, the CLI and export build on these (issue 5).
 
+pub mod bench;
 pub mod entropy;
 pub mod nn;
 pub mod normalizer;
 pub mod replay;
+pub mod sac;

@@ -74,17 +74,19 @@ impl Adam {
         self.lr * (1.0 - self.beta2.powi(t)).sqrt() / (1.0 - self.beta1.powi(t))
     }
 
-    /// Updates tensor `index` from its values and gradients, in the same order.
-    fn update<'p>(
+    /// Updates elements `offset..` of tensor `index` from `params` and `grads`.
+    fn update(
         &mut self,
         index: usize,
+        offset: usize,
         lr_t: f32,
-        params: impl Iterator<Item = &'p mut f32>,
-        grads: impl Iterator<Item = f32>,
+        params: &mut [f32],
+        grads: &[f32],
     ) {
         let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
         let mo = &mut self.moments[index];
-        for (((p, g), m), v) in params.zip(grads).zip(&mut mo.m).zip(&mut mo.v) {
+        let (m, v) = (&mut mo.m[offset..], &mut mo.v[offset..]);
+        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
             *p -= lr_t * *m / (v.sqrt() + eps);
@@ -99,7 +101,7 @@ impl Adam {
         assert_eq!(params.len(), self.moments.len(), "tensor count changed");
         let lr_t = self.begin();
         for (i, (p, g)) in params.iter_mut().zip(grads).enumerate() {
-            self.update(i, lr_t, p.iter_mut(), g.iter().copied());
+            self.update(i, 0, lr_t, p, g);
         }
     }
 
@@ -115,19 +117,15 @@ impl Adam {
         assert_eq!(index, self.moments.len(), "tensor count changed");
     }
 
-    /// Updates a layer's weights (column by column, faer's storage order) and biases.
+    /// Updates a layer's weights (column by column: faer pads columns, so each is a
+    /// contiguous slice but the matrix is not) and biases.
     fn update_layer(&mut self, index: usize, lr_t: f32, layer: &mut Linear) -> usize {
-        let w = layer.w.as_mut();
-        let grad_w = layer.grad_w.as_ref();
-        let params = w.col_iter_mut().flat_map(|c| c.iter_mut());
-        let grads = grad_w.col_iter().flat_map(|c| c.iter().copied());
-        self.update(index, lr_t, params, grads);
-        self.update(
-            index + 1,
-            lr_t,
-            layer.b.iter_mut(),
-            layer.grad_b.iter().copied(),
-        );
+        let rows = layer.w.nrows();
+        for j in 0..layer.w.ncols() {
+            let grads = layer.grad_w.col_as_slice(j);
+            self.update(index, j * rows, lr_t, layer.w.col_as_slice_mut(j), grads);
+        }
+        self.update(index + 1, 0, lr_t, &mut layer.b, &layer.grad_b);
         index + 2
     }
 }

@@ -80,7 +80,7 @@ impl Linear {
             Par::Seq,
         );
         for (j, &b) in self.b.iter().enumerate() {
-            for v in y.rb_mut().col_mut(j).iter_mut() {
+            for v in column_mut(y.rb_mut(), j) {
                 *v += b;
             }
         }
@@ -104,7 +104,7 @@ impl Linear {
             Par::Seq,
         );
         for (j, g) in self.grad_b.iter_mut().enumerate() {
-            let sum: f32 = dy.col(j).iter().sum();
+            let sum: f32 = column(dy, j).iter().sum();
             *g = match accum {
                 Accum::Replace => sum,
                 Accum::Add => *g + sum,
@@ -129,8 +129,8 @@ impl Linear {
     /// `self = (1 - tau) self + tau other`, the Polyak update of a target copy.
     pub fn polyak_from(&mut self, other: &Linear, tau: f32) {
         for j in 0..self.w.ncols() {
-            let (dst, src) = (self.w.as_mut().col_mut(j), other.w.as_ref().col(j));
-            for (d, s) in dst.iter_mut().zip(src.iter()) {
+            let src = other.w.col_as_slice(j);
+            for (d, s) in self.w.col_as_slice_mut(j).iter_mut().zip(src) {
                 *d = (1.0 - tau) * *d + tau * s;
             }
         }
@@ -138,4 +138,27 @@ impl Linear {
             *d = (1.0 - tau) * *d + tau * s;
         }
     }
+}
+
+/// Column `j` of a column-major view as a slice (the caches and batches are owned
+/// column-major matrices, so their columns are contiguous).
+///
+/// # Panics
+/// If the view's rows are not contiguous.
+pub fn column(m: MatRef<'_, f32>, j: usize) -> &[f32] {
+    m.col(j)
+        .try_as_col_major()
+        .expect("column-major view")
+        .as_slice()
+}
+
+/// Column `j` of a column-major view as a mutable slice.
+///
+/// # Panics
+/// If the view's rows are not contiguous.
+pub fn column_mut(m: MatMut<'_, f32>, j: usize) -> &mut [f32] {
+    m.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("column-major view")
+        .as_slice_mut()
 }

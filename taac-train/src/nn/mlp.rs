@@ -2,7 +2,7 @@
 //! activations and gradients sized once for the largest batch, so that forward and
 //! backward passes allocate nothing.
 
-use super::linear::{Init, Linear};
+use super::linear::{Init, Linear, column, column_mut};
 use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, Mat, MatMut, MatRef};
 
@@ -36,6 +36,14 @@ impl Cache {
     /// Rows this cache holds.
     pub fn rows(&self) -> usize {
         self.rows
+    }
+
+    /// The output of the last forward pass (all `rows` rows; the first `n` are valid
+    /// after a forward pass over `n`).
+    pub fn output(&self) -> MatRef<'_, f32> {
+        self.acts
+            .last()
+            .map_or(MatRef::from_column_major_slice(&[], 0, 0), |m| m.as_ref())
     }
 }
 
@@ -108,7 +116,7 @@ impl Mlp {
             layer.forward(input, out.rb_mut());
             if l < last {
                 for j in 0..out.ncols() {
-                    for v in out.rb_mut().col_mut(j).iter_mut() {
+                    for v in column_mut(out.rb_mut(), j) {
                         *v = v.max(0.0);
                     }
                 }
@@ -158,12 +166,12 @@ impl Mlp {
             }
             if l > 0 {
                 // through the ReLU that produced layer l's input
-                let act = cache.acts[l - 1].as_ref();
-                let mut g = below[l - 1].as_mut();
+                let act = cache.acts[l - 1].as_ref().subrows(0, n);
+                let mut g = below[l - 1].as_mut().subrows_mut(0, n);
                 for j in 0..act.ncols() {
-                    for i in 0..n {
-                        if act[(i, j)] <= 0.0 {
-                            g[(i, j)] = 0.0;
+                    for (g, &a) in column_mut(g.rb_mut(), j).iter_mut().zip(column(act, j)) {
+                        if a <= 0.0 {
+                            *g = 0.0;
                         }
                     }
                 }

@@ -1,0 +1,428 @@
+//! SAC's gradient step on the engine: twin critics with Polyak targets, the squashed
+//! Gaussian actor, and the learned temperature (TAAC.md section 11, decision 2: the
+//! entropy bonus of the soft target is masked at true terminals).
+//!
+//! One update samples nothing itself: it takes a mini-batch of transitions (segments
+//! of length 1, each row with its own next observation) and computes all losses with
+//! the parameters as they were, then steps the three optimisers, then the targets, as
+//! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
+
+use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
+use crate::normalizer::RewardNormalizer;
+use crate::replay::SegmentBatch;
+use faer::{Accum, Mat, MatRef};
+use rand_distr::{Distribution, StandardNormal};
+
+/// SAC's hyperparameters (TAAC.md section 12, SimpleControl defaults).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SacConfig {
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// Hidden widths, for actor and critics.
+    pub hidden: Vec<usize>,
+    /// Mini-batch rows.
+    pub batch: usize,
+    /// Adam learning rate, for networks and temperature alike.
+    pub lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Polyak rate of the target critics.
+    pub tau: f32,
+    /// Log-std clip of the actor.
+    pub log_std_range: (f32, f32),
+    /// Target entropy of the policy (Eq. 14).
+    pub target_entropy: f32,
+    /// Reward normalisation clip, or `None` for raw rewards.
+    pub reward_clip: Option<f64>,
+}
+
+/// What one update measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SacStats {
+    /// Mean over the batch of the summed squared TD errors of both critics.
+    pub critic_loss: f32,
+    /// Mean actor loss `alpha log pi - min Q`.
+    pub actor_loss: f32,
+    /// Current temperature.
+    pub alpha: f32,
+    /// Mean `-log pi` of the sampled actions.
+    pub entropy: f32,
+}
+
+/// The SAC learner: networks, optimisers and every buffer an update needs.
+pub struct Sac {
+    /// Configuration.
+    pub config: SacConfig,
+    /// Actor: `s -> (mu, raw log-std)` in the first and second `act_dim` columns.
+    pub actor: Mlp,
+    /// The two critic replicas `Q_i(s, a)`.
+    pub critics: [Mlp; 2],
+    /// Their Polyak targets.
+    pub targets: [Mlp; 2],
+    /// `log alpha`.
+    pub log_alpha: f32,
+    /// The reward normaliser.
+    pub normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+    buf: Buffers,
+    replica: [ReplicaBuffers; 2],
+}
+
+/// Preallocated work space of the actor and the shared inputs.
+struct Buffers {
+    /// Caches of the actor on `s'` (target) and on `s` (its own loss).
+    next_cache: Cache,
+    actor_cache: Cache,
+    /// `[s, a]`, `[s', a']`, `[s, a~]`.
+    xq: Mat<f32>,
+    xq_next: Mat<f32>,
+    xq_probe: Mat<f32>,
+    y: Vec<f32>,
+    d_actor: Mat<f32>,
+    next_samples: Vec<SquashedGaussian>,
+    samples: Vec<SquashedGaussian>,
+    rewards: Vec<f32>,
+    /// Standard normal draws for the two actor samples.
+    noise: [Vec<f32>; 2],
+}
+
+/// Work space of one critic replica, so that the two run on separate cores.
+struct ReplicaBuffers {
+    critic_cache: Cache,
+    probe_cache: Cache,
+    target_cache: Cache,
+    /// `Qbar_i(s', a')`, `Q_i(s, a~)`.
+    target_q: Vec<f32>,
+    probe_q: Vec<f32>,
+    /// `dL/dQ_i` of the regression and of the actor loss, and `dL/d[s, a~]`.
+    dq: Mat<f32>,
+    dq_probe: Mat<f32>,
+    dx_probe: Mat<f32>,
+    loss: f32,
+}
+
+/// Runs `f` on both critic replicas at once, one on a second thread.
+fn both<F>(critics: &mut [Mlp; 2], targets: &mut [Mlp; 2], bufs: &mut [ReplicaBuffers; 2], f: F)
+where
+    F: Fn(&mut Mlp, &mut Mlp, &mut ReplicaBuffers) + Sync,
+{
+    let ([c0, c1], [t0, t1], [b0, b1]) = (critics, targets, bufs);
+    std::thread::scope(|scope| {
+        let f = &f;
+        scope.spawn(move || f(c1, t1, b1));
+        f(c0, t0, b0);
+    });
+}
+
+impl Sac {
+    /// A learner with freshly initialised networks (TAAC.md section 2).
+    pub fn new(config: SacConfig, rng: &mut impl rand::Rng) -> Self {
+        let (o, a, h, b) = (
+            config.obs_dim,
+            config.act_dim,
+            config.hidden.clone(),
+            config.batch,
+        );
+        let actor = Mlp::new(
+            o,
+            &h,
+            2 * a,
+            Init::XavierUniform,
+            Init::VarianceScaling { gain: 0.3 },
+            rng,
+        );
+        // variance scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2)
+        let hidden_init = Init::VarianceScaling {
+            gain: (2.0f32 / 3.0).sqrt(),
+        };
+        let critic = |rng: &mut _| {
+            Mlp::new(
+                o + a,
+                &h,
+                1,
+                hidden_init,
+                Init::Uniform { limit: 0.003 },
+                rng,
+            )
+        };
+        let critics = [critic(rng), critic(rng)];
+        let targets = critics.clone();
+        let replica = || ReplicaBuffers {
+            critic_cache: critics[0].cache(b),
+            probe_cache: critics[0].cache(b),
+            target_cache: critics[0].cache(b),
+            target_q: vec![0.0; b],
+            probe_q: vec![0.0; b],
+            dq: Mat::zeros(b, 1),
+            dq_probe: Mat::zeros(b, 1),
+            dx_probe: Mat::zeros(b, o + a),
+            loss: 0.0,
+        };
+        let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
+        let buf = Buffers {
+            next_cache: actor.cache(b),
+            actor_cache: actor.cache(b),
+            xq: Mat::zeros(b, o + a),
+            xq_next: Mat::zeros(b, o + a),
+            xq_probe: Mat::zeros(b, o + a),
+            y: vec![0.0; b],
+            d_actor: Mat::zeros(b, 2 * a),
+            next_samples: vec![unset; b * a],
+            samples: vec![unset; b * a],
+            rewards: vec![0.0; b],
+            noise: [vec![0.0; b * a], vec![0.0; b * a]],
+        };
+        Self {
+            actor_opt: Adam::for_mlps(config.lr, [&actor]),
+            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
+            alpha_opt: Adam::new(config.lr, [1]),
+            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            replica: [replica(), replica()],
+            config,
+            actor,
+            critics,
+            targets,
+            log_alpha: 0.0,
+            buf,
+        }
+    }
+
+    /// Samples the actor for every row of `obs` into `samples` (reparameterised).
+    fn sample_actor(
+        actor: &Mlp,
+        cache: &mut Cache,
+        obs: MatRef<'_, f32>,
+        range: (f32, f32),
+        samples: &mut [SquashedGaussian],
+        noise: &[f32],
+    ) {
+        let out = actor.forward(obs, cache);
+        let a = out.ncols() / 2;
+        for i in 0..obs.nrows() {
+            for k in 0..a {
+                let j = i * a + k;
+                samples[j] =
+                    SquashedGaussian::sample(out[(i, k)], out[(i, a + k)], range, noise[j]);
+            }
+        }
+    }
+
+    /// Writes `[obs, actions]` into `x`, actions from `samples` or from `actions`.
+    fn concat(
+        x: &mut Mat<f32>,
+        obs: MatRef<'_, f32>,
+        actions: Result<&[SquashedGaussian], MatRef<'_, f32>>,
+    ) {
+        let o = obs.ncols();
+        for i in 0..obs.nrows() {
+            for d in 0..o {
+                x[(i, d)] = obs[(i, d)];
+            }
+        }
+        let a = x.ncols() - o;
+        for i in 0..obs.nrows() {
+            for k in 0..a {
+                x[(i, o + k)] = match actions {
+                    Ok(s) => s[i * a + k].action,
+                    Err(m) => m[(i, k)],
+                };
+            }
+        }
+    }
+
+    /// One gradient step on `batch` (segments of length 1: row `i` is one transition).
+    ///
+    /// The two critic replicas are independent until their values meet in a min, so
+    /// their work runs on the two cores in two phases: the forward passes, then (after
+    /// the targets and the actor's min are known) the backward passes.
+    ///
+    /// # Panics
+    /// If the batch's shape differs from the configuration.
+    pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
+        let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
+        assert_eq!(batch.segments * batch.length, n, "batch rows");
+        let (gamma, range) = (self.config.gamma, self.config.log_std_range);
+        let alpha = self.log_alpha.exp();
+        let b = &mut self.buf;
+
+        // rewards, normalised from the sampled batch (App. I.1)
+        b.rewards.copy_from_slice(&batch.reward);
+        if let Some(norm) = &mut self.normalizer {
+            norm.update(&batch.reward);
+            for r in &mut b.rewards {
+                *r = norm.normalize(*r);
+            }
+        }
+
+        // the actor on s' (for the soft target) and on s (for its own loss)
+        for v in b.noise.iter_mut().flatten() {
+            *v = StandardNormal.sample(rng);
+        }
+        let actor = &self.actor;
+        let noise = &b.noise;
+        std::thread::scope(|scope| {
+            let (next_cache, next_samples, noise0) =
+                (&mut b.next_cache, &mut b.next_samples, &noise[0]);
+            scope.spawn(move || {
+                Self::sample_actor(
+                    actor,
+                    next_cache,
+                    batch.next_obs.as_ref(),
+                    range,
+                    next_samples,
+                    noise0,
+                );
+            });
+            Self::sample_actor(
+                actor,
+                &mut b.actor_cache,
+                batch.obs.as_ref(),
+                range,
+                &mut b.samples,
+                &noise[1],
+            );
+        });
+        Self::concat(&mut b.xq_next, batch.next_obs.as_ref(), Ok(&b.next_samples));
+        Self::concat(&mut b.xq, batch.obs.as_ref(), Err(batch.action.as_ref()));
+        Self::concat(&mut b.xq_probe, batch.obs.as_ref(), Ok(&b.samples));
+
+        // phase 1, per replica: target on (s', a'), the actor's probe on (s, a~), and the
+        // regression forward on (s, a)
+        let (xq, xq_next, xq_probe) = (&b.xq, &b.xq_next, &b.xq_probe);
+        both(
+            &mut self.critics,
+            &mut self.targets,
+            &mut self.replica,
+            |critic, target, r| {
+                let t = target.forward(xq_next.as_ref(), &mut r.target_cache);
+                r.target_q.copy_from_slice(crate::nn::linear::column(t, 0));
+                let p = critic.forward(xq_probe.as_ref(), &mut r.probe_cache);
+                r.probe_q.copy_from_slice(crate::nn::linear::column(p, 0));
+                critic.forward(xq.as_ref(), &mut r.critic_cache);
+            },
+        );
+
+        // soft target y = r + gamma (1 - term) (min_i Qbar_i(s', a') - alpha log pi(a'|s'))
+        // and the actor loss alpha log pi(a~|s) - min_i Q_i(s, a~)
+        let [r0, r1] = &mut self.replica;
+        let (mut actor_loss, mut entropy) = (0.0, 0.0);
+        for i in 0..n {
+            let log_pi_next: f32 = b.next_samples[i * a..(i + 1) * a]
+                .iter()
+                .map(|s| s.log_prob)
+                .sum();
+            let live = if batch.terminated[i] { 0.0 } else { 1.0 };
+            let soft = r0.target_q[i].min(r1.target_q[i]) - alpha * log_pi_next;
+            b.y[i] = b.rewards[i] + gamma * live * soft;
+            let log_pi: f32 = b.samples[i * a..(i + 1) * a]
+                .iter()
+                .map(|s| s.log_prob)
+                .sum();
+            let (qa, qb) = (r0.probe_q[i], r1.probe_q[i]);
+            actor_loss += (alpha * log_pi - qa.min(qb)) / n as f32;
+            entropy -= log_pi / n as f32;
+            let second = qb < qa;
+            r0.dq_probe[(i, 0)] = if second { 0.0 } else { -1.0 / n as f32 };
+            r1.dq_probe[(i, 0)] = if second { -1.0 / n as f32 } else { 0.0 };
+        }
+
+        // phase 2, per replica: regression backward (parameters), probe backward (input)
+        let y = &b.y;
+        both(
+            &mut self.critics,
+            &mut self.targets,
+            &mut self.replica,
+            |critic, _, r| {
+                let q = crate::nn::linear::column(r.critic_cache.output(), 0);
+                let mut loss = 0.0;
+                for (i, (&q, &y)) in q.iter().zip(y).enumerate() {
+                    let err = q - y;
+                    loss += err * err / n as f32;
+                    r.dq[(i, 0)] = 2.0 * err / n as f32;
+                }
+                r.loss = loss;
+                let cache = &mut r.critic_cache;
+                critic.backward(
+                    xq.as_ref(),
+                    cache,
+                    r.dq.as_ref(),
+                    None,
+                    Grads::Params(Accum::Replace),
+                );
+                let dx = Some(r.dx_probe.as_mut());
+                critic.backward(
+                    xq_probe.as_ref(),
+                    &mut r.probe_cache,
+                    r.dq_probe.as_ref(),
+                    dx,
+                    Grads::InputOnly,
+                );
+            },
+        );
+        let critic_loss = self.replica[0].loss + self.replica[1].loss;
+
+        // the actor through the squashed Gaussian
+        let [r0, r1] = &self.replica;
+        for i in 0..n {
+            for k in 0..a {
+                let g_action = r0.dx_probe[(i, o + k)] + r1.dx_probe[(i, o + k)];
+                let (d_mu, d_ls) = b.samples[i * a + k].backward(g_action, alpha / n as f32);
+                b.d_actor[(i, k)] = d_mu;
+                b.d_actor[(i, a + k)] = d_ls;
+            }
+        }
+        self.actor.backward(
+            batch.obs.as_ref(),
+            &mut b.actor_cache,
+            b.d_actor.as_ref(),
+            None,
+            Grads::Params(Accum::Replace),
+        );
+
+        // temperature: log alpha * sg(-log pi - target), mean over the batch
+        let grad_alpha = entropy - self.config.target_entropy;
+        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.actor_opt.step_mlps([&mut self.actor]);
+        let mut la = [self.log_alpha];
+        self.alpha_opt.step_slices(&mut [&mut la], &[&[grad_alpha]]);
+        self.log_alpha = la[0];
+        let tau = self.config.tau;
+        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
+            t.polyak_from(o, tau);
+        }
+        SacStats {
+            critic_loss,
+            actor_loss,
+            alpha,
+            entropy,
+        }
+    }
+
+    /// Floating-point operations of one update's matrix products (`2 m n k` each):
+    /// the basis of the bench's bound.
+    pub fn update_flops(&self) -> f64 {
+        let n = self.config.batch;
+        let fwd = |m: &Mlp| m.forward_macs(n) as f64;
+        // backward: weight gradients everywhere, input gradients above the first layer
+        let bwd_params = |m: &Mlp| {
+            fwd(m)
+                + m.layers
+                    .iter()
+                    .skip(1)
+                    .map(|l| l.forward_macs(n) as f64)
+                    .sum::<f64>()
+        };
+        let bwd_input = |m: &Mlp| fwd(m);
+        let critic = &self.critics[0];
+        let macs = fwd(&self.actor) * 2.0 // next-state and current-state samples
+            + fwd(critic) * 2.0 * 3.0 // targets, regression, actor probe; two replicas
+            + bwd_params(critic) * 2.0
+            + bwd_input(critic) * 2.0
+            + bwd_params(&self.actor);
+        2.0 * macs
+    }
+}
