@@ -49,9 +49,12 @@ pub struct SacStats {
     pub alpha: f32,
     /// Mean `-log pi` of the sampled actions.
     pub entropy: f32,
+    /// Gradient of the temperature loss with respect to `log alpha`.
+    pub alpha_grad: f32,
 }
 
 /// The SAC learner: networks, optimisers and every buffer an update needs.
+#[derive(Clone)]
 pub struct Sac {
     /// Configuration.
     pub config: SacConfig,
@@ -73,6 +76,7 @@ pub struct Sac {
 }
 
 /// Preallocated work space of the actor and the shared inputs.
+#[derive(Clone)]
 struct Buffers {
     /// Caches of the actor on `s'` (target) and on `s` (its own loss).
     next_cache: Cache,
@@ -91,6 +95,7 @@ struct Buffers {
 }
 
 /// Work space of one critic replica, so that the two run on separate cores.
+#[derive(Clone)]
 struct ReplicaBuffers {
     critic_cache: Cache,
     probe_cache: Cache,
@@ -243,6 +248,23 @@ impl Sac {
     /// # Panics
     /// If the batch's shape differs from the configuration.
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
+        let stats = self.gradients(batch, rng);
+        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.actor_opt.step_mlps([&mut self.actor]);
+        let mut la = [self.log_alpha];
+        self.alpha_opt
+            .step_slices(&mut [&mut la], &[&[stats.alpha_grad]]);
+        self.log_alpha = la[0];
+        let tau = self.config.tau;
+        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
+            t.polyak_from(o, tau);
+        }
+        stats
+    }
+
+    /// The losses of `batch` and their gradients, left in the networks' gradient
+    /// buffers; nothing is stepped. [`Sac::update`] is this followed by the optimisers.
+    pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
         let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
         assert_eq!(batch.segments * batch.length, n, "batch rows");
         let (gamma, range) = (self.config.gamma, self.config.log_std_range);
@@ -383,22 +405,13 @@ impl Sac {
             Grads::Params(Accum::Replace),
         );
 
-        // temperature: log alpha * sg(-log pi - target), mean over the batch
-        let grad_alpha = entropy - self.config.target_entropy;
-        self.critic_opt.step_mlps(self.critics.iter_mut());
-        self.actor_opt.step_mlps([&mut self.actor]);
-        let mut la = [self.log_alpha];
-        self.alpha_opt.step_slices(&mut [&mut la], &[&[grad_alpha]]);
-        self.log_alpha = la[0];
-        let tau = self.config.tau;
-        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
-            t.polyak_from(o, tau);
-        }
         SacStats {
             critic_loss,
             actor_loss,
             alpha,
             entropy,
+            // temperature: log alpha * sg(-log pi - target), mean over the batch
+            alpha_grad: entropy - self.config.target_entropy,
         }
     }
 
