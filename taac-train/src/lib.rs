@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod entropy;
+pub mod learner;
 pub mod nn;
 pub mod normalizer;
 pub mod replay;

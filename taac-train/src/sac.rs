@@ -7,10 +7,11 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
+use crate::learner::{Actions, both, concat, row_log_prob, sample_actor};
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
-use faer::{Accum, Mat, MatRef};
+use faer::{Accum, Mat};
 use rand_distr::{Distribution, StandardNormal};
 
 /// SAC's hyperparameters (TAAC.md section 12, SimpleControl defaults).
@@ -110,19 +111,6 @@ struct ReplicaBuffers {
     loss: f32,
 }
 
-/// Runs `f` on both critic replicas at once, one on a second thread.
-fn both<F>(critics: &mut [Mlp; 2], targets: &mut [Mlp; 2], bufs: &mut [ReplicaBuffers; 2], f: F)
-where
-    F: Fn(&mut Mlp, &mut Mlp, &mut ReplicaBuffers) + Sync,
-{
-    let ([c0, c1], [t0, t1], [b0, b1]) = (critics, targets, bufs);
-    std::thread::scope(|scope| {
-        let f = &f;
-        scope.spawn(move || f(c1, t1, b1));
-        f(c0, t0, b0);
-    });
-}
-
 impl Sac {
     /// A learner with freshly initialised networks (TAAC.md section 2).
     pub fn new(config: SacConfig, rng: &mut impl rand::Rng) -> Self {
@@ -196,49 +184,6 @@ impl Sac {
         }
     }
 
-    /// Samples the actor for every row of `obs` into `samples` (reparameterised).
-    fn sample_actor(
-        actor: &Mlp,
-        cache: &mut Cache,
-        obs: MatRef<'_, f32>,
-        range: (f32, f32),
-        samples: &mut [SquashedGaussian],
-        noise: &[f32],
-    ) {
-        let out = actor.forward(obs, cache);
-        let a = out.ncols() / 2;
-        for i in 0..obs.nrows() {
-            for k in 0..a {
-                let j = i * a + k;
-                samples[j] =
-                    SquashedGaussian::sample(out[(i, k)], out[(i, a + k)], range, noise[j]);
-            }
-        }
-    }
-
-    /// Writes `[obs, actions]` into `x`, actions from `samples` or from `actions`.
-    fn concat(
-        x: &mut Mat<f32>,
-        obs: MatRef<'_, f32>,
-        actions: Result<&[SquashedGaussian], MatRef<'_, f32>>,
-    ) {
-        let o = obs.ncols();
-        for i in 0..obs.nrows() {
-            for d in 0..o {
-                x[(i, d)] = obs[(i, d)];
-            }
-        }
-        let a = x.ncols() - o;
-        for i in 0..obs.nrows() {
-            for k in 0..a {
-                x[(i, o + k)] = match actions {
-                    Ok(s) => s[i * a + k].action,
-                    Err(m) => m[(i, k)],
-                };
-            }
-        }
-    }
-
     /// One gradient step on `batch` (segments of length 1: row `i` is one transition).
     ///
     /// The two critic replicas are independent until their values meet in a min, so
@@ -290,7 +235,7 @@ impl Sac {
             let (next_cache, next_samples, noise0) =
                 (&mut b.next_cache, &mut b.next_samples, &noise[0]);
             scope.spawn(move || {
-                Self::sample_actor(
+                sample_actor(
                     actor,
                     next_cache,
                     batch.next_obs.as_ref(),
@@ -299,7 +244,7 @@ impl Sac {
                     noise0,
                 );
             });
-            Self::sample_actor(
+            sample_actor(
                 actor,
                 &mut b.actor_cache,
                 batch.obs.as_ref(),
@@ -308,9 +253,9 @@ impl Sac {
                 &noise[1],
             );
         });
-        Self::concat(&mut b.xq_next, batch.next_obs.as_ref(), Ok(&b.next_samples));
-        Self::concat(&mut b.xq, batch.obs.as_ref(), Err(batch.action.as_ref()));
-        Self::concat(&mut b.xq_probe, batch.obs.as_ref(), Ok(&b.samples));
+        concat(&mut b.xq_next, batch.next_obs.as_ref(), Actions::Sampled(&b.next_samples));
+        concat(&mut b.xq, batch.obs.as_ref(), Actions::Given(batch.action.as_ref()));
+        concat(&mut b.xq_probe, batch.obs.as_ref(), Actions::Sampled(&b.samples));
 
         // phase 1, per replica: target on (s', a'), the actor's probe on (s, a~), and the
         // regression forward on (s, a)
@@ -333,17 +278,11 @@ impl Sac {
         let [r0, r1] = &mut self.replica;
         let (mut actor_loss, mut entropy) = (0.0, 0.0);
         for i in 0..n {
-            let log_pi_next: f32 = b.next_samples[i * a..(i + 1) * a]
-                .iter()
-                .map(|s| s.log_prob)
-                .sum();
+            let log_pi_next = row_log_prob(&b.next_samples, i, a);
             let live = if batch.terminated[i] { 0.0 } else { 1.0 };
             let soft = r0.target_q[i].min(r1.target_q[i]) - alpha * log_pi_next;
             b.y[i] = b.rewards[i] + gamma * live * soft;
-            let log_pi: f32 = b.samples[i * a..(i + 1) * a]
-                .iter()
-                .map(|s| s.log_prob)
-                .sum();
+            let log_pi = row_log_prob(&b.samples, i, a);
             let (qa, qb) = (r0.probe_q[i], r1.probe_q[i]);
             actor_loss += (alpha * log_pi - qa.min(qb)) / n as f32;
             entropy -= log_pi / n as f32;
