@@ -3,6 +3,7 @@
 
 use crate::replay::{Replay, Transition};
 use crate::sac::{Sac, SacConfig};
+use crate::taac::{Taac, TaacConfig, Target};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 use rand::{RngExt as _, SeedableRng};
@@ -84,28 +85,7 @@ pub fn sac_update(gemm: f64, updates: usize) -> Row {
         reward_clip: Some(5.0),
     };
     let mut sac = Sac::new(config, &mut rng);
-    let mut replay = Replay::new(1, 10_000, 3, 1);
-    for t in 0..5_000 {
-        let obs = [
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-8.0..8.0),
-        ];
-        let next = [obs[0] * 0.9, obs[1] * 0.9, obs[2] * 0.9];
-        replay.push(
-            0,
-            &Transition {
-                obs: &obs,
-                prev_action: &[0.0],
-                action: &[rng.random_range(-1.0..1.0)],
-                switched: true,
-                reward: -(obs[2] * obs[2]) * 0.1,
-                terminated: false,
-                truncated: t % 200 == 199,
-                next_obs: &next,
-            },
-        );
-    }
+    let replay = pendulum_like_replay(&mut rng);
     let mut batch = replay.batch(256, 1);
     let seconds = median_time(10, updates, || {
         replay.sample(&mut batch, &mut rng);
@@ -118,4 +98,76 @@ pub fn sac_update(gemm: f64, updates: usize) -> Row {
         flops,
         bound_seconds: flops / gemm,
     }
+}
+
+/// TAAC-shaped work: the same networks on 256 segments of T = 4 (1024 rows), with the
+/// projection of `a_prev`, both switch options valued by critics and targets.
+pub fn taac_update(gemm: f64, updates: usize) -> Row {
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let config = TaacConfig {
+        obs_dim: 3,
+        act_dim: 1,
+        hidden: vec![256, 256],
+        segments: 256,
+        length: 4,
+        lr: 1e-4,
+        gamma: 0.99,
+        tau: 0.005,
+        log_std_range: (-20.0, 2.0),
+        target_entropy: crate::entropy::continuous(1, 0.1) as f32,
+        target_beta_entropy: crate::entropy::discrete(2, 0.05) as f32,
+        advantage_clip: false,
+        target: Target::CompareThrough,
+        reward_clip: Some(5.0),
+    };
+    let mut taac = Taac::new(config, &mut rng);
+    let replay = pendulum_like_replay(&mut rng);
+    let mut batch = replay.batch(256, 4);
+    let seconds = median_time(3, updates.div_ceil(4).max(1), || {
+        replay.sample(&mut batch, &mut rng);
+        std::hint::black_box(taac.update(&batch, &mut rng));
+    });
+    let flops = taac.update_flops();
+    Row {
+        name: "TAAC update (same, 256 segments of T = 4)".into(),
+        seconds,
+        flops,
+        bound_seconds: flops / gemm,
+    }
+}
+
+/// 5000 steps of random Pendulum-shaped transitions with episode ends.
+fn pendulum_like_replay(rng: &mut impl rand::Rng) -> Replay {
+    let mut replay = Replay::new(1, 10_000, 3, 1);
+    let mut prev = [0.0f32];
+    for t in 0..5_000 {
+        let obs = [
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-8.0..8.0),
+        ];
+        let next = [obs[0] * 0.9, obs[1] * 0.9, obs[2] * 0.9];
+        let switched = rng.random::<bool>();
+        let action = if switched {
+            [rng.random_range(-1.0..1.0)]
+        } else {
+            prev
+        };
+        let truncated = t % 200 == 199;
+        replay.push(
+            0,
+            &Transition {
+                obs: &obs,
+                prev_action: &prev,
+                action: &action,
+                switched,
+                reward: -(obs[2] * obs[2]) * 0.1,
+                terminated: false,
+                truncated,
+                next_obs: &next,
+            },
+        );
+        prev = if truncated { [0.0] } else { action };
+    }
+    replay
 }

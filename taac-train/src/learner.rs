@@ -21,7 +21,12 @@ where
 
 /// Samples the squashed Gaussian whose `(mu, raw log-std)` are the first and second
 /// halves of `out`'s columns, with the draws `noise`, into `samples` (row-major).
-pub fn sample_rows(out: MatRef<'_, f32>, range: (f32, f32), samples: &mut [SquashedGaussian], noise: &[f32]) {
+pub fn sample_rows(
+    out: MatRef<'_, f32>,
+    range: (f32, f32),
+    samples: &mut [SquashedGaussian],
+    noise: &[f32],
+) {
     let a = out.ncols() / 2;
     for i in 0..out.nrows() {
         for k in 0..a {
@@ -72,5 +77,8 @@ pub fn concat(x: &mut Mat<f32>, obs: MatRef<'_, f32>, actions: Actions<'_>) {
 
 /// Sum over a row's action dimensions of the sampled log-probabilities.
 pub fn row_log_prob(samples: &[SquashedGaussian], row: usize, act_dim: usize) -> f32 {
-    samples[row * act_dim..(row + 1) * act_dim].iter().map(|s| s.log_prob).sum()
+    samples[row * act_dim..(row + 1) * act_dim]
+        .iter()
+        .map(|s| s.log_prob)
+        .sum()
 }

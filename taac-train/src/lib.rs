@@ -9,3 +9,4 @@ pub mod nn;
 pub mod normalizer;
 pub mod replay;
 pub mod sac;
+pub mod taac;

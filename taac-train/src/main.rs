@@ -19,7 +19,7 @@ struct Cli {
 enum Command {
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
-        /// Updates to time (the median is reported).
+        /// SAC updates to time (the median is reported; TAAC's, 4x larger, a quarter as many).
         #[arg(long, default_value_t = 200)]
         updates: usize,
         /// Print the results as JSON.
@@ -37,7 +37,10 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             let gemm = bench::gemm_flops_per_second();
-            let rows = [bench::sac_update(gemm, updates)];
+            let rows = [
+                bench::sac_update(gemm, updates),
+                bench::taac_update(gemm, updates),
+            ];
             if json {
                 let rows: Vec<_> = rows
                     .iter()

@@ -253,9 +253,21 @@ impl Sac {
                 &noise[1],
             );
         });
-        concat(&mut b.xq_next, batch.next_obs.as_ref(), Actions::Sampled(&b.next_samples));
-        concat(&mut b.xq, batch.obs.as_ref(), Actions::Given(batch.action.as_ref()));
-        concat(&mut b.xq_probe, batch.obs.as_ref(), Actions::Sampled(&b.samples));
+        concat(
+            &mut b.xq_next,
+            batch.next_obs.as_ref(),
+            Actions::Sampled(&b.next_samples),
+        );
+        concat(
+            &mut b.xq,
+            batch.obs.as_ref(),
+            Actions::Given(batch.action.as_ref()),
+        );
+        concat(
+            &mut b.xq_probe,
+            batch.obs.as_ref(),
+            Actions::Sampled(&b.samples),
+        );
 
         // phase 1, per replica: target on (s', a'), the actor's probe on (s, a~), and the
         // regression forward on (s, a)

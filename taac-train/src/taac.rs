@@ -1,0 +1,711 @@
+//! TAAC's gradient step (TAAC.md sections 3, 5-9): the actor `pi(a_hat | s, a_prev)`,
+//! the closed-form switch `beta*`, the compare-through N-step target with ALF's leaf
+//! (decision 1), the actor loss with `beta_1*` detached, and both temperatures.
+//!
+//! A mini-batch is `B` segments of `T = N + 1` steps; every step is processed on its own
+//! with its stored `a_prev`, and every step but a segment's last is a root of the critic
+//! target. Losses are averaged over all `B * T` rows (section 9).
+//!
+//! Layout convention: row `k` of a segment holds `s_k`, `a_prev`, the executed `a_k`,
+//! the rollout `b_k`, the reward `r_k` of the transition it started, and whether that
+//! transition ended the episode. An episode end inside a segment stops the walk; a
+//! truncated one bootstraps from the stored final observation.
+
+use crate::entropy;
+use crate::learner::{Actions, both, concat, row_log_prob, sample_actor};
+use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
+use crate::normalizer::RewardNormalizer;
+use crate::replay::SegmentBatch;
+use faer::{Accum, Mat, MatRef};
+use rand::RngExt as _;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Which critic target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// TAAC: walk forward while both the rollout and a fresh train-time switch repeat
+    /// (with `T = 2` this is TAAC-1td's one-step target).
+    CompareThrough,
+    /// TAAC-Ntd: plain N-step returns along the stored trajectory.
+    NStep,
+}
+
+/// TAAC's hyperparameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaacConfig {
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// Hidden widths of actor and critics.
+    pub hidden: Vec<usize>,
+    /// Segments per mini-batch `B`.
+    pub segments: usize,
+    /// Steps per segment `T = N + 1`.
+    pub length: usize,
+    /// Adam learning rate (networks and temperatures).
+    pub lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Polyak rate.
+    pub tau: f32,
+    /// Actor log-std clip.
+    pub log_std_range: (f32, f32),
+    /// Target entropy of `pi` (Eq. 14).
+    pub target_entropy: f32,
+    /// Target entropy of `beta` (Eq. 15, 0.19852 nats for delta 0.05).
+    pub target_beta_entropy: f32,
+    /// Clip the advantage at 0 in `beta*` (Locomotion).
+    pub advantage_clip: bool,
+    /// The critic target.
+    pub target: Target,
+    /// Reward normalisation clip, or `None`.
+    pub reward_clip: Option<f64>,
+}
+
+/// What one update measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TaacStats {
+    /// Critic loss (both replicas, mean over all rows).
+    pub critic_loss: f32,
+    /// Actor loss `-beta_1 Q(s, a_hat) + alpha'' log pi`, mean over rows.
+    pub actor_loss: f32,
+    /// `alpha''`, `alpha'`.
+    pub alpha_pi: f32,
+    /// The switch temperature.
+    pub alpha_beta: f32,
+    /// Mean `-log pi`.
+    pub entropy: f32,
+    /// Mean entropy of `beta*`.
+    pub beta_entropy: f32,
+    /// Mean `beta_0*`, the probability of repeating.
+    pub repeat: f32,
+    /// Gradients of the temperature losses with respect to `log alpha''`, `log alpha'`.
+    pub alpha_grads: [f32; 2],
+}
+
+/// `beta_1* = sigmoid(A / alpha')`, `A = q1 - q0` (clipped at 0 if asked).
+pub fn switch_probability(q0: f32, q1: f32, alpha_beta: f32, advantage_clip: bool) -> f32 {
+    let mut adv = q1 - q0;
+    if advantage_clip {
+        adv = adv.max(0.0);
+    }
+    let x = adv / alpha_beta.max(1e-10);
+    if x >= 0.0 {
+        1.0 / (1.0 + (-x).exp())
+    } else {
+        x.exp() / (1.0 + x.exp())
+    }
+}
+
+/// What a segment's critic targets are computed from (row `k` of the segment).
+#[derive(Clone, Copy, Debug)]
+pub struct SegmentRow {
+    /// Reward of transition `k` (normalised).
+    pub reward: f32,
+    /// Transition `k` reached a true terminal.
+    pub terminated: bool,
+    /// The time limit ended the episode after transition `k`.
+    pub truncated: bool,
+    /// Rollout switch `b_k`.
+    pub switched: bool,
+    /// Train-time switch sampled at row `k`.
+    pub resampled: bool,
+    /// `V-bar` at row `k` (beta-weighted target value at `s_k`).
+    pub vbar: f32,
+    /// `V-bar` at the final observation after transition `k` (used when truncated).
+    pub vbar_final: f32,
+}
+
+/// The critic targets `G_k` of one segment's roots `k = 0 .. T - 2` (section 6.2):
+/// `G_k = r_k + gamma (1 - term_k) A`, where the continuation `A` is `V-bar` at the
+/// final observation after a truncation, `V-bar_{k+1}` at the segment's end or where
+/// the walk stops (rollout or train-time switch at `k + 1`), and `G_{k+1}` otherwise.
+pub fn segment_targets(rows: &[SegmentRow], gamma: f32, target: Target, out: &mut [f32]) {
+    let t = rows.len();
+    for k in (0..t.saturating_sub(1)).rev() {
+        let r = &rows[k];
+        let next = &rows[k + 1];
+        let cont = if r.terminated {
+            0.0
+        } else if r.truncated {
+            r.vbar_final
+        } else if k + 1 == t - 1 {
+            next.vbar
+        } else {
+            let stop = match target {
+                Target::CompareThrough => next.switched || next.resampled,
+                Target::NStep => false,
+            };
+            if stop { next.vbar } else { out[k + 1] }
+        };
+        out[k] = r.reward + gamma * cont;
+    }
+    if let Some(last) = out.get_mut(t.wrapping_sub(1)) {
+        *last = 0.0;
+    }
+}
+
+/// The actor and the values of both switch options for a set of rows.
+#[derive(Clone)]
+struct Eval {
+    proj_cache: Cache,
+    trunk_cache: Cache,
+    x_actor: Mat<f32>,
+    samples: Vec<SquashedGaussian>,
+    noise: Vec<f32>,
+    xq_prev: Mat<f32>,
+    xq_hat: Mat<f32>,
+    replica: [EvalReplica; 2],
+    beta1: Vec<f32>,
+    q_hat: Vec<f32>,
+    vbar: Vec<f32>,
+}
+
+#[derive(Clone)]
+struct EvalReplica {
+    prev_cache: Cache,
+    probe_cache: Cache,
+    target_cache: Cache,
+    q_prev: Vec<f32>,
+    q_hat: Vec<f32>,
+    tq_prev: Vec<f32>,
+    tq_hat: Vec<f32>,
+    /// Training only: the regression forward, its gradient, and the probe's.
+    critic_cache: Cache,
+    dq: Mat<f32>,
+    dq_probe: Mat<f32>,
+    dx_probe: Mat<f32>,
+    loss: f32,
+}
+
+/// The TAAC learner.
+#[derive(Clone)]
+pub struct Taac {
+    /// Configuration.
+    pub config: TaacConfig,
+    /// The projection of `a_prev` to `obs_dim` values (one linear layer).
+    pub projection: Mlp,
+    /// The actor's trunk and heads: `[s, proj(a_prev)] -> (mu, raw log-std)`.
+    pub trunk: Mlp,
+    /// Critic replicas `Q_i(s, a)`.
+    pub critics: [Mlp; 2],
+    /// Their Polyak targets.
+    pub targets: [Mlp; 2],
+    /// `log alpha''` (policy) and `log alpha'` (switch).
+    pub log_alpha: [f32; 2],
+    /// Reward normaliser.
+    pub normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+    batch_eval: Eval,
+    final_eval: Eval,
+    rewards: Vec<f32>,
+    resampled: Vec<bool>,
+    targets_g: Vec<f32>,
+    vbar_final: Vec<f32>,
+    finals: Vec<usize>,
+    final_obs: Mat<f32>,
+    final_prev: Mat<f32>,
+    xq_act: Mat<f32>,
+    d_trunk: Mat<f32>,
+    dx_actor: Mat<f32>,
+    d_proj: Mat<f32>,
+    seg_rows: Vec<SegmentRow>,
+}
+
+impl Taac {
+    /// A learner with freshly initialised networks.
+    pub fn new(config: TaacConfig, rng: &mut impl rand::Rng) -> Self {
+        let (o, a, h) = (config.obs_dim, config.act_dim, config.hidden.clone());
+        let rows = config.segments * config.length;
+        let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
+        let trunk = Mlp::new(
+            2 * o,
+            &h,
+            2 * a,
+            Init::XavierUniform,
+            Init::VarianceScaling { gain: 0.3 },
+            rng,
+        );
+        let hidden_init = Init::VarianceScaling {
+            gain: (2.0f32 / 3.0).sqrt(),
+        };
+        let critic = |rng: &mut _| {
+            Mlp::new(
+                o + a,
+                &h,
+                1,
+                hidden_init,
+                Init::Uniform { limit: 0.003 },
+                rng,
+            )
+        };
+        let critics = [critic(rng), critic(rng)];
+        let targets = critics.clone();
+        let replica = || EvalReplica {
+            prev_cache: critics[0].cache(rows),
+            probe_cache: critics[0].cache(rows),
+            target_cache: critics[0].cache(rows),
+            q_prev: vec![0.0; rows],
+            q_hat: vec![0.0; rows],
+            tq_prev: vec![0.0; rows],
+            tq_hat: vec![0.0; rows],
+            critic_cache: critics[0].cache(rows),
+            dq: Mat::zeros(rows, 1),
+            dq_probe: Mat::zeros(rows, 1),
+            dx_probe: Mat::zeros(rows, o + a),
+            loss: 0.0,
+        };
+        let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
+        let eval = || Eval {
+            proj_cache: projection.cache(rows),
+            trunk_cache: trunk.cache(rows),
+            x_actor: Mat::zeros(rows, 2 * o),
+            samples: vec![unset; rows * a],
+            noise: vec![0.0; rows * a],
+            xq_prev: Mat::zeros(rows, o + a),
+            xq_hat: Mat::zeros(rows, o + a),
+            replica: [replica(), replica()],
+            beta1: vec![0.0; rows],
+            q_hat: vec![0.0; rows],
+            vbar: vec![0.0; rows],
+        };
+        Self {
+            actor_opt: Adam::for_mlps(config.lr, [&projection, &trunk]),
+            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
+            alpha_opt: Adam::new(config.lr, [1, 1]),
+            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            batch_eval: eval(),
+            final_eval: eval(),
+            rewards: vec![0.0; rows],
+            resampled: vec![false; rows],
+            targets_g: vec![0.0; rows],
+            vbar_final: vec![0.0; rows],
+            finals: Vec::with_capacity(rows),
+            final_obs: Mat::zeros(rows, o),
+            final_prev: Mat::zeros(rows, a),
+            xq_act: Mat::zeros(rows, o + a),
+            d_trunk: Mat::zeros(rows, 2 * a),
+            dx_actor: Mat::zeros(rows, 2 * o),
+            d_proj: Mat::zeros(rows, o),
+            seg_rows: Vec::with_capacity(config.length),
+            config,
+            projection,
+            trunk,
+            critics,
+            targets,
+            log_alpha: [0.0, 0.0],
+        }
+    }
+
+    /// Samples `a_hat` at the first `obs.nrows()` rows and values both options: `q0`,
+    /// `q1` (min over the online replicas), `beta_1*`, and `V-bar` from the targets.
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        projection: &Mlp,
+        trunk: &Mlp,
+        critics: &mut [Mlp; 2],
+        targets: &mut [Mlp; 2],
+        config: &TaacConfig,
+        alpha_beta: f32,
+        e: &mut Eval,
+        obs: MatRef<'_, f32>,
+        prev: MatRef<'_, f32>,
+        rng: &mut impl rand::Rng,
+    ) {
+        let (n, o, a) = (obs.nrows(), config.obs_dim, config.act_dim);
+        for v in &mut e.noise[..n * a] {
+            *v = StandardNormal.sample(rng);
+        }
+        let p = projection.forward(prev, &mut e.proj_cache);
+        for i in 0..n {
+            for d in 0..o {
+                e.x_actor[(i, d)] = obs[(i, d)];
+                e.x_actor[(i, o + d)] = p[(i, d)];
+            }
+        }
+        let x = e.x_actor.as_ref().subrows(0, n);
+        sample_actor(
+            trunk,
+            &mut e.trunk_cache,
+            x,
+            config.log_std_range,
+            &mut e.samples,
+            &e.noise,
+        );
+        concat(&mut e.xq_prev, obs, Actions::Given(prev));
+        concat(&mut e.xq_hat, obs, Actions::Sampled(&e.samples));
+        let (xq_prev, xq_hat) = (
+            e.xq_prev.as_ref().subrows(0, n),
+            e.xq_hat.as_ref().subrows(0, n),
+        );
+        both(critics, targets, &mut e.replica, |critic, target, r| {
+            let copy = |dst: &mut Vec<f32>, m: MatRef<'_, f32>| {
+                dst[..n].copy_from_slice(crate::nn::linear::column(m, 0))
+            };
+            copy(&mut r.q_prev, critic.forward(xq_prev, &mut r.prev_cache));
+            copy(&mut r.q_hat, critic.forward(xq_hat, &mut r.probe_cache));
+            copy(&mut r.tq_prev, target.forward(xq_prev, &mut r.target_cache));
+            copy(&mut r.tq_hat, target.forward(xq_hat, &mut r.target_cache));
+        });
+        let [r0, r1] = &e.replica;
+        for i in 0..n {
+            let q0 = r0.q_prev[i].min(r1.q_prev[i]);
+            let q1 = r0.q_hat[i].min(r1.q_hat[i]);
+            let beta1 = switch_probability(q0, q1, alpha_beta, config.advantage_clip);
+            e.beta1[i] = beta1;
+            e.q_hat[i] = q1;
+            let (t0, t1) = (
+                r0.tq_prev[i].min(r1.tq_prev[i]),
+                r0.tq_hat[i].min(r1.tq_hat[i]),
+            );
+            e.vbar[i] = (1.0 - beta1) * t0 + beta1 * t1;
+        }
+    }
+
+    /// One gradient step: [`Taac::gradients`], then the optimisers and the targets.
+    pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
+        let stats = self.gradients(batch, rng);
+        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.actor_opt
+            .step_mlps([&mut self.projection, &mut self.trunk]);
+        let [mut lp, mut lb] = self.log_alpha;
+        let [gp, gb] = stats.alpha_grads;
+        self.alpha_opt.step_slices(
+            &mut [std::slice::from_mut(&mut lp), std::slice::from_mut(&mut lb)],
+            &[&[gp], &[gb]],
+        );
+        self.log_alpha = [lp, lb];
+        let tau = self.config.tau;
+        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
+            t.polyak_from(o, tau);
+        }
+        stats
+    }
+
+    /// The losses of `batch` and their gradients in the networks' buffers.
+    ///
+    /// # Panics
+    /// If the batch's shape differs from the configuration.
+    pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
+        let c = self.config.clone();
+        let (t_len, o, a) = (c.length, c.obs_dim, c.act_dim);
+        let rows = c.segments * t_len;
+        assert_eq!(
+            (batch.segments, batch.length),
+            (c.segments, c.length),
+            "batch shape"
+        );
+        let [alpha_pi, alpha_beta] = self.log_alpha.map(f32::exp);
+
+        self.rewards.copy_from_slice(&batch.reward);
+        if let Some(norm) = &mut self.normalizer {
+            norm.update(&batch.reward);
+            for r in &mut self.rewards {
+                *r = norm.normalize(*r);
+            }
+        }
+
+        // both options at every row
+        let e = &mut self.batch_eval;
+        let (obs, prev) = (batch.obs.as_ref(), batch.prev_action.as_ref());
+        Self::evaluate(
+            &self.projection,
+            &self.trunk,
+            &mut self.critics,
+            &mut self.targets,
+            &c,
+            alpha_beta,
+            e,
+            obs,
+            prev,
+            rng,
+        );
+        for (b, &p) in self.resampled.iter_mut().zip(&e.beta1) {
+            *b = rng.random::<f32>() < p;
+        }
+
+        // V-bar at the final observations of truncations inside a segment's roots
+        self.finals.clear();
+        self.finals
+            .extend((0..rows).filter(|&r| batch.truncated[r] && r % t_len < t_len - 1));
+        let m = self.finals.len();
+        if m > 0 {
+            for (j, &r) in self.finals.iter().enumerate() {
+                for d in 0..o {
+                    self.final_obs[(j, d)] = batch.next_obs[(r, d)];
+                }
+                for d in 0..a {
+                    self.final_prev[(j, d)] = batch.action[(r, d)];
+                }
+            }
+            let (fo, fp) = (
+                self.final_obs.as_ref().subrows(0, m),
+                self.final_prev.as_ref().subrows(0, m),
+            );
+            let fe = &mut self.final_eval;
+            Self::evaluate(
+                &self.projection,
+                &self.trunk,
+                &mut self.critics,
+                &mut self.targets,
+                &c,
+                alpha_beta,
+                fe,
+                fo,
+                fp,
+                rng,
+            );
+            for (j, &r) in self.finals.iter().enumerate() {
+                self.vbar_final[r] = self.final_eval.vbar[j];
+            }
+        }
+
+        // the targets, segment by segment
+        let e = &self.batch_eval;
+        for seg in 0..c.segments {
+            self.seg_rows.clear();
+            for k in 0..t_len {
+                let r = seg * t_len + k;
+                self.seg_rows.push(SegmentRow {
+                    reward: self.rewards[r],
+                    terminated: batch.terminated[r],
+                    truncated: batch.truncated[r],
+                    switched: batch.switched[r],
+                    resampled: self.resampled[r],
+                    vbar: e.vbar[r],
+                    vbar_final: self.vbar_final[r],
+                });
+            }
+            let out = &mut self.targets_g[seg * t_len..(seg + 1) * t_len];
+            segment_targets(&self.seg_rows, c.gamma, c.target, out);
+        }
+
+        // actor loss -beta_1 Q(s, a_hat) + alpha'' log pi: its gradient on the min replica
+        let e = &mut self.batch_eval;
+        let scale = 1.0 / rows as f32;
+        let (mut actor_loss, mut entropy, mut beta_entropy, mut repeat) = (0.0, 0.0, 0.0, 0.0);
+        let [r0, r1] = &mut e.replica;
+        for i in 0..rows {
+            let log_pi = row_log_prob(&e.samples, i, a);
+            let beta1 = e.beta1[i];
+            actor_loss += (-beta1 * e.q_hat[i] + alpha_pi * log_pi) * scale;
+            entropy -= log_pi * scale;
+            beta_entropy += entropy::binary(f64::from(beta1)) as f32 * scale;
+            repeat += (1.0 - beta1) * scale;
+            let second = r1.q_hat[i] < r0.q_hat[i];
+            r0.dq_probe[(i, 0)] = if second { 0.0 } else { -beta1 * scale };
+            r1.dq_probe[(i, 0)] = if second { -beta1 * scale } else { 0.0 };
+        }
+
+        // critics: regression on the roots, and the actor's probe through the action input
+        concat(
+            &mut self.xq_act,
+            batch.obs.as_ref(),
+            Actions::Given(batch.action.as_ref()),
+        );
+        let (xq_act, xq_hat, g) = (self.xq_act.as_ref(), e.xq_hat.as_ref(), &self.targets_g);
+        both(
+            &mut self.critics,
+            &mut self.targets,
+            &mut e.replica,
+            |critic, _, r| {
+                let q = critic.forward(xq_act, &mut r.critic_cache);
+                let mut loss = 0.0;
+                for i in 0..rows {
+                    let root = i % t_len < t_len - 1;
+                    let err = if root { q[(i, 0)] - g[i] } else { 0.0 };
+                    loss += err * err * scale;
+                    r.dq[(i, 0)] = 2.0 * err * scale;
+                }
+                r.loss = loss;
+                critic.backward(
+                    xq_act,
+                    &mut r.critic_cache,
+                    r.dq.as_ref(),
+                    None,
+                    Grads::Params(Accum::Replace),
+                );
+                let dx = Some(r.dx_probe.as_mut());
+                critic.backward(
+                    xq_hat,
+                    &mut r.probe_cache,
+                    r.dq_probe.as_ref(),
+                    dx,
+                    Grads::InputOnly,
+                );
+            },
+        );
+        let critic_loss = e.replica[0].loss + e.replica[1].loss;
+
+        // the actor: squashed Gaussian, trunk, then the projection of a_prev
+        let [r0, r1] = &e.replica;
+        for i in 0..rows {
+            for k in 0..a {
+                let g_action = r0.dx_probe[(i, o + k)] + r1.dx_probe[(i, o + k)];
+                let (d_mu, d_ls) = e.samples[i * a + k].backward(g_action, alpha_pi * scale);
+                self.d_trunk[(i, k)] = d_mu;
+                self.d_trunk[(i, a + k)] = d_ls;
+            }
+        }
+        let (x_actor, d_trunk) = (e.x_actor.as_ref(), self.d_trunk.as_ref());
+        let dx = Some(self.dx_actor.as_mut());
+        self.trunk.backward(
+            x_actor,
+            &mut e.trunk_cache,
+            d_trunk,
+            dx,
+            Grads::Params(Accum::Replace),
+        );
+        for i in 0..rows {
+            for d in 0..o {
+                // the observation half is detached; the projection half trains the projection
+                self.d_proj[(i, d)] = self.dx_actor[(i, o + d)];
+            }
+        }
+        let d_proj = self.d_proj.as_ref();
+        self.projection.backward(
+            prev,
+            &mut e.proj_cache,
+            d_proj,
+            None,
+            Grads::Params(Accum::Replace),
+        );
+
+        TaacStats {
+            critic_loss,
+            actor_loss,
+            alpha_pi,
+            alpha_beta,
+            entropy,
+            beta_entropy,
+            repeat,
+            alpha_grads: [
+                entropy - c.target_entropy,
+                beta_entropy - c.target_beta_entropy,
+            ],
+        }
+    }
+
+    /// Floating-point operations of one update's matrix products, for the bench.
+    pub fn update_flops(&self) -> f64 {
+        let rows = self.config.segments * self.config.length;
+        let fwd = |m: &Mlp| m.forward_macs(rows) as f64;
+        let bwd_params = |m: &Mlp| {
+            fwd(m)
+                + m.layers
+                    .iter()
+                    .skip(1)
+                    .map(|l| l.forward_macs(rows) as f64)
+                    .sum::<f64>()
+        };
+        let critic = &self.critics[0];
+        let macs = fwd(&self.projection) + fwd(&self.trunk)
+            + fwd(critic) * 2.0 * 5.0 // q(s, a_prev), q(s, a_hat), two targets, regression
+            + bwd_params(critic) * 2.0
+            + fwd(critic) * 2.0 // probe input gradient
+            + bwd_params(&self.trunk)
+            + fwd(&self.trunk) // its input gradient, for the projection
+            + fwd(&self.projection);
+        2.0 * macs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(reward: f32, vbar: f32) -> SegmentRow {
+        SegmentRow {
+            reward,
+            terminated: false,
+            truncated: false,
+            switched: false,
+            resampled: false,
+            vbar,
+            vbar_final: 0.0,
+        }
+    }
+
+    #[test]
+    fn beta_star_by_hand() {
+        // sigmoid((2 - 1) / 0.5) = sigmoid(2)
+        assert!((switch_probability(1.0, 2.0, 0.5, false) - 0.880_797).abs() < 1e-6);
+        assert!((switch_probability(2.0, 1.0, 0.5, false) - 0.119_203).abs() < 1e-6);
+        // clipped: a losing proposal is a coin flip
+        assert_eq!(switch_probability(2.0, 1.0, 0.5, true), 0.5);
+        assert_eq!(switch_probability(0.0, 1e6, 1e-12, false), 1.0);
+    }
+
+    /// T = 4 (N = 3), gamma 0.5, rewards 1, 2, 3, 4, V-bar 10, 20, 30, 40.
+    #[test]
+    fn compare_through_targets_by_hand() {
+        let gamma = 0.5;
+        let base = [
+            row(1.0, 10.0),
+            row(2.0, 20.0),
+            row(3.0, 30.0),
+            row(4.0, 40.0),
+        ];
+        let mut g = [0.0; 4];
+        // everything repeats: full 3-step returns, bootstrapped from V-bar_3
+        segment_targets(&base, gamma, Target::CompareThrough, &mut g);
+        let g2 = 3.0 + 0.5 * 40.0;
+        let g1 = 2.0 + 0.5 * g2;
+        let g0 = 1.0 + 0.5 * g1;
+        assert_eq!(g, [g0, g1, g2, 0.0]);
+        // the rollout switched at step 2: roots 0 and 1 stop there, taking V-bar_2
+        let mut rows = base;
+        rows[2].switched = true;
+        segment_targets(&rows, gamma, Target::CompareThrough, &mut g);
+        assert_eq!(
+            g,
+            [1.0 + 0.5 * (2.0 + 0.5 * 30.0), 2.0 + 0.5 * 30.0, g2, 0.0]
+        );
+        // a train-time switch at step 1 stops root 0 at V-bar_1; N-step ignores both
+        rows[1].resampled = true;
+        segment_targets(&rows, gamma, Target::CompareThrough, &mut g);
+        assert_eq!(g[0], 1.0 + 0.5 * 20.0);
+        segment_targets(&rows, gamma, Target::NStep, &mut g);
+        assert_eq!(g, [g0, g1, g2, 0.0]);
+    }
+
+    #[test]
+    fn episode_ends_inside_a_segment() {
+        let gamma = 0.5;
+        let mut rows = [
+            row(1.0, 10.0),
+            row(2.0, 20.0),
+            row(3.0, 30.0),
+            row(4.0, 40.0),
+        ];
+        // transition 1 terminates: G_1 = r_1, and root 0 walks into it
+        rows[1].terminated = true;
+        let mut g = [0.0; 4];
+        segment_targets(&rows, gamma, Target::CompareThrough, &mut g);
+        assert_eq!(g[1], 2.0);
+        assert_eq!(g[0], 1.0 + 0.5 * 2.0);
+        assert_eq!(
+            g[2],
+            3.0 + 0.5 * 40.0,
+            "the next episode's roots are their own"
+        );
+        // a truncation instead bootstraps from the final observation's V-bar
+        rows[1].terminated = false;
+        rows[1].truncated = true;
+        rows[1].vbar_final = 100.0;
+        segment_targets(&rows, gamma, Target::CompareThrough, &mut g);
+        assert_eq!(g[1], 2.0 + 0.5 * 100.0);
+        assert_eq!(g[0], 1.0 + 0.5 * g[1]);
+    }
+
+    #[test]
+    fn one_step_target_with_two_rows() {
+        let rows = [row(1.0, 10.0), row(2.0, 20.0)];
+        let mut g = [0.0; 2];
+        segment_targets(&rows, 0.9, Target::CompareThrough, &mut g);
+        assert_eq!(g, [1.0 + 0.9 * 20.0, 0.0]);
+    }
+}

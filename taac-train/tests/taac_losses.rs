@@ -1,0 +1,148 @@
+//! Finite-difference checks of TAAC's losses. With `alpha'` huge, `beta_1* = 0.5` up to
+//! 1e-9 whatever the networks do, so the detached `beta*` of the analytic gradients is
+//! also constant under the perturbations (and the train-time switches do not flip):
+//! the finite differences then measure exactly what the backward passes compute.
+//! f32 losses, central differences with h = 1e-3: tolerance 2e-3 relative plus 2e-4.
+
+use rand::{RngExt as _, SeedableRng};
+use taac_train::replay::{Replay, SegmentBatch, Transition};
+use taac_train::taac::{Taac, TaacConfig, Target};
+
+fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
+    rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+fn setup() -> (Taac, SegmentBatch) {
+    let config = TaacConfig {
+        obs_dim: 3,
+        act_dim: 2,
+        hidden: vec![8, 8],
+        segments: 3,
+        length: 4,
+        lr: 1e-3,
+        gamma: 0.9,
+        tau: 0.005,
+        log_std_range: (-5.0, 2.0),
+        target_entropy: -2.0,
+        target_beta_entropy: 0.19852,
+        advantage_clip: false,
+        target: Target::CompareThrough,
+        reward_clip: None,
+    };
+    let mut g = rng(1);
+    let mut taac = Taac::new(config, &mut g);
+    taac.targets[1].layers[0]
+        .b
+        .iter_mut()
+        .for_each(|b| *b += 0.3);
+    taac.log_alpha = [-0.7, 20.0];
+    let mut replay = Replay::new(1, 64, 3, 2);
+    let mut prev = vec![0.0f32, 0.0];
+    for t in 0..30 {
+        let obs: Vec<f32> = (0..3).map(|_| g.random_range(-1.0..1.0)).collect();
+        let next: Vec<f32> = (0..3).map(|_| g.random_range(-1.0..1.0)).collect();
+        let switched = g.random::<bool>();
+        let act: Vec<f32> = if switched {
+            (0..2).map(|_| g.random_range(-1.0..1.0)).collect()
+        } else {
+            prev.clone()
+        };
+        let end = t % 6 == 5;
+        replay.push(
+            0,
+            &Transition {
+                obs: &obs,
+                prev_action: &prev,
+                action: &act,
+                switched,
+                reward: g.random_range(-1.0..1.0),
+                terminated: end && t % 12 == 11,
+                truncated: end && t % 12 == 5,
+                next_obs: &next,
+            },
+        );
+        prev = if end { vec![0.0, 0.0] } else { act };
+    }
+    let mut batch = replay.batch(3, 4);
+    replay.sample(&mut batch, &mut g);
+    (taac, batch)
+}
+
+fn close(analytic: f32, numeric: f32, what: &str) {
+    assert!(
+        (analytic - numeric).abs() < 2e-4 + 2e-3 * numeric.abs(),
+        "{what}: analytic {analytic} vs numeric {numeric}"
+    );
+}
+
+#[test]
+fn actor_loss_gradient_reaches_trunk_heads_and_projection() {
+    let (taac, batch) = setup();
+    let mut base = taac.clone();
+    let stats = base.gradients(&batch, &mut rng(9));
+    assert!((stats.repeat - 0.5).abs() < 1e-6, "beta pinned at 0.5");
+    let h = 1e-3;
+    type Pick = fn(&mut Taac) -> &mut taac_train::nn::Mlp;
+    let nets: [(&str, Pick); 2] = [
+        ("trunk", |t| &mut t.trunk),
+        ("projection", |t| &mut t.projection),
+    ];
+    for (name, net) in nets {
+        let layers = net(&mut base.clone()).layers.len();
+        for l in 0..layers {
+            let (rows, cols) = {
+                let w = &net(&mut base).layers[l].w;
+                (w.nrows(), w.ncols())
+            };
+            for (i, j) in [(0, 0), (rows - 1, cols - 1), (rows / 2, cols / 2)] {
+                let loss = |delta: f32| {
+                    let mut t = taac.clone();
+                    net(&mut t).layers[l].w[(i, j)] += delta;
+                    t.gradients(&batch, &mut rng(9)).actor_loss
+                };
+                let fd = (loss(h) - loss(-h)) / (2.0 * h);
+                close(
+                    net(&mut base).layers[l].grad_w[(i, j)],
+                    fd,
+                    &format!("{name} layer {l} w[{i}][{j}]"),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn critic_loss_gradient_matches_finite_differences() {
+    let (taac, batch) = setup();
+    let mut base = taac.clone();
+    base.gradients(&batch, &mut rng(9));
+    let h = 1e-3;
+    for k in 0..2 {
+        for l in 0..3 {
+            let loss = |delta: f32| {
+                let mut t = taac.clone();
+                t.critics[k].layers[l].w[(1, 0)] += delta;
+                t.gradients(&batch, &mut rng(9)).critic_loss
+            };
+            let fd = (loss(h) - loss(-h)) / (2.0 * h);
+            close(
+                base.critics[k].layers[l].grad_w[(1, 0)],
+                fd,
+                &format!("critic {k} layer {l}"),
+            );
+        }
+    }
+}
+
+#[test]
+fn temperatures_follow_their_entropies() {
+    let (mut taac, batch) = setup();
+    taac.log_alpha = [0.0, 0.0];
+    let stats = taac.gradients(&batch, &mut rng(3));
+    assert!((stats.alpha_grads[0] - (stats.entropy + 2.0)).abs() < 1e-6);
+    assert!((stats.alpha_grads[1] - (stats.beta_entropy - 0.19852)).abs() < 1e-6);
+    assert!(stats.beta_entropy > 0.0 && stats.beta_entropy <= std::f32::consts::LN_2 + 1e-6);
+    let before = taac.log_alpha;
+    let stats = taac.update(&batch, &mut rng(3));
+    assert_eq!(taac.log_alpha[1] < before[1], stats.alpha_grads[1] > 0.0);
+}
