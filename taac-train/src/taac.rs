@@ -390,7 +390,7 @@ impl Taac {
     /// # Panics
     /// If the batch's shape differs from the configuration.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
-        let c = self.config.clone();
+        let c = &self.config;
         let (t_len, o, a) = (c.length, c.obs_dim, c.act_dim);
         let rows = c.segments * t_len;
         assert_eq!(
@@ -416,7 +416,7 @@ impl Taac {
             &self.trunk,
             &mut self.critics,
             &mut self.targets,
-            &c,
+            c,
             alpha_beta,
             e,
             obs,
@@ -451,7 +451,7 @@ impl Taac {
                 &self.trunk,
                 &mut self.critics,
                 &mut self.targets,
-                &c,
+                c,
                 alpha_beta,
                 fe,
                 fo,
