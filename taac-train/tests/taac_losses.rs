@@ -146,3 +146,21 @@ fn temperatures_follow_their_entropies() {
     let stats = taac.update(&batch, &mut rng(3));
     assert_eq!(taac.log_alpha[1] < before[1], stats.alpha_grads[1] > 0.0);
 }
+
+#[test]
+fn a_segments_last_row_is_no_regression_root() {
+    // The last row's executed action enters no target and no root's prediction, so
+    // changing it must leave the critic loss exactly as it was.
+    let (taac, batch) = setup();
+    let loss = |b: &SegmentBatch| taac.clone().gradients(b, &mut rng(5)).critic_loss;
+    let before = loss(&batch);
+    let mut changed = batch.clone();
+    for seg in 0..changed.segments {
+        let last = seg * changed.length + changed.length - 1;
+        changed.action[(last, 0)] += 0.5;
+    }
+    assert_eq!(loss(&changed), before);
+    let mut root = batch.clone();
+    root.action[(0, 0)] += 0.5;
+    assert_ne!(loss(&root), before, "a root's action does count");
+}
