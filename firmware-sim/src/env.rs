@@ -109,6 +109,13 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError>;
 }
 
+/// Writes `values` into `obs` as f32, the observation type of every plant.
+pub fn write_obs(obs: &mut [f32], values: impl IntoIterator<Item = f64>) {
+    for (o, v) in obs.iter_mut().zip(values) {
+        *o = v as f32;
+    }
+}
+
 /// The physics and task of one system, in its own units.
 pub trait Plant: Send {
     /// What this plant is.

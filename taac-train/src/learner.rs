@@ -2,7 +2,7 @@
 //! the two cores, sampling the actor's squashed Gaussian for a batch, and building the
 //! critic's `[s, a]` input.
 
-use crate::nn::{Cache, Mlp, SquashedGaussian};
+use crate::nn::{Cache, Init, Mlp, SquashedGaussian};
 use faer::{Mat, MatRef};
 
 /// Runs `f` on both critic replicas (network, target, work space) at once, the second
@@ -81,4 +81,37 @@ pub fn row_log_prob(samples: &[SquashedGaussian], row: usize, act_dim: usize) ->
         .iter()
         .map(|s| s.log_prob)
         .sum()
+}
+
+/// An actor body: `inputs -> hidden -> (mu, raw log-std)` for `act_dim` actions, the
+/// trunk Xavier-uniform and the heads variance-scaling with gain 0.3 (TAAC.md section 2).
+pub fn actor_net(inputs: usize, hidden: &[usize], act_dim: usize, rng: &mut impl rand::Rng) -> Mlp {
+    Mlp::new(
+        inputs,
+        hidden,
+        2 * act_dim,
+        Init::XavierUniform,
+        Init::VarianceScaling { gain: 0.3 },
+        rng,
+    )
+}
+
+/// Two independently initialised critic replicas on `inputs = obs + act` inputs: hidden
+/// layers variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
+/// uniform in +-0.003 (TAAC.md section 2).
+pub fn critic_pair(inputs: usize, hidden: &[usize], rng: &mut impl rand::Rng) -> [Mlp; 2] {
+    let hidden_init = Init::VarianceScaling {
+        gain: (2.0f32 / 3.0).sqrt(),
+    };
+    let mut critic = || {
+        Mlp::new(
+            inputs,
+            hidden,
+            1,
+            hidden_init,
+            Init::Uniform { limit: 0.003 },
+            rng,
+        )
+    };
+    [critic(), critic()]
 }

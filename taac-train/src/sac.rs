@@ -7,8 +7,8 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
-use crate::learner::{Actions, both, concat, row_log_prob, sample_actor};
-use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
+use crate::learner::{Actions, actor_net, both, concat, critic_pair, row_log_prob, sample_actor};
+use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
 use faer::{Accum, Mat};
@@ -120,29 +120,8 @@ impl Sac {
             config.hidden.clone(),
             config.batch,
         );
-        let actor = Mlp::new(
-            o,
-            &h,
-            2 * a,
-            Init::XavierUniform,
-            Init::VarianceScaling { gain: 0.3 },
-            rng,
-        );
-        // variance scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2)
-        let hidden_init = Init::VarianceScaling {
-            gain: (2.0f32 / 3.0).sqrt(),
-        };
-        let critic = |rng: &mut _| {
-            Mlp::new(
-                o + a,
-                &h,
-                1,
-                hidden_init,
-                Init::Uniform { limit: 0.003 },
-                rng,
-            )
-        };
-        let critics = [critic(rng), critic(rng)];
+        let actor = actor_net(o, &h, a, rng);
+        let critics = critic_pair(o + a, &h, rng);
         let targets = critics.clone();
         let replica = || ReplicaBuffers {
             critic_cache: critics[0].cache(b),

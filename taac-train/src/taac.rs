@@ -12,7 +12,7 @@
 //! truncated one bootstraps from the stored final observation.
 
 use crate::entropy;
-use crate::learner::{Actions, both, concat, row_log_prob, sample_actor};
+use crate::learner::{Actions, actor_net, both, concat, critic_pair, row_log_prob, sample_actor};
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
@@ -221,28 +221,8 @@ impl Taac {
         let (o, a, h) = (config.obs_dim, config.act_dim, config.hidden.clone());
         let rows = config.segments * config.length;
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
-        let trunk = Mlp::new(
-            2 * o,
-            &h,
-            2 * a,
-            Init::XavierUniform,
-            Init::VarianceScaling { gain: 0.3 },
-            rng,
-        );
-        let hidden_init = Init::VarianceScaling {
-            gain: (2.0f32 / 3.0).sqrt(),
-        };
-        let critic = |rng: &mut _| {
-            Mlp::new(
-                o + a,
-                &h,
-                1,
-                hidden_init,
-                Init::Uniform { limit: 0.003 },
-                rng,
-            )
-        };
-        let critics = [critic(rng), critic(rng)];
+        let trunk = actor_net(2 * o, &h, a, rng);
+        let critics = critic_pair(o + a, &h, rng);
         let targets = critics.clone();
         let replica = || EvalReplica {
             prev_cache: critics[0].cache(rows),

@@ -5,8 +5,8 @@
 //! limit at |x| = 1.8 reproduced from its constraint model (the golden test measures
 //! both).
 
-use super::chain::{Body, Chain, SoftLimit};
-use crate::env::{Plant, Rng, Spec};
+use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
+use crate::env::{Plant, Rng, Spec, write_obs};
 use nalgebra::SVector;
 use rand_distr::{Distribution, StandardNormal, Uniform};
 use std::f64::consts::PI;
@@ -133,19 +133,14 @@ impl Plant for Cartpole {
     fn observe(&self, obs: &mut [f32]) {
         let (s, c) = self.q[1].sin_cos();
         let values = [self.q[0], c, s, self.qd[0], self.qd[1]];
-        for (o, v) in obs.iter_mut().zip(values) {
-            *o = v as f32;
-        }
+        write_obs(obs, values);
     }
 
     fn state(&self) -> Vec<f64> {
-        vec![self.q[0], self.q[1], self.qd[0], self.qd[1]]
+        state_of(&self.q, &self.qd)
     }
 
     fn set_state(&mut self, state: &[f64]) {
-        if let [x, th, xd, thd] = *state {
-            self.q = SVector::from([x, th]);
-            self.qd = SVector::from([xd, thd]);
-        }
+        set_state_of(&mut self.q, &mut self.qd, state);
     }
 }

@@ -85,6 +85,23 @@ pub struct Stage<const D: usize> {
     pub constraint: f64,
 }
 
+/// `[q, qd]` as one vector, the state order of every chain plant.
+pub fn state_of<const D: usize>(q: &SVector<f64, D>, qd: &SVector<f64, D>) -> Vec<f64> {
+    q.iter().chain(qd.iter()).copied().collect()
+}
+
+/// Sets `q` and `qd` from `[q, qd]`; a state of the wrong length is ignored.
+pub fn set_state_of<const D: usize>(
+    q: &mut SVector<f64, D>,
+    qd: &mut SVector<f64, D>,
+    state: &[f64],
+) {
+    if state.len() == 2 * D {
+        *q = SVector::from_column_slice(&state[..D]);
+        *qd = SVector::from_column_slice(&state[D..]);
+    }
+}
+
 /// `R(phi) v` given `(sin phi, cos phi)`: a vector of a link's frame in the world.
 fn rotate((s, c): (f64, f64), v: [f64; 2]) -> [f64; 2] {
     [v[0] * c + v[1] * s, -v[0] * s + v[1] * c]

@@ -5,7 +5,7 @@
 //! follows those rules operation by operation (see `step`); a plain f64 or f32 port
 //! drifts by about 1e-5 in position over an episode.
 
-use crate::env::{Plant, Rng, Spec};
+use crate::env::{Plant, Rng, Spec, write_obs};
 use rand_distr::{Distribution, Uniform};
 
 const POWER: f64 = 0.0015;
@@ -103,9 +103,7 @@ impl Plant for MountainCar {
     }
 
     fn observe(&self, obs: &mut [f32]) {
-        for (o, v) in obs.iter_mut().zip([self.position, self.velocity]) {
-            *o = v as f32;
-        }
+        write_obs(obs, [self.position, self.velocity]);
     }
 
     fn state(&self) -> Vec<f64> {

@@ -6,8 +6,8 @@
 //! +-90 degrees, never reached before the episode ends at 0.2 rad. The golden tests
 //! measure what is left.
 
-use super::chain::{Body, Chain, SoftLimit};
-use crate::env::{Plant, Rng, Spec};
+use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
+use crate::env::{Plant, Rng, Spec, write_obs};
 use nalgebra::SVector;
 use rand_distr::{Distribution, StandardNormal, Uniform};
 
@@ -111,20 +111,15 @@ impl Plant for InvertedPendulum {
 
     fn observe(&self, obs: &mut [f32]) {
         let values = [self.q[0], self.q[1], self.qd[0], self.qd[1]];
-        for (o, v) in obs.iter_mut().zip(values) {
-            *o = v as f32;
-        }
+        write_obs(obs, values);
     }
 
     fn state(&self) -> Vec<f64> {
-        vec![self.q[0], self.q[1], self.qd[0], self.qd[1]]
+        state_of(&self.q, &self.qd)
     }
 
     fn set_state(&mut self, state: &[f64]) {
-        if let [x, th, xd, thd] = *state {
-            self.q = SVector::from([x, th]);
-            self.qd = SVector::from([xd, thd]);
-        }
+        set_state_of(&mut self.q, &mut self.qd, state);
     }
 }
 
@@ -216,20 +211,15 @@ impl Plant for InvertedDoublePendulum {
             v[2].clamp(-10.0, 10.0),
             self.constraint.clamp(-10.0, 10.0),
         ];
-        for (o, v) in obs.iter_mut().zip(values) {
-            *o = v as f32;
-        }
+        write_obs(obs, values);
     }
 
     fn state(&self) -> Vec<f64> {
-        self.q.iter().chain(self.qd.iter()).copied().collect()
+        state_of(&self.q, &self.qd)
     }
 
     fn set_state(&mut self, state: &[f64]) {
-        if let [x, t1, t2, xd, t1d, t2d] = *state {
-            self.q = SVector::from([x, t1, t2]);
-            self.qd = SVector::from([xd, t1d, t2d]);
-            self.constraint = 0.0;
-        }
+        set_state_of(&mut self.q, &mut self.qd, state);
+        self.constraint = 0.0;
     }
 }

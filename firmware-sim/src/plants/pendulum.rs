@@ -1,7 +1,7 @@
 //! `Pendulum-v1`, bit for bit against Gymnasium 1.4.0 under NumPy 2 (observations; the
 //! reward to within an ulp, as NumPy's f32 `u**2` is not always the rounded `u * u`).
 
-use crate::env::{Plant, Rng, Spec};
+use crate::env::{Plant, Rng, Spec, write_obs};
 use rand_distr::{Distribution, Uniform};
 use std::f64::consts::PI;
 
@@ -78,9 +78,7 @@ impl Plant for Pendulum {
 
     fn observe(&self, obs: &mut [f32]) {
         let values = [self.theta.cos(), self.theta.sin(), self.theta_dot];
-        for (o, v) in obs.iter_mut().zip(values) {
-            *o = v as f32;
-        }
+        write_obs(obs, values);
     }
 
     fn state(&self) -> Vec<f64> {
