@@ -2,11 +2,14 @@
 //! passes on faer, the squashed Gaussian, Adam, entropy targets, the reward normaliser
 //! and segment replay. The methods, the CLI and export build on these (issue 5).
 
+pub mod act;
 pub mod bench;
+pub mod config;
 pub mod entropy;
 pub mod learner;
 pub mod nn;
 pub mod normalizer;
 pub mod replay;
+pub mod run;
 pub mod sac;
 pub mod taac;

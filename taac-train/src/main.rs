@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use taac_train::bench;
+use taac_train::config::{Hyper, Method};
+use taac_train::run::Trainer;
 
 #[derive(Parser)]
 #[command(
@@ -17,6 +19,30 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train a method on a built-in plant; writes config.json and metrics.csv into --out.
+    Train {
+        /// Plant name (see `firmware-sim plants`), e.g. MountainCarContinuous-v0.
+        #[arg(long)]
+        plant: String,
+        /// taac, taac-1td, taac-ntd or sac.
+        #[arg(long, default_value = "taac")]
+        method: String,
+        /// Seed of everything random in the run.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Environment frames to train for.
+        #[arg(long, default_value_t = 100_000)]
+        frames: u64,
+        /// Table 6 preset: simple-control, locomotion, terrain, manipulation.
+        #[arg(long, default_value = "simple-control")]
+        preset: String,
+        /// Override a hyperparameter, e.g. --set lr=3e-4 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Run directory (must not exist yet).
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
         /// SAC updates to time (the median is reported; TAAC's, 4x larger, a quarter as many).
@@ -28,9 +54,123 @@ enum Command {
     },
 }
 
+/// A one-line error and exit status 2, for bad input.
+fn bad_input(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(2)
+}
+
+fn train(
+    plant: &str,
+    method: &str,
+    seed: u64,
+    frames: u64,
+    preset: &str,
+    set: &[String],
+    out: &std::path::Path,
+) -> ExitCode {
+    let method = match Method::parse(method) {
+        Ok(m) => m,
+        Err(e) => return bad_input(e),
+    };
+    let mut hyper = match Hyper::preset(preset) {
+        Ok(h) => h,
+        Err(e) => return bad_input(e),
+    };
+    for s in set {
+        if let Err(e) = hyper.set(s) {
+            return bad_input(e);
+        }
+    }
+    if out.exists() {
+        return bad_input(format!(
+            "{} exists; choose a new run directory",
+            out.display()
+        ));
+    }
+    let mut trainer = match Trainer::new(plant, method, hyper.clone(), seed) {
+        Ok(t) => t,
+        Err(e) => return bad_input(e),
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        return bad_input(format!("cannot create {}: {e}", out.display()));
+    }
+    let config = serde_json::json!({
+        "plant": plant, "method": method.name(), "seed": seed, "frames": frames, "preset": preset,
+        "overrides": set, "hyper": format!("{hyper:?}"),
+    });
+    let write = |name: &str, text: String| std::fs::write(out.join(name), text);
+    if let Err(e) = write(
+        "config.json",
+        serde_json::to_string_pretty(&config).unwrap_or_default(),
+    ) {
+        return bad_input(format!("cannot write into {}: {e}", out.display()));
+    }
+    let mut csv = String::from(
+        "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio\n",
+    );
+    let bar = indicatif::ProgressBar::new(frames);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let start = std::time::Instant::now();
+    let mut next_eval = hyper.eval_interval as u64;
+    while trainer.frames < frames {
+        trainer.step();
+        bar.set_position(trainer.frames);
+        if trainer.frames >= next_eval || trainer.frames >= frames {
+            next_eval += hyper.eval_interval as u64;
+            let eval = trainer.evaluate(hyper.eval_episodes);
+            let recent = trainer.recent_returns.iter().sum::<f64>()
+                / trainer.recent_returns.len().max(1) as f64;
+            let rollout = trainer.take_rollout_repeat_ratio();
+            csv.push_str(&format!(
+                "{},{},{:.1},{:.3},{:.3},{:.4},{:.4}\n",
+                trainer.frames,
+                trainer.updates,
+                start.elapsed().as_secs_f64(),
+                recent,
+                eval.mean(),
+                eval.repeat_ratio,
+                rollout
+            ));
+            bar.set_message(format!(
+                "eval {:.1}, repeat {:.2}",
+                eval.mean(),
+                eval.repeat_ratio
+            ));
+            if let Err(e) = write("metrics.csv", csv.clone()) {
+                return bad_input(format!("cannot write into {}: {e}", out.display()));
+            }
+        }
+    }
+    bar.finish();
+    let eval = trainer.evaluate(hyper.eval_episodes);
+    println!(
+        "{} on {plant}, seed {seed}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
+        method.name(),
+        eval.mean(),
+        eval.returns.len(),
+        eval.repeat_ratio,
+        trainer.frames,
+        start.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Train {
+            plant,
+            method,
+            seed,
+            frames,
+            preset,
+            set,
+            out,
+        } => train(&plant, &method, seed, frames, &preset, &set, &out),
         Command::Bench { updates, json } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");

@@ -1,0 +1,263 @@
+//! Training configuration: methods, the Table 6 presets per task category, and
+//! `--set key=value` overrides under the names TAAC.md uses.
+
+use std::fmt;
+
+/// The learning method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// TAAC with the compare-through N-step target.
+    Taac,
+    /// TAAC with one-step TD.
+    Taac1td,
+    /// TAAC with plain N-step returns.
+    TaacNtd,
+    /// SAC.
+    Sac,
+}
+
+impl Method {
+    /// Every method, as named on the command line.
+    pub const ALL: [(&'static str, Method); 4] = [
+        ("taac", Method::Taac),
+        ("taac-1td", Method::Taac1td),
+        ("taac-ntd", Method::TaacNtd),
+        ("sac", Method::Sac),
+    ];
+
+    /// The method called `name`.
+    ///
+    /// # Errors
+    /// A message listing the known names.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        Self::ALL
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, m)| *m)
+            .ok_or_else(|| {
+                let known: Vec<_> = Self::ALL.iter().map(|(n, _)| *n).collect();
+                format!("unknown method '{name}' (known: {})", known.join(", "))
+            })
+    }
+
+    /// Its command-line name.
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(_, m)| *m == self)
+            .map_or("?", |(n, _)| n)
+    }
+}
+
+/// Every hyperparameter a run uses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hyper {
+    /// Adam learning rate.
+    pub lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Parallel environments.
+    pub num_envs: usize,
+    /// Replay capacity per environment.
+    pub replay_size: usize,
+    /// Segments per mini-batch.
+    pub mini_batch_size: usize,
+    /// Steps per segment for TAAC (`N + 1`); one-step methods use 2.
+    pub mini_batch_length: usize,
+    /// Environment steps collected before training starts.
+    pub initial_collect_steps: usize,
+    /// Eq. 14's delta for the policy's entropy target.
+    pub entropy_delta: f64,
+    /// Eq. 15's delta for the switch's entropy target.
+    pub beta_entropy_delta: f64,
+    /// Polyak rate.
+    pub tau: f32,
+    /// Reward normalisation clip (0 turns normalisation off).
+    pub reward_clip: f64,
+    /// Hidden widths.
+    pub hidden: Vec<usize>,
+    /// Environment frames between evaluations.
+    pub eval_interval: usize,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Clip TAAC's advantage at 0 in beta*.
+    pub advantage_clip: bool,
+    /// Actor log-std clip.
+    pub log_std_min: f32,
+    /// Actor log-std clip.
+    pub log_std_max: f32,
+}
+
+/// The task categories of Table 6.
+pub const PRESETS: [&str; 4] = ["simple-control", "locomotion", "terrain", "manipulation"];
+
+impl Hyper {
+    /// Table 6's column for `preset` (TAAC.md section 12).
+    ///
+    /// # Errors
+    /// A message listing the known presets.
+    pub fn preset(preset: &str) -> Result<Self, String> {
+        let simple = Hyper {
+            lr: 1e-4,
+            gamma: 0.99,
+            num_envs: 1,
+            replay_size: 100_000,
+            mini_batch_size: 256,
+            mini_batch_length: 4,
+            initial_collect_steps: 10_000,
+            entropy_delta: 0.1,
+            beta_entropy_delta: 0.05,
+            tau: 5e-3,
+            reward_clip: 5.0,
+            hidden: vec![256, 256],
+            eval_interval: 2_500,
+            eval_episodes: 10,
+            advantage_clip: false,
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+        };
+        match preset {
+            "simple-control" => Ok(simple),
+            "locomotion" => Ok(Hyper {
+                lr: 3e-4,
+                replay_size: 1_000_000,
+                initial_collect_steps: 50_000,
+                entropy_delta: 0.184,
+                reward_clip: 0.0,
+                eval_interval: 20_000,
+                eval_episodes: 20,
+                advantage_clip: true,
+                log_std_min: -10.0,
+                ..simple
+            }),
+            "terrain" => Ok(Hyper {
+                lr: 5e-4,
+                num_envs: 32,
+                mini_batch_size: 4096,
+                mini_batch_length: 6,
+                initial_collect_steps: 20_000,
+                reward_clip: 1.0,
+                eval_interval: 32_000,
+                ..simple
+            }),
+            "manipulation" => Ok(Hyper {
+                lr: 1e-3,
+                gamma: 0.98,
+                num_envs: 38,
+                replay_size: 20_000,
+                mini_batch_size: 4864,
+                entropy_delta: 0.2,
+                tau: 5e-2,
+                reward_clip: 1.0,
+                hidden: vec![256, 256, 256],
+                eval_interval: 114_000,
+                ..simple
+            }),
+            _ => Err(format!(
+                "unknown preset '{preset}' (known: {})",
+                PRESETS.join(", ")
+            )),
+        }
+    }
+
+    /// Applies one `key=value` override.
+    ///
+    /// # Errors
+    /// A message naming an unknown key or a value that does not parse or is out of range.
+    pub fn set(&mut self, assignment: &str) -> Result<(), String> {
+        let (key, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| format!("--set takes key=value, got '{assignment}'"))?;
+        fn num<T: std::str::FromStr>(key: &str, value: &str) -> Result<T, String> {
+            value
+                .trim()
+                .parse()
+                .map_err(|_| format!("bad value '{value}' for {key}"))
+        }
+        let positive = |key: &str, v: usize| {
+            if v == 0 {
+                Err(format!("{key} must be positive"))
+            } else {
+                Ok(v)
+            }
+        };
+        match key.trim() {
+            "lr" => self.lr = num(key, value)?,
+            "gamma" => self.gamma = num(key, value)?,
+            "num_envs" => self.num_envs = positive(key, num(key, value)?)?,
+            "replay_size" => self.replay_size = positive(key, num(key, value)?)?,
+            "mini_batch_size" => self.mini_batch_size = positive(key, num(key, value)?)?,
+            "mini_batch_length" => {
+                let v: usize = num(key, value)?;
+                if v < 2 {
+                    return Err("mini_batch_length must be at least 2".into());
+                }
+                self.mini_batch_length = v;
+            }
+            "initial_collect_steps" => self.initial_collect_steps = num(key, value)?,
+            "entropy_delta" => self.entropy_delta = num(key, value)?,
+            "beta_entropy_delta" => self.beta_entropy_delta = num(key, value)?,
+            "tau" => self.tau = num(key, value)?,
+            "reward_clip" => self.reward_clip = num(key, value)?,
+            "eval_interval" => self.eval_interval = positive(key, num(key, value)?)?,
+            "eval_episodes" => self.eval_episodes = positive(key, num(key, value)?)?,
+            "advantage_clip" => self.advantage_clip = num(key, value)?,
+            "log_std_min" => self.log_std_min = num(key, value)?,
+            "log_std_max" => self.log_std_max = num(key, value)?,
+            "hidden" => {
+                let widths: Result<Vec<usize>, String> = value
+                    .split(',')
+                    .map(|w| positive(key, num(key, w)?))
+                    .collect();
+                self.hidden = widths?;
+            }
+            other => return Err(format!("unknown key '{other}' for --set")),
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err("gamma must be in (0, 1]".into());
+        }
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return Err("lr must be positive".into());
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for Hyper {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{self:#?}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_and_overrides() {
+        let mut h = Hyper::preset("simple-control").unwrap();
+        assert_eq!(
+            (h.lr, h.mini_batch_size, h.initial_collect_steps),
+            (1e-4, 256, 10_000)
+        );
+        h.set("lr=3e-4").unwrap();
+        h.set("hidden=64,64").unwrap();
+        assert_eq!((h.lr, h.hidden.clone()), (3e-4, vec![64, 64]));
+        assert_eq!(h.set("nope=1").unwrap_err(), "unknown key 'nope' for --set");
+        assert_eq!(h.set("gamma=x").unwrap_err(), "bad value 'x' for gamma");
+        assert!(h.set("gamma=2").is_err());
+        assert!(h.set("mini_batch_length=1").is_err());
+        assert!(
+            Hyper::preset("driving")
+                .unwrap_err()
+                .starts_with("unknown preset 'driving'")
+        );
+        assert!(Hyper::preset("locomotion").unwrap().advantage_clip);
+        assert_eq!(Method::parse("taac-1td"), Ok(Method::Taac1td));
+        assert!(
+            Method::parse("ppo")
+                .unwrap_err()
+                .contains("taac, taac-1td, taac-ntd, sac")
+        );
+    }
+}

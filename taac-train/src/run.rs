@@ -1,0 +1,293 @@
+//! The training loop: roll out on the plants, store segments, update once per
+//! environment step after the initial collection, evaluate by mode every
+//! `eval_interval` frames (TAAC.md sections 4 and 9; unroll length 1, one update).
+
+use crate::act::{Actor, Choice, Mode};
+use crate::config::{Hyper, Method};
+use crate::entropy;
+use crate::replay::{Replay, SegmentBatch, Transition};
+use crate::sac::{Sac, SacConfig};
+use crate::taac::{Taac, TaacConfig, Target};
+use firmware_sim::Env;
+use rand::SeedableRng;
+
+type Rng = rand_xoshiro::Xoshiro256PlusPlus;
+
+/// The learner of a run.
+pub enum Learner {
+    /// TAAC and its target variants.
+    Taac(Box<Taac>),
+    /// SAC.
+    Sac(Box<Sac>),
+}
+
+/// The result of an evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Return of each episode.
+    pub returns: Vec<f64>,
+    /// Share of steps that repeated the previous action, first steps excluded.
+    pub repeat_ratio: f64,
+}
+
+impl Evaluation {
+    /// Mean return.
+    pub fn mean(&self) -> f64 {
+        self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+}
+
+/// One parallel environment's rollout state.
+struct Stream {
+    env: Box<dyn Env>,
+    obs: Vec<f32>,
+    prev: Vec<f32>,
+    episode_return: f64,
+    episodes: u64,
+}
+
+/// A training run in memory.
+pub struct Trainer {
+    /// The method.
+    pub method: Method,
+    /// The hyperparameters.
+    pub hyper: Hyper,
+    /// The learner.
+    pub learner: Learner,
+    streams: Vec<Stream>,
+    eval_env: Box<dyn Env>,
+    replay: Replay,
+    batch: SegmentBatch,
+    actor: Actor,
+    rng: Rng,
+    seed: u64,
+    /// Environment frames so far (all environments).
+    pub frames: u64,
+    /// Returns of the most recent finished training episodes.
+    pub recent_returns: Vec<f64>,
+    /// Gradient updates so far.
+    pub updates: u64,
+    /// Share of rollout steps that repeated, over the last evaluation interval.
+    rollout_repeats: (u64, u64),
+}
+
+impl Trainer {
+    /// A fresh run of `method` on `plant`.
+    ///
+    /// # Errors
+    /// An unknown plant.
+    pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, String> {
+        let make = || firmware_sim::make(plant).map_err(|e| e.to_string());
+        let eval_env = make()?;
+        let spec = eval_env.spec().clone();
+        let (o, a) = (spec.obs_dim, spec.act_dim());
+        let mut rng = Rng::seed_from_u64(seed);
+        let length = match method {
+            Method::Taac | Method::TaacNtd => hyper.mini_batch_length,
+            Method::Taac1td => 2,
+            Method::Sac => 1,
+        };
+        let reward_clip = (hyper.reward_clip > 0.0).then_some(hyper.reward_clip);
+        let target_entropy = entropy::continuous(a, hyper.entropy_delta) as f32;
+        let learner = match method {
+            Method::Sac => Learner::Sac(Box::new(Sac::new(
+                SacConfig {
+                    obs_dim: o,
+                    act_dim: a,
+                    hidden: hyper.hidden.clone(),
+                    batch: hyper.mini_batch_size,
+                    lr: hyper.lr,
+                    gamma: hyper.gamma,
+                    tau: hyper.tau,
+                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
+                    target_entropy,
+                    reward_clip,
+                },
+                &mut rng,
+            ))),
+            _ => Learner::Taac(Box::new(Taac::new(
+                TaacConfig {
+                    obs_dim: o,
+                    act_dim: a,
+                    hidden: hyper.hidden.clone(),
+                    segments: hyper.mini_batch_size,
+                    length,
+                    lr: hyper.lr,
+                    gamma: hyper.gamma,
+                    tau: hyper.tau,
+                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
+                    target_entropy,
+                    target_beta_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
+                    advantage_clip: hyper.advantage_clip,
+                    target: if method == Method::TaacNtd {
+                        Target::NStep
+                    } else {
+                        Target::CompareThrough
+                    },
+                    reward_clip,
+                },
+                &mut rng,
+            ))),
+        };
+        let actor = match &learner {
+            Learner::Taac(t) => Actor::for_taac(t),
+            Learner::Sac(s) => Actor::for_sac(s),
+        };
+        let mut streams = Vec::with_capacity(hyper.num_envs);
+        for e in 0..hyper.num_envs {
+            let mut env = make()?;
+            let mut obs = vec![0.0; o];
+            env.reset(episode_seed(seed, e, 0), &mut obs)
+                .map_err(|e| e.to_string())?;
+            streams.push(Stream {
+                env,
+                obs,
+                prev: vec![0.0; a],
+                episode_return: 0.0,
+                episodes: 0,
+            });
+        }
+        let replay = Replay::new(hyper.num_envs, hyper.replay_size, o, a);
+        let batch = replay.batch(hyper.mini_batch_size, length);
+        Ok(Self {
+            method,
+            hyper,
+            learner,
+            streams,
+            eval_env,
+            replay,
+            batch,
+            actor,
+            rng,
+            seed,
+            frames: 0,
+            recent_returns: Vec::new(),
+            updates: 0,
+            rollout_repeats: (0, 0),
+        })
+    }
+
+    fn choose(&mut self, obs: &[f32], prev: &[f32], mode: Mode) -> Choice {
+        match &self.learner {
+            Learner::Taac(t) => self.actor.taac(t, obs, prev, mode, &mut self.rng),
+            Learner::Sac(s) => self.actor.sac(s, obs, mode, &mut self.rng),
+        }
+    }
+
+    /// One step of every environment, then one update each once training has started.
+    pub fn step(&mut self) {
+        let collecting = self.replay.len() < self.hyper.initial_collect_steps;
+        let mode = if collecting {
+            Mode::Uniform
+        } else {
+            Mode::Sample
+        };
+        for e in 0..self.streams.len() {
+            let (obs, prev) = (self.streams[e].obs.clone(), self.streams[e].prev.clone());
+            let choice = self.choose(&obs, &prev, mode);
+            let s = &mut self.streams[e];
+            let mut next = vec![0.0; obs.len()];
+            let step = match s.env.step(&choice.action, &mut next) {
+                Ok(step) => step,
+                Err(err) => unreachable!("the trainer's own actions are valid: {err}"),
+            };
+            self.replay.push(
+                e,
+                &Transition {
+                    obs: &obs,
+                    prev_action: &prev,
+                    action: &choice.action,
+                    switched: choice.switched,
+                    reward: step.reward as f32,
+                    terminated: step.terminated,
+                    truncated: step.truncated,
+                    next_obs: &next,
+                },
+            );
+            self.rollout_repeats.0 += u64::from(!choice.switched);
+            self.rollout_repeats.1 += 1;
+            s.episode_return += step.reward;
+            self.frames += 1;
+            if step.terminated || step.truncated {
+                s.episodes += 1;
+                self.recent_returns.push(s.episode_return);
+                if self.recent_returns.len() > 10 {
+                    self.recent_returns.remove(0);
+                }
+                s.episode_return = 0.0;
+                s.prev.iter_mut().for_each(|p| *p = 0.0);
+                let seed = episode_seed(self.seed, e, s.episodes);
+                s.env
+                    .reset(seed, &mut s.obs)
+                    .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));
+            } else {
+                s.obs = next;
+                s.prev = choice.action;
+            }
+        }
+        if !collecting && self.replay.sample(&mut self.batch, &mut self.rng) {
+            for _ in 0..self.streams.len() {
+                match &mut self.learner {
+                    Learner::Taac(t) => {
+                        t.update(&self.batch, &mut self.rng);
+                    }
+                    Learner::Sac(s) => {
+                        s.update(&self.batch, &mut self.rng);
+                    }
+                }
+                self.updates += 1;
+            }
+        }
+    }
+
+    /// Share of rollout steps since the last call that repeated the previous action.
+    pub fn take_rollout_repeat_ratio(&mut self) -> f64 {
+        let (r, n) = std::mem::take(&mut self.rollout_repeats);
+        r as f64 / n.max(1) as f64
+    }
+
+    /// `episodes` greedy episodes on seeds disjoint from training's.
+    pub fn evaluate(&mut self, episodes: usize) -> Evaluation {
+        let spec = self.eval_env.spec().clone();
+        let mut returns = Vec::with_capacity(episodes);
+        let (mut repeats, mut steps) = (0u64, 0u64);
+        for i in 0..episodes {
+            let mut obs = vec![0.0; spec.obs_dim];
+            let mut prev = vec![0.0; spec.act_dim()];
+            let seed = u64::MAX - self.seed.wrapping_mul(1_000).wrapping_add(i as u64);
+            self.eval_env
+                .reset(seed, &mut obs)
+                .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));
+            let mut total = 0.0;
+            for t in 0.. {
+                let choice = self.choose(&obs, &prev, Mode::Greedy);
+                let mut next = vec![0.0; spec.obs_dim];
+                let step = self
+                    .eval_env
+                    .step(&choice.action, &mut next)
+                    .unwrap_or_else(|err| unreachable!("valid action: {err}"));
+                if t > 0 {
+                    repeats += u64::from(!choice.switched);
+                    steps += 1;
+                }
+                total += step.reward;
+                obs = next;
+                prev = choice.action;
+                if step.terminated || step.truncated {
+                    break;
+                }
+            }
+            returns.push(total);
+        }
+        Evaluation {
+            returns,
+            repeat_ratio: repeats as f64 / steps.max(1) as f64,
+        }
+    }
+}
+
+/// The reset seed of episode `k` of environment `env` in run `seed`: distinct for every
+/// episode of every stream.
+fn episode_seed(seed: u64, env: usize, k: u64) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ ((env as u64) << 40) ^ k
+}
