@@ -1,0 +1,57 @@
+//! The training loop end to end at toy sizes (seconds, not minutes): every method
+//! collects, updates and evaluates on a real plant without error. Learning results are
+//! measured by the runs in the README, not here.
+
+use taac_train::config::{Hyper, Method};
+use taac_train::run::{Learner, Trainer};
+
+fn tiny() -> Hyper {
+    let mut h = Hyper::preset("simple-control").unwrap();
+    for s in ["hidden=16,16", "mini_batch_size=8", "initial_collect_steps=100", "eval_episodes=2", "replay_size=1000"] {
+        h.set(s).unwrap();
+    }
+    h
+}
+
+#[test]
+fn every_method_runs_on_pendulum() {
+    for (name, method) in Method::ALL {
+        let mut t = Trainer::new("Pendulum-v1", method, tiny(), 3).unwrap();
+        while t.frames < 400 {
+            t.step();
+        }
+        assert_eq!(t.frames, 400, "{name}");
+        assert_eq!(t.updates, 300, "{name}: one update per step after the initial collection");
+        let eval = t.evaluate(2);
+        assert_eq!(eval.returns.len(), 2);
+        assert!(eval.returns.iter().all(|r| r.is_finite() && *r <= 0.0), "{name}: {eval:?}");
+        assert!((0.0..=1.0).contains(&eval.repeat_ratio));
+        if method == Method::Sac {
+            assert_eq!(eval.repeat_ratio, 0.0, "SAC never repeats");
+        }
+        assert_eq!(t.recent_returns.len(), 2, "{name}: two 200-step episodes finished");
+    }
+}
+
+#[test]
+fn uniform_collection_repeats_about_half_the_time_for_taac() {
+    let mut t = Trainer::new("MountainCarContinuous-v0", Method::Taac, tiny(), 1).unwrap();
+    for _ in 0..100 {
+        t.step();
+    }
+    let share = t.take_rollout_repeat_ratio();
+    assert!((0.3..0.7).contains(&share), "b ~ U{{0, 1}} before training: {share}");
+    assert!(matches!(t.learner, Learner::Taac(_)));
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run() {
+    let run = |seed| {
+        let mut t = Trainer::new("Pendulum-v1", Method::Taac, tiny(), seed).unwrap();
+        while t.frames < 250 {
+            t.step();
+        }
+        t.evaluate(1).returns[0]
+    };
+    assert_eq!(run(5), run(5));
+}
