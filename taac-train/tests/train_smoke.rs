@@ -7,7 +7,13 @@ use taac_train::run::{Learner, Trainer};
 
 fn tiny() -> Hyper {
     let mut h = Hyper::preset("simple-control").unwrap();
-    for s in ["hidden=16,16", "mini_batch_size=8", "initial_collect_steps=100", "eval_episodes=2", "replay_size=1000"] {
+    for s in [
+        "hidden=16,16",
+        "mini_batch_size=8",
+        "initial_collect_steps=100",
+        "eval_episodes=2",
+        "replay_size=1000",
+    ] {
         h.set(s).unwrap();
     }
     h
@@ -21,15 +27,25 @@ fn every_method_runs_on_pendulum() {
             t.step();
         }
         assert_eq!(t.frames, 400, "{name}");
-        assert_eq!(t.updates, 300, "{name}: one update per step after the initial collection");
+        assert_eq!(
+            t.updates, 300,
+            "{name}: one update per step after the initial collection"
+        );
         let eval = t.evaluate(2);
         assert_eq!(eval.returns.len(), 2);
-        assert!(eval.returns.iter().all(|r| r.is_finite() && *r <= 0.0), "{name}: {eval:?}");
+        assert!(
+            eval.returns.iter().all(|r| r.is_finite() && *r <= 0.0),
+            "{name}: {eval:?}"
+        );
         assert!((0.0..=1.0).contains(&eval.repeat_ratio));
         if method == Method::Sac {
             assert_eq!(eval.repeat_ratio, 0.0, "SAC never repeats");
         }
-        assert_eq!(t.recent_returns.len(), 2, "{name}: two 200-step episodes finished");
+        assert_eq!(
+            t.recent_returns.len(),
+            2,
+            "{name}: two 200-step episodes finished"
+        );
     }
 }
 
@@ -40,7 +56,10 @@ fn uniform_collection_repeats_about_half_the_time_for_taac() {
         t.step();
     }
     let share = t.take_rollout_repeat_ratio();
-    assert!((0.3..0.7).contains(&share), "b ~ U{{0, 1}} before training: {share}");
+    assert!(
+        (0.3..0.7).contains(&share),
+        "b ~ U{{0, 1}} before training: {share}"
+    );
     assert!(matches!(t.learner, Learner::Taac(_)));
 }
 
