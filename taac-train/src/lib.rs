@@ -6,6 +6,7 @@ pub mod act;
 pub mod bench;
 pub mod config;
 pub mod entropy;
+pub mod export;
 pub mod learner;
 pub mod nn;
 pub mod normalizer;

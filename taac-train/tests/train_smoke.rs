@@ -74,3 +74,22 @@ fn the_same_seed_gives_the_same_run() {
     };
     assert_eq!(run(5), run(5));
 }
+
+#[test]
+fn an_exported_taac_policy_decides_as_the_trainer_does() {
+    for plant in ["Pendulum-v1", "MountainCarContinuous-v0"] {
+        let mut t = Trainer::new(plant, Method::Taac, tiny(), 2).unwrap();
+        while t.frames < 300 {
+            t.step();
+        }
+        let Learner::Taac(taac) = &t.learner else {
+            unreachable!()
+        };
+        let (bytes, parity) = taac_train::export::export_checked(taac, plant, 1000, 7).unwrap();
+        assert!(parity.decisions >= 1000);
+        eprintln!("{plant}: {parity:?}");
+        assert!(parity.passed(), "{plant}: {parity:?}");
+        let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
+        assert_eq!(usize::from(policy.model().obs_dim), t.learner_obs_dim());
+    }
+}

@@ -1,0 +1,176 @@
+//! Export of a trained TAAC policy as a `taac-infer` file, and the parity check that
+//! must pass before the file is written: on observations from real greedy episodes,
+//! `taac-infer`'s decision has the same switch and actions within `1e-5` as the
+//! trainer's own greedy policy.
+
+use crate::act::{Actor, Mode};
+use crate::nn::{Linear, Mlp};
+use crate::taac::Taac;
+use firmware_sim::Spec;
+use rand::SeedableRng;
+use taac_infer::format::{
+    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model,
+    encode_to_vec,
+};
+use taac_infer::{Decider, Mode as InferMode};
+
+/// The `taac-infer` layout of a layer: row `j` holds the weights into output `j`, which is
+/// column `j` of our `inputs x outputs` matrix. `cols` picks a range of outputs.
+fn dense(layer: &Linear, cols: std::ops::Range<usize>) -> Dense<Vec<f32>> {
+    let weight = cols
+        .clone()
+        .flat_map(|j| layer.w.col_as_slice(j).to_vec())
+        .collect();
+    Dense {
+        weight,
+        bias: layer.b[cols].to_vec(),
+    }
+}
+
+fn trunk(net: &Mlp) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS> {
+    let hidden = &net.layers[..net.layers.len() - 1];
+    let mut out = heapless::Vec::new();
+    for layer in hidden {
+        // MAX_HIDDEN_LAYERS is checked by the caller (`to_model`)
+        let _ = out.push(dense(layer, 0..layer.outputs()));
+    }
+    out
+}
+
+/// The file contents for `t` on a plant with `spec`.
+///
+/// # Errors
+/// More hidden layers than the format holds.
+pub fn to_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+    let c = &t.config;
+    if c.hidden.len() > MAX_HIDDEN_LAYERS {
+        return Err(format!(
+            "{} hidden layers; the policy format holds {MAX_HIDDEN_LAYERS}",
+            c.hidden.len()
+        ));
+    }
+    let a = c.act_dim;
+    let heads = t.trunk.layers.last().ok_or("empty actor")?;
+    let critic = |m: &Mlp| -> Result<Critic<Vec<f32>>, String> {
+        let out = m.layers.last().ok_or("empty critic")?;
+        Ok(Critic {
+            trunk: trunk(m),
+            output: dense(out, 0..1),
+        })
+    };
+    let mut hidden = heapless::Vec::new();
+    for &h in &c.hidden {
+        let _ = hidden.push(u16::try_from(h).map_err(|_| format!("hidden width {h} over 65535"))?);
+    }
+    Ok(Model {
+        obs_dim: u16::try_from(c.obs_dim).map_err(|_| "observation dimension over 65535")?,
+        act_dim: u16::try_from(a).map_err(|_| "action dimension over 65535")?,
+        hidden,
+        activation: Activation::Relu,
+        obs_norm: None,
+        action_low: spec.action_low.clone(),
+        action_high: spec.action_high.clone(),
+        log_std_min: c.log_std_range.0,
+        log_std_max: c.log_std_range.1,
+        actor: InferActor {
+            prev_projection: dense(&t.projection.layers[0], 0..c.obs_dim),
+            trunk: trunk(&t.trunk),
+            mean: dense(heads, 0..a),
+            log_std: dense(heads, a..2 * a),
+        },
+        critic: critic(&t.critics[0])?,
+        critic2: Some(critic(&t.critics[1])?),
+        switch_alpha: t.log_alpha[1].exp(),
+        advantage_clip: c.advantage_clip,
+    })
+}
+
+/// What the parity check saw.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parity {
+    /// Observations compared.
+    pub decisions: usize,
+    /// Largest action difference, in network units.
+    pub max_action_diff: f32,
+    /// Decisions whose switch differed.
+    pub switch_mismatches: usize,
+}
+
+impl Parity {
+    /// The check's verdict: same switches, actions within `1e-5`.
+    pub fn passed(&self) -> bool {
+        self.switch_mismatches == 0 && self.max_action_diff <= 1e-5
+    }
+}
+
+/// Encodes `t` and runs greedy episodes on `plant` until at least `decisions`
+/// observations have been decided by both the trainer and `taac-infer`.
+///
+/// # Errors
+/// An unknown plant, or a model the format refuses.
+pub fn export_checked(
+    t: &Taac,
+    plant: &str,
+    decisions: usize,
+    seed: u64,
+) -> Result<(Vec<u8>, Parity), String> {
+    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+    let spec = env.spec().clone();
+    let model = to_model(t, &spec)?;
+    let bytes =
+        encode_to_vec(&model.map(&|v: &Vec<f32>| F32Slice(v))).map_err(|e| e.to_string())?;
+    let parity = compare(t, &bytes, env.as_mut(), decisions, seed)?;
+    Ok((bytes, parity))
+}
+
+/// Decides greedy episodes with both the trainer's networks and the encoded `bytes`.
+fn compare(
+    t: &Taac,
+    bytes: &[u8],
+    env: &mut dyn firmware_sim::Env,
+    decisions: usize,
+    seed: u64,
+) -> Result<Parity, String> {
+    let spec = env.spec().clone();
+    let mut decider =
+        Decider::<64, 16, 1024>::from_bytes(bytes, seed).map_err(|e| e.to_string())?;
+    let mut actor = Actor::for_taac(t);
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut parity = Parity {
+        decisions: 0,
+        max_action_diff: 0.0,
+        switch_mismatches: 0,
+    };
+    let (o, a) = (spec.obs_dim, spec.act_dim());
+    for episode in 0.. {
+        let mut obs = vec![0.0; o];
+        env.reset(seed.wrapping_add(episode), &mut obs)
+            .map_err(|e| e.to_string())?;
+        decider.reset();
+        let mut prev = vec![0.0; a];
+        loop {
+            let ours = actor.taac(t, &obs, &prev, Mode::Greedy, &mut rng);
+            let theirs = decider
+                .decide(&obs, InferMode::Greedy)
+                .map_err(|e| e.to_string())?;
+            parity.decisions += 1;
+            parity.switch_mismatches += usize::from(ours.switched != theirs.switched);
+            for (x, y) in ours.action.iter().zip(theirs.net_action()) {
+                parity.max_action_diff = parity.max_action_diff.max((x - y).abs());
+            }
+            let step = env
+                .step(&ours.action, &mut obs)
+                .map_err(|e| e.to_string())?;
+            prev = ours.action;
+            if parity.decisions >= decisions
+                && (step.terminated || step.truncated || parity.decisions >= 10 * decisions)
+            {
+                return Ok(parity);
+            }
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+    }
+    unreachable!("the episode loop only ends by returning")
+}
