@@ -4,7 +4,8 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use taac_train::bench;
 use taac_train::config::{Hyper, Method};
-use taac_train::run::Trainer;
+use taac_train::export;
+use taac_train::run::{Learner, Trainer};
 
 #[derive(Parser)]
 #[command(
@@ -156,6 +157,31 @@ fn train(
         trainer.frames,
         start.elapsed().as_secs_f64()
     );
+    if let Learner::Taac(taac) = &trainer.learner {
+        match export::export_checked(taac, plant, 1000, seed) {
+            Ok((bytes, parity)) if parity.passed() => {
+                let path = out.join("policy.taac");
+                if let Err(e) = export::write_atomically(&path, &bytes) {
+                    return bad_input(format!("cannot write {}: {e}", path.display()));
+                }
+                println!(
+                    "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e})",
+                    path.display(),
+                    bytes.len(),
+                    parity.decisions,
+                    parity.max_action_diff
+                );
+            }
+            Ok((_, parity)) => {
+                eprintln!("error: parity check failed, no policy written: {parity:?}");
+                return ExitCode::FAILURE;
+            }
+            Err(e) => {
+                eprintln!("error: export failed: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     ExitCode::SUCCESS
 }
 
