@@ -9,6 +9,7 @@
 pub mod env;
 pub mod plants;
 pub mod registry;
+pub mod sil;
 
 pub use env::{Env, EnvError, Episode, Plant, Spec, Step};
 pub use registry::{PLANTS, UnknownPlant, list, make};

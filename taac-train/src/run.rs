@@ -253,13 +253,19 @@ impl Trainer {
 
     /// `episodes` greedy episodes on seeds disjoint from training's.
     pub fn evaluate(&mut self, episodes: usize) -> Evaluation {
+        self.evaluate_from(u64::MAX - self.seed.wrapping_mul(1_000), episodes)
+    }
+
+    /// `episodes` greedy episodes, episode `i` reset with seed `first_seed + i` (the
+    /// convention of `firmware-sim run`, so that the two can be compared).
+    pub fn evaluate_from(&mut self, first_seed: u64, episodes: usize) -> Evaluation {
         let spec = self.eval_env.spec().clone();
         let mut returns = Vec::with_capacity(episodes);
         let (mut repeats, mut steps) = (0u64, 0u64);
         for i in 0..episodes {
             let mut obs = vec![0.0; spec.obs_dim];
             let mut prev = vec![0.0; spec.act_dim()];
-            let seed = u64::MAX - self.seed.wrapping_mul(1_000).wrapping_add(i as u64);
+            let seed = first_seed.wrapping_add(i as u64);
             self.eval_env
                 .reset(seed, &mut obs)
                 .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));

@@ -1,2 +1,2 @@
-//! End-to-end tests across crates live in this crate's `tests/` folder; this library
-//! holds the helpers they share.
+//! End-to-end tests across the crates live in this crate's `tests/` folder: train
+//! briefly, export, decode, run in the loop, and reject bad files.

@@ -1,0 +1,168 @@
+//! The `firmware-sim` command line: list the plants, inspect a policy file, run one in
+//! the loop.
+
+use clap::{Parser, Subcommand};
+use firmware_sim::sil;
+use std::process::ExitCode;
+use taac_infer::Policy;
+
+#[derive(Parser)]
+#[command(
+    name = "firmware-sim",
+    version,
+    about = "Run taac policies in the loop, as firmware would"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in plants.
+    Plants {
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Show a policy file's header, dimensions, sizes and checksum.
+    Inspect {
+        /// The policy file.
+        file: std::path::PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a policy in closed loop on a plant (ideal sensors and actuators).
+    Run {
+        /// The policy file.
+        #[arg(long)]
+        policy: std::path::PathBuf,
+        /// The plant.
+        #[arg(long)]
+        plant: String,
+        /// Episodes.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the first episode's initial state (episode i uses seed + i).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn bad_input(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(2)
+}
+
+fn read(path: &std::path::Path) -> Result<Vec<u8>, String> {
+    std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+}
+
+fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
+    let bytes = match read(path) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let policy = match Policy::from_bytes(&bytes) {
+        Ok(p) => p,
+        Err(e) => return bad_input(format!("{}: {e}", path.display())),
+    };
+    let m = policy.model();
+    let info = serde_json::json!({
+        "file": path.display().to_string(),
+        "format_version": taac_infer::format::FORMAT_VERSION,
+        "bytes": bytes.len(),
+        "crc32": format!("{:#010x}", policy.crc32()),
+        "obs_dim": m.obs_dim,
+        "act_dim": m.act_dim,
+        "hidden": m.hidden.iter().collect::<Vec<_>>(),
+        "activation": format!("{:?}", m.activation),
+        "critic_replicas": m.critics().count(),
+        "parameters": policy.parameter_count(),
+        "obs_norm": m.obs_norm.is_some(),
+        "action_low": m.action_low.iter().collect::<Vec<_>>(),
+        "action_high": m.action_high.iter().collect::<Vec<_>>(),
+        "switch_alpha": m.switch_alpha,
+        "advantage_clip": m.advantage_clip,
+    });
+    if json {
+        println!("{info}");
+    } else if let Some(map) = info.as_object() {
+        for (k, v) in map {
+            println!("{k:16} {v}");
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+fn run(policy: &std::path::Path, plant: &str, episodes: usize, seed: u64, json: bool) -> ExitCode {
+    if episodes == 0 {
+        return bad_input("--episodes must be at least 1");
+    }
+    let bytes = match read(policy) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let mut env = match firmware_sim::make(plant) {
+        Ok(e) => e,
+        Err(e) => return bad_input(e),
+    };
+    let report = match sil::run(&bytes, env.as_mut(), episodes, seed) {
+        Ok(r) => r,
+        Err(e) => return bad_input(format!("{}: {e}", policy.display())),
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "plant": plant, "episodes": episodes, "seed": seed,
+                "mean_return": report.mean_return(), "returns": report.returns, "steps": report.steps,
+                "repeat_ratio": report.repeat_ratio, "switches_per_second": report.switches_per_second,
+                "fallbacks": report.fallbacks, "ns_per_decision": report.ns_per_decision,
+                "flash_bytes": report.flash_bytes, "activation_bytes": report.activation_bytes,
+            })
+        );
+    } else {
+        println!("plant              {plant}, {episodes} episodes from seed {seed}");
+        println!("mean return        {:.3}", report.mean_return());
+        println!("repeat ratio       {:.3}", report.repeat_ratio);
+        println!("switches/s         {:.2}", report.switches_per_second);
+        println!("fallbacks          {}", report.fallbacks);
+        println!("ns per decision    {:.0} (host)", report.ns_per_decision);
+        println!("flash bytes        {}", report.flash_bytes);
+        println!("activation bytes   {}", report.activation_bytes);
+    }
+    ExitCode::SUCCESS
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().command {
+        Command::Plants { json } => {
+            let plants = firmware_sim::list();
+            if json {
+                let list: Vec<_> = plants
+                    .iter()
+                    .map(|(n, d)| serde_json::json!({"name": n, "description": d}))
+                    .collect();
+                println!("{}", serde_json::Value::Array(list));
+            } else {
+                for (name, description) in plants {
+                    println!("{name:28} {description}");
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Inspect { file, json } => inspect(&file, json),
+        Command::Run {
+            policy,
+            plant,
+            episodes,
+            seed,
+            json,
+        } => run(&policy, &plant, episodes, seed, json),
+    }
+}

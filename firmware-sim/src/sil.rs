@@ -1,0 +1,168 @@
+//! The software-in-the-loop harness: a policy file decided by `taac-infer` exactly as
+//! firmware would (the same crate, greedy mode, f32, fixed memory), in lock-step with a
+//! plant at the plant's control period. This first version models ideal sensors and
+//! actuators; a decision that fails holds the last action, and is counted.
+
+use crate::env::Env;
+use std::time::Instant;
+use taac_infer::{Decider, Mode, Policy};
+
+/// The capacities the harness decides with: any policy the trainer writes fits.
+pub type HostDecider<'a> = Decider<'a, 64, 16, 1024>;
+
+/// What a closed-loop run measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    /// Return of each episode.
+    pub returns: Vec<f64>,
+    /// Steps of each episode.
+    pub steps: Vec<u32>,
+    /// Share of decisions that repeated the previous action (first step of each episode excluded).
+    pub repeat_ratio: f64,
+    /// Changes of the applied command per simulated second.
+    pub switches_per_second: f64,
+    /// Decisions that returned an error and fell back to holding the last action.
+    pub fallbacks: u64,
+    /// Host nanoseconds per decision (a proxy; see `scripts/callgrind.sh` for instructions).
+    pub ns_per_decision: f64,
+    /// Bytes of the policy file (its flash footprint).
+    pub flash_bytes: usize,
+    /// Bytes of activation memory a decider with exactly this policy's dimensions needs.
+    pub activation_bytes: usize,
+}
+
+impl Report {
+    /// Mean return.
+    pub fn mean_return(&self) -> f64 {
+        self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+}
+
+/// Why a policy cannot be run on a plant.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SilError {
+    /// The file is not a valid policy.
+    #[error("bad policy file: {0}")]
+    Format(#[from] taac_infer::FormatError),
+    /// The policy's dimensions differ from the plant's.
+    #[error(
+        "the policy observes {policy_obs} and acts on {policy_act} values; {plant} observes {plant_obs} and takes {plant_act}"
+    )]
+    Dims {
+        /// The plant.
+        plant: &'static str,
+        /// Policy observation dimension.
+        policy_obs: usize,
+        /// Policy action dimension.
+        policy_act: usize,
+        /// Plant observation dimension.
+        plant_obs: usize,
+        /// Plant action dimension.
+        plant_act: usize,
+    },
+    /// The policy's actuator bounds differ from the plant's.
+    #[error("the policy's actuator bounds differ from {plant}'s")]
+    Bounds {
+        /// The plant.
+        plant: &'static str,
+    },
+}
+
+/// Checks that `policy` fits the plant of `env`.
+///
+/// # Errors
+/// [`SilError::Dims`] or [`SilError::Bounds`].
+pub fn check_fit(policy: &Policy<'_>, env: &dyn Env) -> Result<(), SilError> {
+    let spec = env.spec();
+    let m = policy.model();
+    let (po, pa) = (usize::from(m.obs_dim), usize::from(m.act_dim));
+    if po != spec.obs_dim || pa != spec.act_dim() {
+        return Err(SilError::Dims {
+            plant: spec.name,
+            policy_obs: po,
+            policy_act: pa,
+            plant_obs: spec.obs_dim,
+            plant_act: spec.act_dim(),
+        });
+    }
+    let lo: Vec<f32> = m.action_low.iter().collect();
+    let hi: Vec<f32> = m.action_high.iter().collect();
+    if lo != spec.action_low || hi != spec.action_high {
+        return Err(SilError::Bounds { plant: spec.name });
+    }
+    Ok(())
+}
+
+/// Runs `episodes` greedy episodes of the policy in `bytes` on `env`, episode `i` reset
+/// with seed `seed + i`.
+///
+/// # Errors
+/// A bad file, or a policy that does not fit the plant.
+pub fn run(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+) -> Result<Report, SilError> {
+    let policy = Policy::from_bytes(bytes)?;
+    check_fit(&policy, env)?;
+    let m = policy.model();
+    let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
+    let (o, a) = (usize::from(m.obs_dim), usize::from(m.act_dim));
+    let activation_bytes = 4 * (2 * o + 2 * hid + 4 * a);
+    let mut decider = HostDecider::new(policy.clone(), seed)?;
+    let dt = env.spec().dt;
+    let mut report = Report {
+        returns: Vec::with_capacity(episodes),
+        steps: Vec::with_capacity(episodes),
+        repeat_ratio: 0.0,
+        switches_per_second: 0.0,
+        fallbacks: 0,
+        ns_per_decision: 0.0,
+        flash_bytes: bytes.len(),
+        activation_bytes,
+    };
+    let (mut repeats, mut decisions, mut changes, mut ticks) = (0u64, 0u64, 0u64, 0u64);
+    let mut decide_time = 0.0;
+    let mut obs = vec![0.0f32; o];
+    for i in 0..episodes {
+        env.reset(seed.wrapping_add(i as u64), &mut obs)
+            .unwrap_or_else(|e| unreachable!("sized from the spec: {e}"));
+        decider.reset();
+        let mut command = vec![0.0f32; a];
+        let (mut total, mut steps) = (0.0, 0u32);
+        loop {
+            let start = Instant::now();
+            let decision = decider.decide(&obs, Mode::Greedy);
+            decide_time += start.elapsed().as_secs_f64();
+            match decision {
+                Ok(d) => {
+                    if steps > 0 {
+                        repeats += u64::from(!d.switched);
+                        decisions += 1;
+                    }
+                    if d.net_action() != command.as_slice() {
+                        changes += 1;
+                    }
+                    command.copy_from_slice(d.net_action());
+                }
+                Err(_) => report.fallbacks += 1,
+            }
+            let step = env
+                .step(&command, &mut obs)
+                .unwrap_or_else(|e| unreachable!("the harness's command is valid: {e}"));
+            total += step.reward;
+            steps += 1;
+            ticks += 1;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        report.returns.push(total);
+        report.steps.push(steps);
+    }
+    report.repeat_ratio = repeats as f64 / decisions.max(1) as f64;
+    report.switches_per_second = changes as f64 / (ticks.max(1) as f64 * dt);
+    report.ns_per_decision = decide_time * 1e9 / ticks.max(1) as f64;
+    Ok(report)
+}

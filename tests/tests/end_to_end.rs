@@ -1,0 +1,96 @@
+//! Train briefly, export, inspect, run in the loop; and bad files rejected with the
+//! right error. Toy network sizes so that the whole file runs in seconds.
+
+use firmware_sim::sil::{self, SilError};
+use taac_infer::{FormatError, Policy};
+use taac_train::config::{Hyper, Method};
+use taac_train::run::{Learner, Trainer};
+
+fn trained(plant: &str) -> (Trainer, Vec<u8>) {
+    let mut h = Hyper::preset("simple-control").unwrap();
+    for s in [
+        "hidden=32,32",
+        "mini_batch_size=16",
+        "initial_collect_steps=200",
+    ] {
+        h.set(s).unwrap();
+    }
+    let mut t = Trainer::new(plant, Method::Taac, h, 11).unwrap();
+    while t.frames < 600 {
+        t.step();
+    }
+    let Learner::Taac(taac) = &t.learner else {
+        unreachable!("a TAAC run")
+    };
+    let (bytes, parity) = taac_train::export::export_checked(taac, plant, 1000, 3).unwrap();
+    assert!(parity.passed(), "{parity:?}");
+    (t, bytes)
+}
+
+#[test]
+fn the_loop_reproduces_the_trainers_greedy_returns() {
+    let (mut trainer, bytes) = trained("Pendulum-v1");
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(policy.model().obs_dim, 3);
+    let mut env = firmware_sim::make("Pendulum-v1").unwrap();
+    let report = sil::run(&bytes, env.as_mut(), 5, 100).unwrap();
+    let eval = trainer.evaluate_from(100, 5);
+    for (sil, ours) in report.returns.iter().zip(&eval.returns) {
+        assert!(
+            (sil - ours).abs() <= 1e-3 * ours.abs().max(1.0),
+            "SIL {sil} vs trainer {ours}"
+        );
+    }
+    assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-3);
+    assert_eq!(report.fallbacks, 0);
+    assert_eq!(report.flash_bytes, bytes.len());
+}
+
+#[test]
+fn corrupt_files_are_rejected_with_the_right_error() {
+    let (_, bytes) = trained("MountainCarContinuous-v0");
+    let mut env = firmware_sim::make("MountainCarContinuous-v0").unwrap();
+    let run = |b: &[u8], env: &mut dyn firmware_sim::Env| sil::run(b, env, 1, 0);
+    assert!(run(&bytes, env.as_mut()).is_ok());
+    // truncated
+    let cut = &bytes[..bytes.len() / 2];
+    assert_eq!(
+        run(cut, env.as_mut()).unwrap_err(),
+        SilError::Format(FormatError::Truncated)
+    );
+    // a flipped byte in the weights
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x40;
+    assert!(matches!(
+        run(&flipped, env.as_mut()),
+        Err(SilError::Format(FormatError::Checksum { .. }))
+    ));
+    // a version this build does not read
+    let mut version = bytes.clone();
+    version[4] = 2;
+    assert_eq!(
+        run(&version, env.as_mut()).unwrap_err(),
+        SilError::Format(FormatError::UnsupportedVersion { found: 2 })
+    );
+    // the right file for the wrong plant
+    let mut pendulum = firmware_sim::make("Pendulum-v1").unwrap();
+    let err = run(&bytes, pendulum.as_mut()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SilError::Dims {
+                plant: "Pendulum-v1",
+                policy_obs: 2,
+                plant_obs: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // not a policy at all
+    assert!(matches!(
+        run(b"hello world", env.as_mut()),
+        Err(SilError::Format(FormatError::BadMagic { .. }))
+    ));
+}
