@@ -6,6 +6,7 @@
 //!   trajectories recorded from its reference (Gymnasium 1.4.0, dm_control 1.0.52).
 //! - [`registry`]: plants by name ([`make`], [`list`]).
 
+pub mod conditions;
 pub mod env;
 pub mod plants;
 pub mod registry;

@@ -33,7 +33,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Run a policy in closed loop on a plant (ideal sensors and actuators).
+    /// Run a policy in closed loop on a plant, with optional sensor, actuator and fault models.
     Run {
         /// The policy file.
         #[arg(long)]
@@ -47,10 +47,76 @@ enum Command {
         /// Seed of the first episode's initial state (episode i uses seed + i).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        #[command(flatten)]
+        conditions: ConditionArgs,
         /// Print as JSON.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// Sensor, actuator and fault options of `run`; all off by default.
+#[derive(clap::Args)]
+struct ConditionArgs {
+    /// Quantise readings to this many bits over [-sensor-range, sensor-range].
+    #[arg(long)]
+    sensor_bits: Option<u32>,
+    /// Range of the quantiser.
+    #[arg(long, default_value_t = 10.0)]
+    sensor_range: f32,
+    /// Standard deviation of Gaussian sensor noise.
+    #[arg(long, default_value_t = 0.0)]
+    sensor_noise: f32,
+    /// Constant sensor bias.
+    #[arg(long, default_value_t = 0.0)]
+    sensor_bias: f32,
+    /// New readings every this many ticks.
+    #[arg(long, default_value_t = 1)]
+    sample_hold: u32,
+    /// Saturate the delivered command at this magnitude (network units, 1 = full range).
+    #[arg(long)]
+    act_saturation: Option<f32>,
+    /// Largest change of the delivered command per tick (network units).
+    #[arg(long)]
+    act_rate: Option<f32>,
+    /// Ticks between a command and its delivery.
+    #[arg(long, default_value_t = 0)]
+    act_delay: usize,
+    /// A fault KIND:START:END[:VALUE] (dropout, nan, inf, range, stuck, authority); repeatable.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 0)]
+    noise_seed: u64,
+}
+
+impl ConditionArgs {
+    fn build(&self) -> Result<firmware_sim::conditions::Conditions, String> {
+        let faults = self
+            .faults
+            .iter()
+            .map(|f| firmware_sim::conditions::Fault::parse(f))
+            .collect::<Result<_, _>>()?;
+        if let Some(bits) = self.sensor_bits {
+            if !(1..=24).contains(&bits) {
+                return Err("--sensor-bits must be between 1 and 24".into());
+            }
+        }
+        if !(self.sensor_range > 0.0 && self.sensor_noise >= 0.0 && self.sensor_bias.is_finite()) {
+            return Err("--sensor-range must be positive and --sensor-noise not negative".into());
+        }
+        Ok(firmware_sim::conditions::Conditions {
+            quantize: self.sensor_bits.map(|b| (b, self.sensor_range)),
+            noise: self.sensor_noise,
+            bias: self.sensor_bias,
+            hold: self.sample_hold,
+            saturation: self.act_saturation,
+            rate_limit: self.act_rate,
+            delay: self.act_delay,
+            faults,
+            seed: self.noise_seed,
+        })
+    }
 }
 
 fn bad_input(message: impl std::fmt::Display) -> ExitCode {
@@ -99,10 +165,21 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn run(policy: &std::path::Path, plant: &str, episodes: usize, seed: u64, json: bool) -> ExitCode {
+fn run(
+    policy: &std::path::Path,
+    plant: &str,
+    episodes: usize,
+    seed: u64,
+    conditions: &ConditionArgs,
+    json: bool,
+) -> ExitCode {
     if episodes == 0 {
         return bad_input("--episodes must be at least 1");
     }
+    let conditions = match conditions.build() {
+        Ok(c) => c,
+        Err(e) => return bad_input(e),
+    };
     let bytes = match read(policy) {
         Ok(b) => b,
         Err(e) => return bad_input(e),
@@ -111,7 +188,7 @@ fn run(policy: &std::path::Path, plant: &str, episodes: usize, seed: u64, json: 
         Ok(e) => e,
         Err(e) => return bad_input(e),
     };
-    let report = match sil::run(&bytes, env.as_mut(), episodes, seed) {
+    let report = match sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions) {
         Ok(r) => r,
         Err(e) => return bad_input(format!("{}: {e}", policy.display())),
     };
@@ -162,7 +239,8 @@ fn main() -> ExitCode {
             plant,
             episodes,
             seed,
+            conditions,
             json,
-        } => run(&policy, &plant, episodes, seed, json),
+        } => run(&policy, &plant, episodes, seed, &conditions, json),
     }
 }

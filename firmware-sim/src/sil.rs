@@ -1,8 +1,10 @@
 //! The software-in-the-loop harness: a policy file decided by `taac-infer` exactly as
 //! firmware would (the same crate, greedy mode, f32, fixed memory), in lock-step with a
-//! plant at the plant's control period. This first version models ideal sensors and
-//! actuators; a decision that fails holds the last action, and is counted.
+//! plant at the plant's control period, through the sensor, actuator and fault models of
+//! [`Conditions`] (ideal by default). A decision that fails (a NaN reading, say) holds the
+//! last command, and is counted.
 
+use crate::conditions::{Channel, Conditions};
 use crate::env::Env;
 use std::time::Instant;
 use taac_infer::{Decider, Mode, Policy};
@@ -93,8 +95,8 @@ pub fn check_fit(policy: &Policy<'_>, env: &dyn Env) -> Result<(), SilError> {
     Ok(())
 }
 
-/// Runs `episodes` greedy episodes of the policy in `bytes` on `env`, episode `i` reset
-/// with seed `seed + i`.
+/// Runs `episodes` greedy episodes of the policy in `bytes` on `env` under ideal
+/// conditions, episode `i` reset with seed `seed + i`.
 ///
 /// # Errors
 /// A bad file, or a policy that does not fit the plant.
@@ -103,6 +105,20 @@ pub fn run(
     env: &mut dyn Env,
     episodes: usize,
     seed: u64,
+) -> Result<Report, SilError> {
+    run_under(bytes, env, episodes, seed, &Conditions::default())
+}
+
+/// As [`run`], with the sensor, actuator and fault models of `conditions`.
+///
+/// # Errors
+/// A bad file, or a policy that does not fit the plant.
+pub fn run_under(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    conditions: &Conditions,
 ) -> Result<Report, SilError> {
     let policy = Policy::from_bytes(bytes)?;
     check_fit(&policy, env)?;
@@ -129,11 +145,13 @@ pub fn run(
         env.reset(seed.wrapping_add(i as u64), &mut obs)
             .unwrap_or_else(|e| unreachable!("sized from the spec: {e}"));
         decider.reset();
+        let mut channel = Channel::new(conditions, i as u64, o, a);
         let mut command = vec![0.0f32; a];
         let (mut total, mut steps) = (0.0, 0u32);
         loop {
+            let reading = channel.sense(steps, &obs);
             let start = Instant::now();
-            let decision = decider.decide(&obs, Mode::Greedy);
+            let decision = decider.decide(reading, Mode::Greedy);
             decide_time += start.elapsed().as_secs_f64();
             match decision {
                 Ok(d) => {
@@ -146,10 +164,12 @@ pub fn run(
                     }
                     command.copy_from_slice(d.net_action());
                 }
+                // the documented fallback: hold the last command
                 Err(_) => report.fallbacks += 1,
             }
+            let applied = channel.actuate(steps, &command);
             let step = env
-                .step(&command, &mut obs)
+                .step(applied, &mut obs)
                 .unwrap_or_else(|e| unreachable!("the harness's command is valid: {e}"));
             total += step.reward;
             steps += 1;

@@ -94,3 +94,27 @@ fn corrupt_files_are_rejected_with_the_right_error() {
         Err(SilError::Format(FormatError::BadMagic { .. }))
     ));
 }
+
+#[test]
+fn faults_fall_back_to_holding_the_last_command_and_are_counted() {
+    use firmware_sim::conditions::{Conditions, Fault};
+    let (_, bytes) = trained("Pendulum-v1");
+    let mut env = firmware_sim::make("Pendulum-v1").unwrap();
+    let conditions = Conditions {
+        noise: 0.01,
+        delay: 1,
+        faults: vec![
+            Fault::parse("nan:10:20").unwrap(),
+            Fault::parse("inf:30:35").unwrap(),
+            Fault::parse("dropout:40:60").unwrap(),
+        ],
+        ..Conditions::default()
+    };
+    let report = sil::run_under(&bytes, env.as_mut(), 3, 0, &conditions).unwrap();
+    assert_eq!(
+        report.fallbacks,
+        3 * (10 + 5),
+        "non-finite readings fall back; stale ones do not"
+    );
+    assert!(report.returns.iter().all(|r| r.is_finite()));
+}
