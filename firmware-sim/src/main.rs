@@ -97,10 +97,11 @@ impl ConditionArgs {
             .iter()
             .map(|f| firmware_sim::conditions::Fault::parse(f))
             .collect::<Result<_, _>>()?;
-        if let Some(bits) = self.sensor_bits {
-            if !(1..=24).contains(&bits) {
-                return Err("--sensor-bits must be between 1 and 24".into());
-            }
+        if self
+            .sensor_bits
+            .is_some_and(|bits| !(1..=24).contains(&bits))
+        {
+            return Err("--sensor-bits must be between 1 and 24".into());
         }
         if !(self.sensor_range > 0.0 && self.sensor_noise >= 0.0 && self.sensor_bias.is_finite()) {
             return Err("--sensor-range must be positive and --sensor-noise not negative".into());
