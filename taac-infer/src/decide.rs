@@ -120,6 +120,35 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         self.rng = Rng::new(seed);
     }
 
+    /// Overrides the previous action (network units `[-1, 1]`), for when the action that
+    /// was really applied differs from the last decision: a fallback, an actuator that
+    /// saturated, or a host keeping the decider in step with another implementation.
+    ///
+    /// # Errors
+    /// A wrong length, or a value that is not finite or outside `[-1, 1]`; the state is
+    /// then unchanged.
+    pub fn set_prev_action(&mut self, action: &[f32]) -> Result<(), DecideError> {
+        let m = self.policy.model();
+        if action.len() != usize::from(m.act_dim) {
+            return Err(DecideError::ActionLength {
+                expected: m.act_dim,
+                found: u32::try_from(action.len()).unwrap_or(u32::MAX),
+            });
+        }
+        if let Some(index) = action
+            .iter()
+            .position(|a| !(a.is_finite() && (-1.0..=1.0).contains(a)))
+        {
+            return Err(DecideError::InvalidAction {
+                index: index as u16,
+            });
+        }
+        for (p, &a) in self.prev.iter_mut().zip(action) {
+            *p = a;
+        }
+        Ok(())
+    }
+
     /// The previous executed action, in network units `[-1, 1]`.
     pub fn prev_action(&self) -> &[f32] {
         let n = usize::from(self.policy.model().act_dim);

@@ -190,6 +190,18 @@ pub enum DecideError {
     },
     /// The networks produced a NaN or infinity from a finite but extreme observation.
     NumericOverflow,
+    /// An action given to the decider has the wrong number of elements.
+    ActionLength {
+        /// The policy's action dimension.
+        expected: u16,
+        /// Elements given.
+        found: u32,
+    },
+    /// Action element `index` is not finite or outside `[-1, 1]`.
+    InvalidAction {
+        /// Index of the first offending element.
+        index: u16,
+    },
 }
 
 impl fmt::Display for Net {
@@ -320,6 +332,15 @@ impl fmt::Display for DecideError {
             }
             DecideError::NumericOverflow => {
                 f.write_str("networks overflowed to a non-finite value on this observation")
+            }
+            DecideError::ActionLength { expected, found } => {
+                write!(
+                    f,
+                    "action has {found} elements, the policy acts on {expected}"
+                )
+            }
+            DecideError::InvalidAction { index } => {
+                write!(f, "action element {index} is not finite or outside [-1, 1]")
             }
         }
     }

@@ -190,3 +190,30 @@ fn capacity_is_checked_at_bind_time() {
     assert!(Decider::<1, 1, 2>::new(policy.clone(), 0).is_err());
     assert!(Decider::<2, 0, 2>::new(policy, 0).is_err());
 }
+
+#[test]
+fn the_previous_action_can_be_set_and_is_checked() {
+    let bytes = common::bytes(&common::tiny());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.set_prev_action(&[TANH_1_25]).unwrap();
+    // as if the first decision had happened: the repeat case of the hand-computed test
+    let out = d.decide(&[1.0, -2.0], Mode::Greedy).unwrap();
+    assert!(!out.switched);
+    close(out.q_repeat, TANH_1_25);
+    assert_eq!(
+        d.set_prev_action(&[2.0]),
+        Err(DecideError::InvalidAction { index: 0 })
+    );
+    assert_eq!(
+        d.set_prev_action(&[f32::NAN]),
+        Err(DecideError::InvalidAction { index: 0 })
+    );
+    assert_eq!(
+        d.set_prev_action(&[0.0, 0.0]),
+        Err(DecideError::ActionLength {
+            expected: 1,
+            found: 2
+        })
+    );
+    close(d.prev_action()[0], TANH_1_25);
+}

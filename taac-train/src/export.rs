@@ -90,14 +90,21 @@ pub fn to_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 pub struct Parity {
     /// Observations compared.
     pub decisions: usize,
-    /// Largest action difference, in network units.
+    /// Largest action difference, in network units, where both took the same branch.
     pub max_action_diff: f32,
-    /// Decisions whose switch differed.
+    /// Decisions whose switch differed although the two values were clearly apart.
     pub switch_mismatches: usize,
+    /// Decisions whose switch differed on a near-tie, `|q1 - q0| <= TIE * (1 + |q0|)`:
+    /// the two implementations sum in different orders, so a tie can break either way.
+    pub near_ties: usize,
 }
 
+/// Relative width of a near-tie between the values of repeating and switching.
+pub const TIE: f32 = 1e-5;
+
 impl Parity {
-    /// The check's verdict: same switches, actions within `1e-5`.
+    /// The check's verdict: the same switch wherever the values are clearly apart, and
+    /// actions within `1e-5` wherever the switch agrees.
     pub fn passed(&self) -> bool {
         self.switch_mismatches == 0 && self.max_action_diff <= 1e-5
     }
@@ -140,6 +147,7 @@ fn compare(
         decisions: 0,
         max_action_diff: 0.0,
         switch_mismatches: 0,
+        near_ties: 0,
     };
     let (o, a) = (spec.obs_dim, spec.act_dim());
     for episode in 0.. {
@@ -154,9 +162,21 @@ fn compare(
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;
             parity.decisions += 1;
-            parity.switch_mismatches += usize::from(ours.switched != theirs.switched);
-            for (x, y) in ours.action.iter().zip(theirs.net_action()) {
-                parity.max_action_diff = parity.max_action_diff.max((x - y).abs());
+            if ours.switched == theirs.switched {
+                for (x, y) in ours.action.iter().zip(theirs.net_action()) {
+                    parity.max_action_diff = parity.max_action_diff.max((x - y).abs());
+                }
+            } else {
+                let (q0, q1) = ours.values.unwrap_or((0.0, f32::INFINITY));
+                if (q1 - q0).abs() <= TIE * (1.0 + q0.abs()) {
+                    parity.near_ties += 1;
+                } else {
+                    parity.switch_mismatches += 1;
+                }
+                // keep the decider on the trainer's trajectory after a disagreement
+                decider
+                    .set_prev_action(&ours.action)
+                    .map_err(|e| e.to_string())?;
             }
             let step = env
                 .step(&ours.action, &mut obs)

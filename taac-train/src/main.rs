@@ -23,8 +23,8 @@ enum Command {
     /// Train a method on a built-in plant; writes config.json and metrics.csv into --out.
     Train {
         /// Plant name (see `firmware-sim plants`), e.g. MountainCarContinuous-v0.
-        #[arg(long)]
-        plant: String,
+        #[arg(long, required_unless_present = "resume")]
+        plant: Option<String>,
         /// taac, taac-1td, taac-ntd or sac.
         #[arg(long, default_value = "taac")]
         method: String,
@@ -40,9 +40,13 @@ enum Command {
         /// Override a hyperparameter, e.g. --set lr=3e-4 (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Run directory (must not exist yet).
+        /// Run directory (must not exist yet, unless resuming).
         #[arg(long)]
         out: std::path::PathBuf,
+        /// Continue the run in --out from its last checkpoint, with its stored settings
+        /// (a larger --frames extends it).
+        #[arg(long)]
+        resume: bool,
     },
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
@@ -61,62 +65,92 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
-fn train(
-    plant: &str,
-    method: &str,
+/// What a run was started with; stored in `config.json` so that `--resume` can rebuild it.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RunArgs {
+    plant: String,
+    method: String,
     seed: u64,
     frames: u64,
-    preset: &str,
-    set: &[String],
-    out: &std::path::Path,
-) -> ExitCode {
-    let method = match Method::parse(method) {
+    preset: String,
+    overrides: Vec<String>,
+}
+
+fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
+    let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
+    let args = if resume {
+        let stored: RunArgs = match taac_train::checkpoint::load(&config_path) {
+            Ok(a) => a,
+            Err(e) => return bad_input(format!("cannot resume: {e}")),
+        };
+        // a resumed run keeps its configuration; only the frame budget may change
+        RunArgs {
+            frames: args.frames.max(stored.frames),
+            ..stored
+        }
+    } else {
+        args
+    };
+    let method = match Method::parse(&args.method) {
         Ok(m) => m,
         Err(e) => return bad_input(e),
     };
-    let mut hyper = match Hyper::preset(preset) {
+    let mut hyper = match Hyper::preset(&args.preset) {
         Ok(h) => h,
         Err(e) => return bad_input(e),
     };
-    for s in set {
+    for s in &args.overrides {
         if let Err(e) = hyper.set(s) {
             return bad_input(e);
         }
     }
-    if out.exists() {
+    if out.exists() && !resume {
         return bad_input(format!(
-            "{} exists; choose a new run directory",
+            "{} exists; choose a new run directory or pass --resume",
             out.display()
         ));
     }
-    let mut trainer = match Trainer::new(plant, method, hyper.clone(), seed) {
+    let mut trainer = match Trainer::new(&args.plant, method, hyper.clone(), args.seed) {
         Ok(t) => t,
         Err(e) => return bad_input(e),
     };
-    if let Err(e) = std::fs::create_dir_all(out) {
-        return bad_input(format!("cannot create {}: {e}", out.display()));
-    }
-    let config = serde_json::json!({
-        "plant": plant, "method": method.name(), "seed": seed, "frames": frames, "preset": preset,
-        "overrides": set, "hyper": format!("{hyper:?}"),
-    });
-    let write = |name: &str, text: String| std::fs::write(out.join(name), text);
-    if let Err(e) = write(
-        "config.json",
-        serde_json::to_string_pretty(&config).unwrap_or_default(),
-    ) {
-        return bad_input(format!("cannot write into {}: {e}", out.display()));
-    }
     let mut csv = String::from(
         "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio\n",
     );
+    if resume {
+        let state = match taac_train::checkpoint::load(&checkpoint_path) {
+            Ok(s) => s,
+            Err(e) => return bad_input(format!("cannot resume: {e}")),
+        };
+        if let Err(e) = trainer.restore(state) {
+            return bad_input(format!(
+                "cannot resume from {}: {e}",
+                checkpoint_path.display()
+            ));
+        }
+        if let Ok(text) = std::fs::read_to_string(out.join("metrics.csv")) {
+            csv = text;
+        }
+        println!("resuming {} at frame {}", out.display(), trainer.frames);
+    } else {
+        if let Err(e) = std::fs::create_dir_all(out) {
+            return bad_input(format!("cannot create {}: {e}", out.display()));
+        }
+        if let Err(e) = taac_train::checkpoint::save(&config_path, &args) {
+            return bad_input(e);
+        }
+    }
+    let (plant, seed, frames) = (args.plant.as_str(), args.seed, args.frames);
+    let write =
+        |name: &str, text: String| export::write_atomically(&out.join(name), text.as_bytes());
     let bar = indicatif::ProgressBar::new(frames);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = std::time::Instant::now();
-    let mut next_eval = hyper.eval_interval as u64;
+    let interval = hyper.eval_interval as u64;
+    let mut next_eval = (trainer.frames / interval + 1) * interval;
     while trainer.frames < frames {
         trainer.step();
         bar.set_position(trainer.frames);
@@ -144,6 +178,9 @@ fn train(
             if let Err(e) = write("metrics.csv", csv.clone()) {
                 return bad_input(format!("cannot write into {}: {e}", out.display()));
             }
+            if let Err(e) = taac_train::checkpoint::save(&checkpoint_path, &trainer.state()) {
+                return bad_input(e);
+            }
         }
     }
     bar.finish();
@@ -165,11 +202,12 @@ fn train(
                     return bad_input(format!("cannot write {}: {e}", path.display()));
                 }
                 println!(
-                    "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e})",
+                    "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
                     path.display(),
                     bytes.len(),
                     parity.decisions,
-                    parity.max_action_diff
+                    parity.max_action_diff,
+                    parity.near_ties
                 );
             }
             Ok((_, parity)) => {
@@ -196,7 +234,18 @@ fn main() -> ExitCode {
             preset,
             set,
             out,
-        } => train(&plant, &method, seed, frames, &preset, &set, &out),
+            resume,
+        } => {
+            let args = RunArgs {
+                plant: plant.unwrap_or_default(),
+                method,
+                seed,
+                frames,
+                preset,
+                overrides: set,
+            };
+            train(args, &out, resume)
+        }
         Command::Bench { updates, json } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");

@@ -3,7 +3,7 @@
 //! mini-batch, and normalised rewards clipped to `[-c, c]`.
 
 /// Running statistics of the rewards seen in mini-batches.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RewardNormalizer {
     m1: f64,
     m2: f64,

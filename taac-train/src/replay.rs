@@ -33,7 +33,7 @@ pub struct Transition<'a> {
 }
 
 /// One environment's ring buffer.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 struct Stream {
     obs: Vec<f32>,
     next_obs: Vec<f32>,
@@ -79,7 +79,7 @@ pub struct SegmentBatch {
 }
 
 /// Replay over several environments' streams.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Replay {
     streams: Vec<Stream>,
     capacity: usize,

@@ -6,8 +6,8 @@ use crate::act::{Actor, Choice, Mode};
 use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::replay::{Replay, SegmentBatch, Transition};
-use crate::sac::{Sac, SacConfig};
-use crate::taac::{Taac, TaacConfig, Target};
+use crate::sac::{Sac, SacConfig, SacState};
+use crate::taac::{Taac, TaacConfig, TaacState, Target};
 use firmware_sim::Env;
 use rand::SeedableRng;
 
@@ -19,6 +19,28 @@ pub enum Learner {
     Taac(Box<Taac>),
     /// SAC.
     Sac(Box<Sac>),
+}
+
+/// A learner's checkpointed state.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub enum LearnerState {
+    /// TAAC.
+    Taac(Box<TaacState>),
+    /// SAC.
+    Sac(Box<SacState>),
+}
+
+/// Everything a run needs to resume (besides its configuration, in `config.json`).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TrainerState {
+    frames: u64,
+    updates: u64,
+    recent_returns: Vec<f64>,
+    rollout_repeats: (u64, u64),
+    episodes: Vec<u64>,
+    rng: Rng,
+    replay: Replay,
+    learner: LearnerState,
 }
 
 /// The result of an evaluation.
@@ -238,6 +260,63 @@ impl Trainer {
                 self.updates += 1;
             }
         }
+    }
+
+    /// The run's state for a checkpoint.
+    pub fn state(&self) -> TrainerState {
+        TrainerState {
+            frames: self.frames,
+            updates: self.updates,
+            recent_returns: self.recent_returns.clone(),
+            rollout_repeats: self.rollout_repeats,
+            episodes: self.streams.iter().map(|s| s.episodes).collect(),
+            rng: self.rng.clone(),
+            replay: self.replay.clone(),
+            learner: match &self.learner {
+                Learner::Taac(t) => LearnerState::Taac(Box::new(t.state())),
+                Learner::Sac(s) => LearnerState::Sac(Box::new(s.state())),
+            },
+        }
+    }
+
+    /// Continues from a checkpoint of a run with the same configuration. Every stream
+    /// starts a fresh episode (the one in progress at the checkpoint is not kept).
+    ///
+    /// # Errors
+    /// A checkpoint of another method, plant or network shape.
+    pub fn restore(&mut self, s: TrainerState) -> Result<(), String> {
+        match (&mut self.learner, s.learner) {
+            (Learner::Taac(t), LearnerState::Taac(state)) => t.restore(*state)?,
+            (Learner::Sac(l), LearnerState::Sac(state)) => l.restore(*state)?,
+            _ => return Err("the checkpoint is of another method".into()),
+        }
+        if s.episodes.len() != self.streams.len() {
+            return Err("the checkpoint has another number of environments".into());
+        }
+        let probe = self.replay.batch(1, 1);
+        let restored = s.replay.batch(1, 1);
+        if (probe.obs.ncols(), probe.action.ncols())
+            != (restored.obs.ncols(), restored.action.ncols())
+        {
+            return Err("the checkpoint's replay is of another plant".into());
+        }
+        self.frames = s.frames;
+        self.updates = s.updates;
+        self.recent_returns = s.recent_returns;
+        self.rollout_repeats = s.rollout_repeats;
+        self.rng = s.rng;
+        self.replay = s.replay;
+        for (e, (stream, episodes)) in self.streams.iter_mut().zip(s.episodes).enumerate() {
+            stream.episodes = episodes + 1;
+            stream.episode_return = 0.0;
+            stream.prev.iter_mut().for_each(|p| *p = 0.0);
+            let seed = episode_seed(self.seed, e, stream.episodes);
+            stream
+                .env
+                .reset(seed, &mut stream.obs)
+                .map_err(|err| err.to_string())?;
+        }
+        Ok(())
     }
 
     /// The plant's observation dimension.

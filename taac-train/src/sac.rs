@@ -54,6 +54,19 @@ pub struct SacStats {
     pub alpha_grad: f32,
 }
 
+/// What of a [`Sac`] learner a checkpoint keeps.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SacState {
+    actor: Mlp,
+    critics: [Mlp; 2],
+    targets: [Mlp; 2],
+    log_alpha: f32,
+    normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+}
+
 /// The SAC learner: networks, optimisers and every buffer an update needs.
 #[derive(Clone)]
 pub struct Sac {
@@ -161,6 +174,50 @@ impl Sac {
             log_alpha: 0.0,
             buf,
         }
+    }
+
+    /// The learned state, for a checkpoint.
+    pub fn state(&self) -> SacState {
+        SacState {
+            actor: self.actor.clone(),
+            critics: self.critics.clone(),
+            targets: self.targets.clone(),
+            log_alpha: self.log_alpha,
+            normalizer: self.normalizer.clone(),
+            actor_opt: self.actor_opt.clone(),
+            critic_opt: self.critic_opt.clone(),
+            alpha_opt: self.alpha_opt.clone(),
+        }
+    }
+
+    /// Restores a checkpoint's state.
+    ///
+    /// # Errors
+    /// Networks of other shapes than this learner's.
+    pub fn restore(&mut self, s: SacState) -> Result<(), String> {
+        let shape = |m: &Mlp| {
+            m.layers
+                .iter()
+                .map(|l| (l.inputs(), l.outputs()))
+                .collect::<Vec<_>>()
+        };
+        if shape(&s.actor) != shape(&self.actor)
+            || s.critics
+                .iter()
+                .chain(&s.targets)
+                .any(|c| shape(c) != shape(&self.critics[0]))
+        {
+            return Err("the checkpoint's networks have other shapes than this run's".into());
+        }
+        self.actor = s.actor;
+        self.critics = s.critics;
+        self.targets = s.targets;
+        self.log_alpha = s.log_alpha;
+        self.normalizer = s.normalizer;
+        self.actor_opt = s.actor_opt;
+        self.critic_opt = s.critic_opt;
+        self.alpha_opt = s.alpha_opt;
+        Ok(())
     }
 
     /// One gradient step on `batch` (segments of length 1: row `i` is one transition).

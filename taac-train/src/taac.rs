@@ -179,6 +179,20 @@ struct EvalReplica {
     loss: f32,
 }
 
+/// What of a [`Taac`] learner a checkpoint keeps: everything learned, no work space.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TaacState {
+    projection: Mlp,
+    trunk: Mlp,
+    critics: [Mlp; 2],
+    targets: [Mlp; 2],
+    log_alpha: [f32; 2],
+    normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+}
+
 /// The TAAC learner.
 #[derive(Clone)]
 pub struct Taac {
@@ -343,6 +357,54 @@ impl Taac {
             );
             e.vbar[i] = (1.0 - beta1) * t0 + beta1 * t1;
         }
+    }
+
+    /// The learned state, for a checkpoint.
+    pub fn state(&self) -> TaacState {
+        TaacState {
+            projection: self.projection.clone(),
+            trunk: self.trunk.clone(),
+            critics: self.critics.clone(),
+            targets: self.targets.clone(),
+            log_alpha: self.log_alpha,
+            normalizer: self.normalizer.clone(),
+            actor_opt: self.actor_opt.clone(),
+            critic_opt: self.critic_opt.clone(),
+            alpha_opt: self.alpha_opt.clone(),
+        }
+    }
+
+    /// Restores a checkpoint's state.
+    ///
+    /// # Errors
+    /// Networks of other shapes than this learner's (a checkpoint of another run).
+    pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
+        let same = |a: &Mlp, b: &Mlp| {
+            a.layers.len() == b.layers.len()
+                && a.layers
+                    .iter()
+                    .zip(&b.layers)
+                    .all(|(x, y)| (x.inputs(), x.outputs()) == (y.inputs(), y.outputs()))
+        };
+        let fits = same(&s.projection, &self.projection)
+            && same(&s.trunk, &self.trunk)
+            && s.critics
+                .iter()
+                .chain(&s.targets)
+                .all(|c| same(c, &self.critics[0]));
+        if !fits {
+            return Err("the checkpoint's networks have other shapes than this run's".into());
+        }
+        self.projection = s.projection;
+        self.trunk = s.trunk;
+        self.critics = s.critics;
+        self.targets = s.targets;
+        self.log_alpha = s.log_alpha;
+        self.normalizer = s.normalizer;
+        self.actor_opt = s.actor_opt;
+        self.critic_opt = s.critic_opt;
+        self.alpha_opt = s.alpha_opt;
+        Ok(())
     }
 
     /// One gradient step: [`Taac::gradients`], then the optimisers and the targets.

@@ -118,3 +118,45 @@ fn faults_fall_back_to_holding_the_last_command_and_are_counted() {
     );
     assert!(report.returns.iter().all(|r| r.is_finite()));
 }
+
+#[test]
+fn an_interrupted_run_resumes_from_its_checkpoint() {
+    let mut h = Hyper::preset("simple-control").unwrap();
+    for s in [
+        "hidden=16,16",
+        "mini_batch_size=8",
+        "initial_collect_steps=100",
+    ] {
+        h.set(s).unwrap();
+    }
+    let mut t = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
+    while t.frames < 300 {
+        t.step();
+    }
+    let dir = std::env::temp_dir().join(format!("taac-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("checkpoint.json");
+    taac_train::checkpoint::save(&path, &t.state()).unwrap();
+    let mut resumed = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
+    resumed
+        .restore(taac_train::checkpoint::load(&path).unwrap())
+        .unwrap();
+    assert_eq!((resumed.frames, resumed.updates), (t.frames, t.updates));
+    // the same networks: the same greedy evaluation
+    assert_eq!(resumed.evaluate_from(9, 2), t.evaluate_from(9, 2));
+    // and training goes on
+    while resumed.frames < 400 {
+        resumed.step();
+    }
+    assert_eq!(resumed.updates, t.updates + 100);
+    // a checkpoint of another method is refused
+    let mut sac = Trainer::new("Pendulum-v1", Method::Sac, h, 4).unwrap();
+    let err = sac
+        .restore(taac_train::checkpoint::load(&path).unwrap())
+        .unwrap_err();
+    assert_eq!(err, "the checkpoint is of another method");
+    std::fs::write(&path, b"{ not json").unwrap();
+    let err = taac_train::checkpoint::load::<taac_train::run::TrainerState>(&path).unwrap_err();
+    assert!(err.contains("is not a valid checkpoint"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

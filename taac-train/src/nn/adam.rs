@@ -9,7 +9,7 @@ use super::linear::Linear;
 use super::mlp::Mlp;
 
 /// The moment estimates of one parameter tensor.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Moments {
     m: Vec<f32>,
     v: Vec<f32>,
@@ -25,7 +25,7 @@ impl Moments {
 }
 
 /// Adam over a fixed list of parameter tensors.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Adam {
     /// Learning rate.
     pub lr: f32,

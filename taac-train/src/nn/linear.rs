@@ -30,13 +30,15 @@ pub enum Init {
 }
 
 /// `y = x W + b` with its gradient buffers.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Linear {
     /// Weights, `inputs x outputs`.
+    #[serde(with = "crate::checkpoint::mat")]
     pub w: Mat<f32>,
     /// Biases, `outputs`.
     pub b: Vec<f32>,
     /// Gradient of the loss with respect to `w`.
+    #[serde(with = "crate::checkpoint::mat")]
     pub grad_w: Mat<f32>,
     /// Gradient of the loss with respect to `b`.
     pub grad_b: Vec<f32>,

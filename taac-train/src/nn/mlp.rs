@@ -18,7 +18,7 @@ pub enum Grads {
 }
 
 /// Hidden layers with ReLU, then a linear output layer.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Mlp {
     /// The layers, input to output.
     pub layers: Vec<Linear>,
