@@ -48,6 +48,33 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Evaluate a run's last checkpoint: greedy (or sampled) episodes, returns, repeat ratio.
+    Eval {
+        /// The run directory.
+        #[arg(long)]
+        run: std::path::PathBuf,
+        /// Episodes.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Sample actions and switches as in rollout instead of taking the mode.
+        #[arg(long)]
+        sampled: bool,
+        /// Seed of the first episode (episode i uses seed + i).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export a TAAC run's last checkpoint as a taac-infer policy file, after the parity check.
+    Export {
+        /// The run directory.
+        #[arg(long)]
+        run: std::path::PathBuf,
+        /// The policy file to write.
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
         /// SAC updates to time (the median is reported; TAAC's, 4x larger, a quarter as many).
@@ -74,6 +101,89 @@ struct RunArgs {
     frames: u64,
     preset: String,
     overrides: Vec<String>,
+}
+
+/// The run in `dir` as of its last checkpoint.
+fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
+    let args: RunArgs = taac_train::checkpoint::load(&dir.join("config.json"))?;
+    let method = Method::parse(&args.method)?;
+    let mut hyper = Hyper::preset(&args.preset)?;
+    for s in &args.overrides {
+        hyper.set(s)?;
+    }
+    let mut trainer = Trainer::new(&args.plant, method, hyper, args.seed)?;
+    trainer.restore(taac_train::checkpoint::load(&dir.join("checkpoint.json"))?)?;
+    Ok((args, trainer))
+}
+
+fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: bool) -> ExitCode {
+    if episodes == 0 {
+        return bad_input("--episodes must be at least 1");
+    }
+    let (args, mut trainer) = match load_run(dir) {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    let mode = if sampled {
+        taac_train::act::Mode::Sample
+    } else {
+        taac_train::act::Mode::Greedy
+    };
+    let e = trainer.evaluate_with(seed, episodes, mode);
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"plant": args.plant, "method": args.method, "frames": trainer.frames,
+                "sampled": sampled, "mean_return": e.mean(), "returns": e.returns, "repeat_ratio": e.repeat_ratio})
+        );
+    } else {
+        println!(
+            "{} on {} at frame {}: {} return {:.2} over {} episodes, repeat ratio {:.3}",
+            args.method,
+            args.plant,
+            trainer.frames,
+            if sampled { "sampled" } else { "greedy" },
+            e.mean(),
+            episodes,
+            e.repeat_ratio
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
+    let (args, trainer) = match load_run(dir) {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    let Learner::Taac(taac) = &trainer.learner else {
+        return bad_input(format!(
+            "{} is a {} run; only the TAAC methods export so far",
+            dir.display(),
+            args.method
+        ));
+    };
+    match export::export_checked(taac, &args.plant, 1000, args.seed) {
+        Ok((bytes, parity)) if parity.passed() => {
+            if let Err(e) = export::write_atomically(out, &bytes) {
+                return bad_input(format!("cannot write {}: {e}", out.display()));
+            }
+            println!(
+                "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
+                out.display(),
+                bytes.len(),
+                parity.decisions,
+                parity.max_action_diff,
+                parity.near_ties
+            );
+            ExitCode::SUCCESS
+        }
+        Ok((_, parity)) => {
+            eprintln!("error: parity check failed, no policy written: {parity:?}");
+            ExitCode::FAILURE
+        }
+        Err(e) => bad_input(e),
+    }
 }
 
 fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
@@ -246,6 +356,14 @@ fn main() -> ExitCode {
             };
             train(args, &out, resume)
         }
+        Command::Eval {
+            run,
+            episodes,
+            sampled,
+            seed,
+            json,
+        } => eval(&run, episodes, sampled, seed, json),
+        Command::Export { run, out } => export_run(&run, &out),
         Command::Bench { updates, json } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");

@@ -338,6 +338,12 @@ impl Trainer {
     /// `episodes` greedy episodes, episode `i` reset with seed `first_seed + i` (the
     /// convention of `firmware-sim run`, so that the two can be compared).
     pub fn evaluate_from(&mut self, first_seed: u64, episodes: usize) -> Evaluation {
+        self.evaluate_with(first_seed, episodes, Mode::Greedy)
+    }
+
+    /// As [`Trainer::evaluate_from`], choosing actions by `mode` (greedy, or sampled as
+    /// in rollout).
+    pub fn evaluate_with(&mut self, first_seed: u64, episodes: usize, mode: Mode) -> Evaluation {
         let spec = self.eval_env.spec().clone();
         let mut returns = Vec::with_capacity(episodes);
         let (mut repeats, mut steps) = (0u64, 0u64);
@@ -350,7 +356,7 @@ impl Trainer {
                 .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));
             let mut total = 0.0;
             for t in 0.. {
-                let choice = self.choose(&obs, &prev, Mode::Greedy);
+                let choice = self.choose(&obs, &prev, mode);
                 let mut next = vec![0.0; spec.obs_dim];
                 let step = self
                     .eval_env
