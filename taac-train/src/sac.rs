@@ -195,18 +195,12 @@ impl Sac {
     /// # Errors
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: SacState) -> Result<(), String> {
-        let shape = |m: &Mlp| {
-            m.layers
-                .iter()
-                .map(|l| (l.inputs(), l.outputs()))
-                .collect::<Vec<_>>()
-        };
-        if shape(&s.actor) != shape(&self.actor)
-            || s.critics
+        let fits = s.actor.same_shape(&self.actor)
+            && s.critics
                 .iter()
                 .chain(&s.targets)
-                .any(|c| shape(c) != shape(&self.critics[0]))
-        {
+                .all(|c| c.same_shape(&self.critics[0]));
+        if !fits {
             return Err("the checkpoint's networks have other shapes than this run's".into());
         }
         self.actor = s.actor;

@@ -379,19 +379,12 @@ impl Taac {
     /// # Errors
     /// Networks of other shapes than this learner's (a checkpoint of another run).
     pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
-        let same = |a: &Mlp, b: &Mlp| {
-            a.layers.len() == b.layers.len()
-                && a.layers
-                    .iter()
-                    .zip(&b.layers)
-                    .all(|(x, y)| (x.inputs(), x.outputs()) == (y.inputs(), y.outputs()))
-        };
-        let fits = same(&s.projection, &self.projection)
-            && same(&s.trunk, &self.trunk)
+        let fits = s.projection.same_shape(&self.projection)
+            && s.trunk.same_shape(&self.trunk)
             && s.critics
                 .iter()
                 .chain(&s.targets)
-                .all(|c| same(c, &self.critics[0]));
+                .all(|c| c.same_shape(&self.critics[0]));
         if !fits {
             return Err("the checkpoint's networks have other shapes than this run's".into());
         }

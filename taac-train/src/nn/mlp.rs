@@ -73,6 +73,18 @@ impl Mlp {
         self.layers.first().map_or(0, Linear::inputs)
     }
 
+    /// True when `other` has the same layers, in inputs and outputs (a checkpoint's
+    /// network fits this one).
+    pub fn same_shape(&self, other: &Mlp) -> bool {
+        let shape = |m: &Mlp| {
+            m.layers
+                .iter()
+                .map(|l| (l.inputs(), l.outputs()))
+                .collect::<Vec<_>>()
+        };
+        shape(self) == shape(other)
+    }
+
     /// Number of outputs.
     pub fn outputs(&self) -> usize {
         self.layers.last().map_or(0, Linear::outputs)
