@@ -115,3 +115,15 @@ pub fn critic_pair(inputs: usize, hidden: &[usize], rng: &mut impl rand::Rng) ->
     };
     [critic(), critic()]
 }
+
+/// The Polyak update of both target replicas from their online critics.
+pub fn polyak(targets: &mut [Mlp; 2], critics: &[Mlp; 2], tau: f32) {
+    for (t, o) in targets.iter_mut().zip(critics) {
+        t.polyak_from(o, tau);
+    }
+}
+
+/// True when a checkpoint's critics and targets all have the shape of `critic`.
+pub fn critics_fit(critics: &[Mlp; 2], targets: &[Mlp; 2], critic: &Mlp) -> bool {
+    critics.iter().chain(targets).all(|c| c.same_shape(critic))
+}

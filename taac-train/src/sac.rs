@@ -7,7 +7,9 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
-use crate::learner::{Actions, actor_net, both, concat, critic_pair, row_log_prob, sample_actor};
+use crate::learner::{
+    Actions, actor_net, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
+};
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
@@ -196,10 +198,7 @@ impl Sac {
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: SacState) -> Result<(), String> {
         let fits = s.actor.same_shape(&self.actor)
-            && s.critics
-                .iter()
-                .chain(&s.targets)
-                .all(|c| c.same_shape(&self.critics[0]));
+            && critics_fit(&s.critics, &s.targets, &self.critics[0]);
         if !fits {
             return Err("the checkpoint's networks have other shapes than this run's".into());
         }
@@ -230,10 +229,7 @@ impl Sac {
         self.alpha_opt
             .step_slices(&mut [&mut la], &[&[stats.alpha_grad]]);
         self.log_alpha = la[0];
-        let tau = self.config.tau;
-        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
-            t.polyak_from(o, tau);
-        }
+        polyak(&mut self.targets, &self.critics, self.config.tau);
         stats
     }
 

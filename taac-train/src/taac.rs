@@ -12,7 +12,9 @@
 //! truncated one bootstraps from the stored final observation.
 
 use crate::entropy;
-use crate::learner::{Actions, actor_net, both, concat, critic_pair, row_log_prob, sample_actor};
+use crate::learner::{
+    Actions, actor_net, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
+};
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
@@ -381,10 +383,7 @@ impl Taac {
     pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
         let fits = s.projection.same_shape(&self.projection)
             && s.trunk.same_shape(&self.trunk)
-            && s.critics
-                .iter()
-                .chain(&s.targets)
-                .all(|c| c.same_shape(&self.critics[0]));
+            && critics_fit(&s.critics, &s.targets, &self.critics[0]);
         if !fits {
             return Err("the checkpoint's networks have other shapes than this run's".into());
         }
@@ -413,10 +412,7 @@ impl Taac {
             &[&[gp], &[gb]],
         );
         self.log_alpha = [lp, lb];
-        let tau = self.config.tau;
-        for (t, o) in self.targets.iter_mut().zip(&self.critics) {
-            t.polyak_from(o, tau);
-        }
+        polyak(&mut self.targets, &self.critics, self.config.tau);
         stats
     }
 
