@@ -32,6 +32,44 @@ pub struct Spec {
     pub max_steps: u32,
     /// Simulated seconds per step (the control period).
     pub dt: f64,
+    /// What counts as a successful episode on this plant.
+    pub success: Success,
+}
+
+/// A plant's own criterion of a successful episode, judged when the episode ends.
+///
+/// The Gymnasium tasks that end on success or failure are judged by how they end; the
+/// tasks that always run to the time limit are judged by their return.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Success {
+    /// The episode terminated: the plant reached its goal (MountainCarContinuous' flag).
+    ReachedGoal,
+    /// The episode ran to the time limit without terminating: the plant never left its
+    /// healthy region (the MuJoCo inverted pendulums).
+    Survived,
+    /// The return reached this value (plants without terminal states).
+    ReturnAtLeast(f64),
+}
+
+impl Success {
+    /// Whether an episode that ended with these flags and this return succeeded.
+    pub fn judge(self, terminated: bool, total_return: f64) -> bool {
+        match self {
+            Success::ReachedGoal => terminated,
+            Success::Survived => !terminated,
+            Success::ReturnAtLeast(threshold) => total_return >= threshold,
+        }
+    }
+}
+
+impl std::fmt::Display for Success {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Success::ReachedGoal => f.write_str("reached the goal"),
+            Success::Survived => f.write_str("ran to the time limit without failing"),
+            Success::ReturnAtLeast(t) => write!(f, "return >= {t}"),
+        }
+    }
 }
 
 impl Spec {
@@ -247,5 +285,21 @@ impl<P: Plant> Env for Episode<P> {
             terminated,
             truncated,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Success;
+
+    #[test]
+    fn success_criteria_judge_how_an_episode_ended() {
+        assert!(Success::ReachedGoal.judge(true, -5.0));
+        assert!(!Success::ReachedGoal.judge(false, 50.0));
+        assert!(Success::Survived.judge(false, 3.0));
+        assert!(!Success::Survived.judge(true, 999.0));
+        assert!(Success::ReturnAtLeast(-200.0).judge(false, -200.0));
+        assert!(!Success::ReturnAtLeast(-200.0).judge(false, -200.1));
+        assert_eq!(Success::ReturnAtLeast(800.0).to_string(), "return >= 800");
     }
 }

@@ -9,8 +9,10 @@
 pub mod conditions;
 pub mod env;
 pub mod plants;
+pub mod plot;
 pub mod registry;
 pub mod sil;
+pub mod trace;
 
-pub use env::{Env, EnvError, Episode, Plant, Spec, Step};
+pub use env::{Env, EnvError, Episode, Plant, Spec, Step, Success};
 pub use registry::{PLANTS, UnknownPlant, list, make};

@@ -49,6 +49,10 @@ enum Command {
         seed: u64,
         #[command(flatten)]
         conditions: ConditionArgs,
+        /// Write each episode's trace into this directory: episode-NNN.csv (every tick) and
+        /// episode-NNN.png (observations, actions, b and the critic's values).
+        #[arg(long, value_name = "DIR")]
+        trace: Option<std::path::PathBuf>,
         /// Print as JSON.
         #[arg(long)]
         json: bool,
@@ -166,18 +170,45 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn run(
-    policy: &std::path::Path,
-    plant: &str,
+/// Where `run` writes traces, and the files it wrote.
+fn write_traces(
+    dir: &std::path::Path,
+    traces: &[firmware_sim::trace::Trace],
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    for (i, trace) in traces.iter().enumerate() {
+        let csv = dir.join(format!("episode-{i:03}.csv"));
+        std::fs::write(&csv, trace.to_csv())
+            .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+        trace
+            .plot(&dir.join(format!("episode-{i:03}.png")))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+struct RunArgs<'a> {
+    policy: &'a std::path::Path,
+    plant: &'a str,
     episodes: usize,
     seed: u64,
-    conditions: &ConditionArgs,
+    conditions: &'a ConditionArgs,
+    trace: Option<&'a std::path::Path>,
     json: bool,
-) -> ExitCode {
+}
+
+fn run(args: &RunArgs<'_>) -> ExitCode {
+    let RunArgs {
+        policy,
+        plant,
+        episodes,
+        seed,
+        ..
+    } = *args;
     if episodes == 0 {
         return bad_input("--episodes must be at least 1");
     }
-    let conditions = match conditions.build() {
+    let conditions = match args.conditions.build() {
         Ok(c) => c,
         Err(e) => return bad_input(e),
     };
@@ -189,30 +220,59 @@ fn run(
         Ok(e) => e,
         Err(e) => return bad_input(e),
     };
-    let report = match sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions) {
+    let result = match args.trace {
+        Some(_) => sil::run_traced(&bytes, env.as_mut(), episodes, seed, &conditions),
+        None => sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions)
+            .map(|r| (r, Vec::new())),
+    };
+    let (report, traces) = match result {
         Ok(r) => r,
         Err(e) => return bad_input(format!("{}: {e}", policy.display())),
     };
-    if json {
+    if let Some(dir) = args.trace
+        && let Err(e) = write_traces(dir, &traces)
+    {
+        return bad_input(e);
+    }
+    if args.json {
         println!(
             "{}",
             serde_json::json!({
                 "plant": plant, "episodes": episodes, "seed": seed,
                 "mean_return": report.mean_return(), "returns": report.returns, "steps": report.steps,
+                "success_rate": report.success_rate(), "successes": report.successes,
+                "success_criterion": report.success_criterion,
                 "repeat_ratio": report.repeat_ratio, "switches_per_second": report.switches_per_second,
                 "fallbacks": report.fallbacks, "ns_per_decision": report.ns_per_decision,
+                "multiply_adds_per_decision": report.multiply_adds_per_decision,
                 "flash_bytes": report.flash_bytes, "activation_bytes": report.activation_bytes,
+                "trace_dir": args.trace.map(|d| d.display().to_string()),
             })
         );
     } else {
         println!("plant              {plant}, {episodes} episodes from seed {seed}");
         println!("mean return        {:.3}", report.mean_return());
+        println!(
+            "success rate       {:.3} ({})",
+            report.success_rate(),
+            report.success_criterion
+        );
         println!("repeat ratio       {:.3}", report.repeat_ratio);
         println!("switches/s         {:.2}", report.switches_per_second);
         println!("fallbacks          {}", report.fallbacks);
+        println!(
+            "multiply-adds      {} per decision",
+            report.multiply_adds_per_decision
+        );
         println!("ns per decision    {:.0} (host)", report.ns_per_decision);
         println!("flash bytes        {}", report.flash_bytes);
         println!("activation bytes   {}", report.activation_bytes);
+        if let Some(dir) = args.trace {
+            println!(
+                "traces             {}/episode-NNN.{{csv,png}}",
+                dir.display()
+            );
+        }
     }
     ExitCode::SUCCESS
 }
@@ -241,7 +301,16 @@ fn main() -> ExitCode {
             episodes,
             seed,
             conditions,
+            trace,
             json,
-        } => run(&policy, &plant, episodes, seed, &conditions, json),
+        } => run(&RunArgs {
+            policy: &policy,
+            plant: &plant,
+            episodes,
+            seed,
+            conditions: &conditions,
+            trace: trace.as_deref(),
+            json,
+        }),
     }
 }

@@ -6,6 +6,7 @@
 
 use crate::conditions::{Channel, Conditions};
 use crate::env::Env;
+use crate::trace::{Trace, TraceRow};
 use std::time::Instant;
 use taac_infer::{Decider, Mode, Policy};
 
@@ -19,14 +20,21 @@ pub struct Report {
     pub returns: Vec<f64>,
     /// Steps of each episode.
     pub steps: Vec<u32>,
+    /// Whether each episode succeeded, by the plant's own criterion.
+    pub successes: Vec<bool>,
+    /// The plant's criterion, in words.
+    pub success_criterion: String,
     /// Share of decisions that repeated the previous action (first step of each episode excluded).
     pub repeat_ratio: f64,
     /// Changes of the applied command per simulated second.
     pub switches_per_second: f64,
     /// Decisions that returned an error and fell back to holding the last action.
     pub fallbacks: u64,
-    /// Host nanoseconds per decision (a proxy; see `scripts/callgrind.sh` for instructions).
+    /// Host nanoseconds per decision (noisy; see `scripts/callgrind.sh` for instructions).
     pub ns_per_decision: f64,
+    /// Multiply-adds per decision: the repeatable measure of its work (see
+    /// [`Policy::multiply_adds_per_decision`]).
+    pub multiply_adds_per_decision: usize,
     /// Bytes of the policy file (its flash footprint).
     pub flash_bytes: usize,
     /// Bytes of activation memory a decider with exactly this policy's dimensions needs.
@@ -37,6 +45,12 @@ impl Report {
     /// Mean return.
     pub fn mean_return(&self) -> f64 {
         self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+
+    /// Share of episodes that succeeded.
+    pub fn success_rate(&self) -> f64 {
+        let wins = self.successes.iter().filter(|&&s| s).count();
+        wins as f64 / self.successes.len().max(1) as f64
     }
 }
 
@@ -120,21 +134,52 @@ pub fn run_under(
     seed: u64,
     conditions: &Conditions,
 ) -> Result<Report, SilError> {
+    closed_loop(bytes, env, episodes, seed, conditions, None)
+}
+
+/// As [`run_under`], also recording every tick of every episode.
+///
+/// # Errors
+/// A bad file, or a policy that does not fit the plant.
+pub fn run_traced(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    conditions: &Conditions,
+) -> Result<(Report, Vec<Trace>), SilError> {
+    let mut traces = Vec::with_capacity(episodes);
+    let report = closed_loop(bytes, env, episodes, seed, conditions, Some(&mut traces))?;
+    Ok((report, traces))
+}
+
+fn closed_loop(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    conditions: &Conditions,
+    mut traces: Option<&mut Vec<Trace>>,
+) -> Result<Report, SilError> {
     let policy = Policy::from_bytes(bytes)?;
     check_fit(&policy, env)?;
     let m = policy.model();
     let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
     let (o, a) = (usize::from(m.obs_dim), usize::from(m.act_dim));
     let activation_bytes = 4 * (2 * o + 2 * hid + 4 * a);
+    let multiply_adds_per_decision = policy.multiply_adds_per_decision();
     let mut decider = HostDecider::new(policy.clone(), seed)?;
-    let dt = env.spec().dt;
+    let spec = env.spec().clone();
     let mut report = Report {
         returns: Vec::with_capacity(episodes),
         steps: Vec::with_capacity(episodes),
+        successes: Vec::with_capacity(episodes),
+        success_criterion: spec.success.to_string(),
         repeat_ratio: 0.0,
         switches_per_second: 0.0,
         fallbacks: 0,
         ns_per_decision: 0.0,
+        multiply_adds_per_decision,
         flash_bytes: bytes.len(),
         activation_bytes,
     };
@@ -142,18 +187,20 @@ pub fn run_under(
     let mut decide_time = 0.0;
     let mut obs = vec![0.0f32; o];
     for i in 0..episodes {
-        env.reset(seed.wrapping_add(i as u64), &mut obs)
+        let episode_seed = seed.wrapping_add(i as u64);
+        env.reset(episode_seed, &mut obs)
             .unwrap_or_else(|e| unreachable!("sized from the spec: {e}"));
         decider.reset();
         let mut channel = Channel::new(conditions, i as u64, o, a);
         let mut command = vec![0.0f32; a];
+        let mut trace = traces.as_ref().map(|_| Trace::new(&spec, episode_seed));
         let (mut total, mut steps) = (0.0, 0u32);
-        loop {
+        let terminated = loop {
             let reading = channel.sense(steps, &obs);
             let start = Instant::now();
             let decision = decider.decide(reading, Mode::Greedy);
             decide_time += start.elapsed().as_secs_f64();
-            match decision {
+            let outcome = match decision {
                 Ok(d) => {
                     if steps > 0 {
                         repeats += u64::from(!d.switched);
@@ -163,26 +210,48 @@ pub fn run_under(
                         changes += 1;
                     }
                     command.copy_from_slice(d.net_action());
+                    Some((d.switched, d.q_repeat, d.q_switch))
                 }
                 // the documented fallback: hold the last command
-                Err(_) => report.fallbacks += 1,
-            }
+                Err(_) => {
+                    report.fallbacks += 1;
+                    None
+                }
+            };
+            let row = trace.as_ref().map(|_| TraceRow {
+                step: steps,
+                obs: obs.clone(),
+                reading: reading.to_vec(),
+                command: command.clone(),
+                applied: Vec::new(),
+                decision: outcome,
+                reward: 0.0,
+            });
             let applied = channel.actuate(steps, &command);
             let step = env
                 .step(applied, &mut obs)
                 .unwrap_or_else(|e| unreachable!("the harness's command is valid: {e}"));
+            if let (Some(trace), Some(mut row)) = (trace.as_mut(), row) {
+                row.applied = applied.to_vec();
+                row.reward = step.reward;
+                trace.rows.push(row);
+            }
             total += step.reward;
             steps += 1;
             ticks += 1;
             if step.terminated || step.truncated {
-                break;
+                break step.terminated;
             }
-        }
+        };
         report.returns.push(total);
         report.steps.push(steps);
+        report.successes.push(spec.success.judge(terminated, total));
+        if let (Some(traces), Some(trace)) = (traces.as_mut(), trace) {
+            traces.push(trace);
+        }
     }
     report.repeat_ratio = repeats as f64 / decisions.max(1) as f64;
-    report.switches_per_second = changes as f64 / (ticks.max(1) as f64 * dt);
+    report.switches_per_second = changes as f64 / (ticks.max(1) as f64 * spec.dt);
     report.ns_per_decision = decide_time * 1e9 / ticks.max(1) as f64;
     Ok(report)
 }

@@ -60,6 +60,9 @@ fn golden_file_decides_as_computed_by_hand() {
         policy.parameter_count(),
         2 + 2 + 8 + 2 + 2 + 1 + 2 + 1 + 2 * (6 + 2 + 2 + 1)
     );
+    // actor weights once (projection 2, trunk 8, heads 2 + 2), both replicas' weights
+    // (trunk 6, output 2) twice
+    assert_eq!(policy.multiply_adds_per_decision(), 14 + 2 * 2 * 8);
     let mut d = Decider::<2, 1, 2>::new(policy, 0).unwrap();
     let out = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
     assert!(out.switched);

@@ -44,6 +44,29 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
     assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-3);
     assert_eq!(report.fallbacks, 0);
     assert_eq!(report.flash_bytes, bytes.len());
+    // Pendulum's criterion is a return of at least -200
+    for (won, ret) in report.successes.iter().zip(&report.returns) {
+        assert_eq!(*won, *ret >= -200.0);
+    }
+
+    // the traced run is the same run, tick by tick
+    let conditions = firmware_sim::conditions::Conditions::default();
+    let (traced, traces) = sil::run_traced(&bytes, env.as_mut(), 5, 100, &conditions).unwrap();
+    assert_eq!(traced.returns, report.returns);
+    for (trace, (&ret, &steps)) in traces.iter().zip(report.returns.iter().zip(&report.steps)) {
+        assert_eq!(trace.rows.len(), steps as usize);
+        let sum: f64 = trace.rows.iter().map(|r| r.reward).sum();
+        assert!((sum - ret).abs() < 1e-9);
+        for r in &trace.rows {
+            assert_eq!(r.reading, r.obs, "ideal sensors");
+            assert_eq!(r.applied, r.command, "ideal actuators");
+            assert!(r.decision.is_some());
+        }
+    }
+    let later = || traces.iter().flat_map(|t| &t.rows[1..]);
+    let repeats = later().filter(|r| r.decision.is_some_and(|d| !d.0)).count();
+    let ratio = repeats as f64 / later().count() as f64;
+    assert!((ratio - report.repeat_ratio).abs() < 1e-12);
 }
 
 #[test]

@@ -6,7 +6,7 @@
 //! both).
 
 use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
-use crate::env::{Plant, Rng, Spec, write_obs};
+use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use nalgebra::SVector;
 use rand_distr::{Distribution, StandardNormal, Uniform};
 use std::f64::consts::PI;
@@ -100,6 +100,8 @@ impl Plant for Cartpole {
             action_high: vec![1.0],
             max_steps: 1000,
             dt: DT,
+            // dm_control defines none; rewards are in [0, 1] per step over 1000 steps.
+            success: Success::ReturnAtLeast(800.0),
         }
     }
 

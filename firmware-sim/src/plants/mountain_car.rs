@@ -5,7 +5,7 @@
 //! follows those rules operation by operation (see `step`); a plain f64 or f32 port
 //! drifts by about 1e-5 in position over an episode.
 
-use crate::env::{Plant, Rng, Spec, write_obs};
+use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use rand_distr::{Distribution, Uniform};
 
 const POWER: f64 = 0.0015;
@@ -55,6 +55,7 @@ impl Plant for MountainCar {
             action_high: vec![1.0],
             max_steps: 999,
             dt: 1.0,
+            success: Success::ReachedGoal,
         }
     }
 

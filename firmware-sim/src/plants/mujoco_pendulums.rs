@@ -7,7 +7,7 @@
 //! measure what is left.
 
 use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
-use crate::env::{Plant, Rng, Spec, write_obs};
+use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use nalgebra::SVector;
 use rand_distr::{Distribution, StandardNormal, Uniform};
 
@@ -90,6 +90,7 @@ impl Plant for InvertedPendulum {
             action_high: vec![3.0],
             max_steps: 1000,
             dt: 0.04,
+            success: Success::Survived,
         }
     }
 
@@ -169,6 +170,7 @@ impl Plant for InvertedDoublePendulum {
             action_high: vec![1.0],
             max_steps: 1000,
             dt: 0.05,
+            success: Success::Survived,
         }
     }
 

@@ -1,7 +1,7 @@
 //! `Pendulum-v1`, bit for bit against Gymnasium 1.4.0 under NumPy 2 (observations; the
 //! reward to within an ulp, as NumPy's f32 `u**2` is not always the rounded `u * u`).
 
-use crate::env::{Plant, Rng, Spec, write_obs};
+use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use rand_distr::{Distribution, Uniform};
 use std::f64::consts::PI;
 
@@ -50,6 +50,8 @@ impl Plant for Pendulum {
             action_high: vec![MAX_TORQUE],
             max_steps: 200,
             dt: DT,
+            // Gymnasium registers no threshold; -200 is the level usually called solved.
+            success: Success::ReturnAtLeast(-200.0),
         }
     }
 

@@ -107,6 +107,26 @@ impl<'a> Policy<'a> {
         self.crc32
     }
 
+    /// Multiply-adds of one decision (greedy or sampled): every actor weight once, and
+    /// every critic weight twice, for the previous action and for the proposal. On a
+    /// single-issue microcontroller this dominates the decision's cycles; on the host it
+    /// is the repeatable measure of the work (time is noisy).
+    pub fn multiply_adds_per_decision(&self) -> usize {
+        let m = &self.model;
+        let weights = |layers: &[Dense<F32Bytes<'_>>]| -> usize {
+            layers.iter().map(|d| d.weight.len()).sum()
+        };
+        let actor = m.actor.prev_projection.weight.len()
+            + weights(&m.actor.trunk)
+            + m.actor.mean.weight.len()
+            + m.actor.log_std.weight.len();
+        let critics: usize = m
+            .critics()
+            .map(|c| weights(&c.trunk) + c.output.weight.len())
+            .sum();
+        actor + 2 * critics
+    }
+
     /// Number of `f32` parameters in the actor and critics.
     pub fn parameter_count(&self) -> usize {
         let m = &self.model;

@@ -1,0 +1,172 @@
+//! The `firmware-sim` command as a user runs it: every subcommand's `--help`, the
+//! reports and traces, and a one-line error with exit status 2 for each kind of bad input.
+
+#[path = "../../taac-infer/tests/common/mod.rs"]
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn firmware_sim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fsim-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A random policy with MountainCarContinuous' dimensions and actuator bounds.
+fn mcc_policy(dir: &Path) -> PathBuf {
+    let mut model = common::random(&common::Shape::mcc(16), 5);
+    model.action_low = vec![-1.0];
+    model.action_high = vec![1.0];
+    let path = dir.join("mcc.taac");
+    std::fs::write(&path, common::bytes(&model)).unwrap();
+    path
+}
+
+/// Exit status 2 and a single `error: ...` line that mentions `needle`.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    assert!(stderr.contains(needle), "{stderr} should mention {needle}");
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in [
+        &["--help"][..],
+        &["plants", "--help"],
+        &["inspect", "--help"],
+        &["run", "--help"],
+    ] {
+        let out = firmware_sim(sub);
+        assert!(out.status.success(), "{sub:?}");
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
+    }
+}
+
+#[test]
+fn plants_and_inspect_print_json() {
+    let out = firmware_sim(&["plants", "--json"]);
+    let plants: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        plants
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["name"] == "MountainCarContinuous-v0")
+    );
+
+    let dir = scratch("inspect");
+    let policy = mcc_policy(&dir);
+    let out = firmware_sim(&["inspect", policy.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["obs_dim"], 2);
+    assert_eq!(info["hidden"], serde_json::json!([16, 16]));
+    assert_eq!(info["bytes"], std::fs::metadata(&policy).unwrap().len());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn run_reports_and_writes_a_trace_per_episode() {
+    let dir = scratch("run");
+    let policy = mcc_policy(&dir);
+    let traces = dir.join("traces");
+    let out = firmware_sim(&[
+        "run",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--plant",
+        "MountainCarContinuous-v0",
+        "--episodes",
+        "2",
+        "--fault",
+        "nan:5:8",
+        "--trace",
+        traces.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["fallbacks"], 2 * 3);
+    assert_eq!(report["success_criterion"], "reached the goal");
+    assert!(report["multiply_adds_per_decision"].as_u64().unwrap() > 0);
+    for (i, steps) in report["steps"].as_array().unwrap().iter().enumerate() {
+        let csv = std::fs::read_to_string(traces.join(format!("episode-{i:03}.csv"))).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(
+            lines.len() as u64,
+            steps.as_u64().unwrap() + 1,
+            "a header and a line per tick"
+        );
+        assert!(
+            lines[0].starts_with(
+                "step,time,obs_0,obs_1,reading_0,reading_1,command_0,applied_0,switched"
+            )
+        );
+        // ticks 5, 6 and 7 read NaN and fell back: no decision, fallback flagged
+        let tick5: Vec<&str> = lines[6].split(',').collect();
+        assert_eq!(tick5[4..6], ["NaN", "NaN"], "the readings");
+        assert_eq!(tick5[8..12], ["", "", "", "1"], "no decision; fallback");
+        let png = std::fs::read(traces.join(format!("episode-{i:03}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_status_2() {
+    let dir = scratch("bad");
+    let policy = mcc_policy(&dir);
+    let p = policy.to_str().unwrap();
+    let mcc = "MountainCarContinuous-v0";
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run", "--policy", p, "--plant", mcc];
+        args.extend_from_slice(extra);
+        firmware_sim(&args)
+    };
+    assert_bad_input(&run(&["--fault", "melt:1:2"]), "melt");
+    assert_bad_input(&run(&["--episodes", "0"]), "--episodes");
+    assert_bad_input(&run(&["--sensor-bits", "40"]), "--sensor-bits");
+    assert_bad_input(
+        &firmware_sim(&["run", "--policy", p, "--plant", "Segway-v9"]),
+        "Segway-v9",
+    );
+    assert_bad_input(
+        &firmware_sim(&["run", "--policy", p, "--plant", "Pendulum-v1"]),
+        "observes",
+    );
+    assert_bad_input(
+        &firmware_sim(&["inspect", "/no/such/file.taac"]),
+        "cannot read",
+    );
+    let mut bytes = std::fs::read(&policy).unwrap();
+    bytes.truncate(bytes.len() - 9);
+    let cut = dir.join("cut.taac");
+    std::fs::write(&cut, &bytes).unwrap();
+    assert_bad_input(
+        &firmware_sim(&["inspect", cut.to_str().unwrap()]),
+        "cut.taac",
+    );
+    let blocked = dir.join("file");
+    std::fs::write(&blocked, b"").unwrap();
+    assert_bad_input(
+        &run(&["--trace", blocked.join("sub").to_str().unwrap()]),
+        "cannot create",
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
