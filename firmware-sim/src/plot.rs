@@ -30,6 +30,17 @@ pub struct Panel {
     pub y_label: String,
     /// The lines.
     pub series: Vec<Series>,
+    /// Where the legend goes: in the corner the lines leave free.
+    pub legend: Corner,
+}
+
+/// A corner of a panel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Corner {
+    /// Top right (for lines that fall or stay low).
+    UpperRight,
+    /// Bottom right (for lines that rise, such as learning curves).
+    LowerRight,
 }
 
 /// Why a figure could not be drawn or written.
@@ -159,7 +170,10 @@ fn draw(
             .label_font((FAMILY, 13))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(match panel.legend {
+                Corner::UpperRight => SeriesLabelPosition::UpperRight,
+                Corner::LowerRight => SeriesLabelPosition::LowerRight,
+            })
             .draw()
             .map_err(|e| text(&e))?;
     }
@@ -192,6 +206,7 @@ mod tests {
                 label: "line".into(),
                 points: vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0)],
             }],
+            legend: Corner::LowerRight,
         };
         line_panels(&path, "t", "x", std::slice::from_ref(&panel)).unwrap();
         let bytes = std::fs::read(&path).unwrap();

@@ -7,7 +7,7 @@
 //! empty when the decision fell back), the critic's two values, and the reward.
 
 use crate::env::Spec;
-use crate::plot::{Panel, PlotError, Series, line_panels};
+use crate::plot::{Corner, Panel, PlotError, Series, line_panels};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -133,14 +133,17 @@ impl Trace {
             Panel {
                 y_label: "observation".into(),
                 series: observations,
+                legend: Corner::UpperRight,
             },
             Panel {
                 y_label: "action (plant units)".into(),
                 series: actions,
+                legend: Corner::UpperRight,
             },
             Panel {
                 y_label: "b (1 = act on the proposal)".into(),
                 series: vec![column("b".into(), &decision(|d| f64::from(u8::from(d.0))))],
+                legend: Corner::UpperRight,
             },
             Panel {
                 y_label: "critic value".into(),
@@ -148,6 +151,7 @@ impl Trace {
                     column("q repeat".into(), &decision(|d| f64::from(d.1))),
                     column("q switch".into(), &decision(|d| f64::from(d.2))),
                 ],
+                legend: Corner::UpperRight,
             },
         ];
         let title = format!("{}, episode seed {}", self.plant, self.seed);

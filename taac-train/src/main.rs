@@ -4,8 +4,8 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use taac_train::bench;
 use taac_train::config::{Hyper, Method};
-use taac_train::export;
 use taac_train::run::{Learner, Trainer};
+use taac_train::{export, metrics};
 
 #[derive(Parser)]
 #[command(
@@ -74,6 +74,18 @@ enum Command {
         /// The policy file to write.
         #[arg(long)]
         out: std::path::PathBuf,
+    },
+    /// Plot learning curves (greedy eval return and repeat ratio against frames) of runs.
+    Plot {
+        /// Run directories, one line each (repeatable, or several after one --run).
+        #[arg(long, num_args = 1.., required = true)]
+        run: Vec<std::path::PathBuf>,
+        /// The PNG file to write.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Title of the figure (default: the plants of the runs).
+        #[arg(long)]
+        title: Option<String>,
     },
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
@@ -186,6 +198,35 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
     }
 }
 
+/// Draws the learning curves of `runs` into `out`, each labelled "method, seed N".
+fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>) -> ExitCode {
+    let mut curves = Vec::with_capacity(runs.len());
+    let mut plants: Vec<String> = Vec::new();
+    for dir in runs {
+        let args: RunArgs = match taac_train::checkpoint::load(&dir.join("config.json")) {
+            Ok(a) => a,
+            Err(e) => return bad_input(e),
+        };
+        let rows = match metrics::read(dir) {
+            Ok(r) if r.is_empty() => {
+                return bad_input(format!("{} has no evaluations yet", dir.display()));
+            }
+            Ok(r) => r,
+            Err(e) => return bad_input(e),
+        };
+        if !plants.contains(&args.plant) {
+            plants.push(args.plant.clone());
+        }
+        curves.push((format!("{}, seed {}", args.method, args.seed), rows));
+    }
+    let title = title.map_or_else(|| plants.join(", "), str::to_owned);
+    if let Err(e) = metrics::plot(&curves, &title, out) {
+        return bad_input(e);
+    }
+    println!("wrote {} ({} runs)", out.display(), curves.len());
+    ExitCode::SUCCESS
+}
+
 fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
     let args = if resume {
@@ -224,9 +265,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         Ok(t) => t,
         Err(e) => return bad_input(e),
     };
-    let mut csv = String::from(
-        "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio\n",
-    );
+    let mut csv = format!("{}\n", metrics::HEADER);
     if resume {
         let state = match taac_train::checkpoint::load(&checkpoint_path) {
             Ok(s) => s,
@@ -270,16 +309,16 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
             let recent = trainer.recent_returns.iter().sum::<f64>()
                 / trainer.recent_returns.len().max(1) as f64;
             let rollout = trainer.take_rollout_repeat_ratio();
-            csv.push_str(&format!(
-                "{},{},{:.1},{:.3},{:.3},{:.4},{:.4}\n",
-                trainer.frames,
-                trainer.updates,
-                start.elapsed().as_secs_f64(),
-                recent,
-                eval.mean(),
-                eval.repeat_ratio,
-                rollout
-            ));
+            let row = metrics::Row {
+                frame: trainer.frames,
+                updates: trainer.updates,
+                seconds: start.elapsed().as_secs_f64(),
+                train_return: recent,
+                eval_return: eval.mean(),
+                eval_repeat_ratio: eval.repeat_ratio,
+                rollout_repeat_ratio: rollout,
+            };
+            csv.push_str(&row.to_line());
             bar.set_message(format!(
                 "eval {:.1}, repeat {:.2}",
                 eval.mean(),
@@ -364,6 +403,7 @@ fn main() -> ExitCode {
             json,
         } => eval(&run, episodes, sampled, seed, json),
         Command::Export { run, out } => export_run(&run, &out),
+        Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
         Command::Bench { updates, json } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");

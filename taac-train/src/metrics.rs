@@ -1,0 +1,164 @@
+//! A run's `metrics.csv`: one row per evaluation, written by `train`, read back by `plot`
+//! (and by anything that summarises runs). The header names the columns, so the file is
+//! also easy to load into a spreadsheet or pandas.
+
+use firmware_sim::plot::{Corner, Panel, PlotError, Series, line_panels};
+use std::path::Path;
+
+/// The header line of `metrics.csv`.
+pub const HEADER: &str =
+    "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio";
+
+/// One evaluation of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Row {
+    /// Environment frames so far.
+    pub frame: u64,
+    /// Gradient updates so far.
+    pub updates: u64,
+    /// Wall-clock seconds since the run (or its resumption) started.
+    pub seconds: f64,
+    /// Mean return of the last training episodes.
+    pub train_return: f64,
+    /// Mean greedy evaluation return.
+    pub eval_return: f64,
+    /// Repeat ratio of the greedy evaluation episodes.
+    pub eval_repeat_ratio: f64,
+    /// Repeat ratio of the training rollout since the previous row.
+    pub rollout_repeat_ratio: f64,
+}
+
+impl Row {
+    /// The row as a CSV line (with its newline).
+    pub fn to_line(&self) -> String {
+        format!(
+            "{},{},{:.1},{:.3},{:.3},{:.4},{:.4}\n",
+            self.frame,
+            self.updates,
+            self.seconds,
+            self.train_return,
+            self.eval_return,
+            self.eval_repeat_ratio,
+            self.rollout_repeat_ratio
+        )
+    }
+}
+
+/// Parses the text of a `metrics.csv`.
+///
+/// # Errors
+/// A message naming the first bad line.
+pub fn parse(text: &str) -> Result<Vec<Row>, String> {
+    let mut lines = text.lines();
+    if lines.next().map(str::trim) != Some(HEADER) {
+        return Err(format!("the first line is not `{HEADER}`"));
+    }
+    lines
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, line)| {
+            let bad = || format!("line {} is not a metrics row: {line:?}", i + 2);
+            let f: Vec<&str> = line.split(',').map(str::trim).collect();
+            if f.len() != 7 {
+                return Err(bad());
+            }
+            let num = |k: usize| f[k].parse::<f64>().map_err(|_| bad());
+            let int = |k: usize| f[k].parse::<u64>().map_err(|_| bad());
+            Ok(Row {
+                frame: int(0)?,
+                updates: int(1)?,
+                seconds: num(2)?,
+                train_return: num(3)?,
+                eval_return: num(4)?,
+                eval_repeat_ratio: num(5)?,
+                rollout_repeat_ratio: num(6)?,
+            })
+        })
+        .collect()
+}
+
+/// Reads `dir/metrics.csv`.
+///
+/// # Errors
+/// A message naming the file and what is wrong with it.
+pub fn read(dir: &Path) -> Result<Vec<Row>, String> {
+    let path = dir.join("metrics.csv");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The first frame whose greedy evaluation return reached `threshold`.
+pub fn first_frame_at_least(rows: &[Row], threshold: f64) -> Option<u64> {
+    rows.iter()
+        .find(|r| r.eval_return >= threshold)
+        .map(|r| r.frame)
+}
+
+/// Plots learning curves, one line per run: greedy evaluation return and repeat ratio
+/// against frames, into the PNG file `out`.
+///
+/// # Errors
+/// [`PlotError`] when the file cannot be written.
+pub fn plot(runs: &[(String, Vec<Row>)], title: &str, out: &Path) -> Result<(), PlotError> {
+    let series = |f: fn(&Row) -> f64| {
+        runs.iter()
+            .map(|(label, rows)| Series {
+                label: label.clone(),
+                points: rows.iter().map(|r| (r.frame as f64, f(r))).collect(),
+            })
+            .collect()
+    };
+    let panels = [
+        Panel {
+            y_label: "greedy eval return".into(),
+            series: series(|r| r.eval_return),
+            legend: Corner::LowerRight,
+        },
+        Panel {
+            y_label: "repeat ratio (eval)".into(),
+            series: series(|r| r.eval_repeat_ratio),
+            legend: Corner::LowerRight,
+        },
+    ];
+    line_panels(out, title, "environment frames", &panels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(frame: u64, eval_return: f64) -> Row {
+        Row {
+            frame,
+            updates: frame / 2,
+            seconds: 1.5,
+            train_return: -3.0,
+            eval_return,
+            eval_repeat_ratio: 0.25,
+            rollout_repeat_ratio: 0.5,
+        }
+    }
+
+    #[test]
+    fn rows_round_trip_through_the_csv_text() {
+        let rows = vec![row(2500, -1.25), row(5000, 93.5)];
+        let text = format!("{HEADER}\n{}{}", rows[0].to_line(), rows[1].to_line());
+        assert_eq!(parse(&text).unwrap(), rows);
+        assert_eq!(first_frame_at_least(&rows, 90.0), Some(5000));
+        assert_eq!(first_frame_at_least(&rows, 95.0), None);
+    }
+
+    #[test]
+    fn bad_files_name_the_problem() {
+        assert!(parse("frame,x\n").unwrap_err().contains("first line"));
+        let err = parse(&format!("{HEADER}\n1,2,3\n")).unwrap_err();
+        assert!(err.contains("line 2"), "{err}");
+        let err = parse(&format!(
+            "{HEADER}\n{}1,2,x,4,5,6,7\n",
+            row(1, 0.0).to_line()
+        ))
+        .unwrap_err();
+        assert!(err.contains("line 3"), "{err}");
+    }
+}

@@ -1,0 +1,182 @@
+//! The `taac-train` command as a user runs it: `--help` everywhere, a toy run through
+//! train, eval, export, plot and resume, and a one-line error with exit status 2 for each
+//! kind of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn taac_train(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_taac-train"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ttrain-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Exit status 2 and a single `error: ...` line that mentions `needle`.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    assert!(stderr.contains(needle), "{stderr} should mention {needle}");
+}
+
+const TOY: [&str; 10] = [
+    "--set",
+    "hidden=16,16",
+    "--set",
+    "mini_batch_size=8",
+    "--set",
+    "initial_collect_steps=100",
+    "--set",
+    "eval_interval=150",
+    "--set",
+    "eval_episodes=1",
+];
+
+fn train(out: &Path, method: &str, frames: &str) -> Output {
+    let mut args = vec![
+        "train",
+        "--plant",
+        "Pendulum-v1",
+        "--method",
+        method,
+        "--frames",
+        frames,
+        "--out",
+    ];
+    args.push(out.to_str().unwrap());
+    args.extend_from_slice(&TOY);
+    taac_train(&args)
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in ["train", "eval", "export", "plot", "bench"] {
+        let text = ok(&taac_train(&[sub, "--help"]));
+        assert!(text.contains("Usage"), "{sub}");
+    }
+}
+
+#[test]
+fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
+    let dir = scratch("run");
+    let run = dir.join("run");
+    let text = ok(&train(&run, "taac", "300"));
+    assert!(text.contains("exported"), "{text}");
+    for file in [
+        "config.json",
+        "metrics.csv",
+        "checkpoint.json",
+        "policy.taac",
+    ] {
+        assert!(run.join(file).exists(), "{file}");
+    }
+    let rows = taac_train::metrics::read(&run).unwrap();
+    assert_eq!(rows.iter().map(|r| r.frame).collect::<Vec<_>>(), [150, 300]);
+
+    let eval = ok(&taac_train(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    let eval: serde_json::Value = serde_json::from_str(&eval).unwrap();
+    assert_eq!(eval["frames"], 300);
+    assert_eq!(eval["returns"].as_array().unwrap().len(), 2);
+
+    let file = dir.join("exported.taac");
+    ok(&taac_train(&[
+        "export",
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        file.to_str().unwrap(),
+    ]));
+    assert_eq!(
+        std::fs::read(&file).unwrap(),
+        std::fs::read(run.join("policy.taac")).unwrap(),
+        "the same checkpoint exports the same bytes"
+    );
+
+    let png = dir.join("curves.png");
+    ok(&taac_train(&[
+        "plot",
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]));
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+
+    // a larger budget on --resume extends the run
+    let resumed = ok(&taac_train(&[
+        "train",
+        "--resume",
+        "--out",
+        run.to_str().unwrap(),
+        "--frames",
+        "450",
+    ]));
+    assert!(resumed.contains("resuming"), "{resumed}");
+    let rows = taac_train::metrics::read(&run).unwrap();
+    assert_eq!(rows.last().unwrap().frame, 450);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_status_2() {
+    let dir = scratch("bad");
+    let out = dir.join("never");
+    let o = out.to_str().unwrap();
+    let train_with = |extra: &[&str]| {
+        let mut args = vec!["train", "--plant", "Pendulum-v1", "--out", o];
+        args.extend_from_slice(extra);
+        taac_train(&args)
+    };
+    assert_bad_input(
+        &taac_train(&["train", "--plant", "Segway-v9", "--out", o]),
+        "Segway-v9",
+    );
+    assert_bad_input(&train_with(&["--method", "ppo"]), "ppo");
+    assert_bad_input(&train_with(&["--preset", "racing"]), "racing");
+    assert_bad_input(&train_with(&["--set", "warp=9"]), "warp");
+    assert_bad_input(&train_with(&["--set", "lr=fast"]), "lr");
+    assert_bad_input(&train_with(&["--set", "gamma"]), "gamma");
+    assert!(!out.exists(), "nothing is written for a bad command");
+    let missing = dir.join("missing");
+    let m = missing.to_str().unwrap();
+    assert_bad_input(&taac_train(&["eval", "--run", m]), "missing");
+    assert_bad_input(&taac_train(&["export", "--run", m, "--out", o]), "missing");
+    assert_bad_input(&taac_train(&["plot", "--run", m, "--out", o]), "missing");
+    assert_bad_input(
+        &taac_train(&["train", "--resume", "--out", m]),
+        "cannot resume",
+    );
+    // a SAC run has no switching stage to export yet
+    let sac = dir.join("sac");
+    ok(&train(&sac, "sac", "200"));
+    assert_bad_input(
+        &taac_train(&["export", "--run", sac.to_str().unwrap(), "--out", o]),
+        "sac",
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
