@@ -49,6 +49,9 @@ pub enum Success {
     Survived,
     /// The return reached this value (plants without terminal states).
     ReturnAtLeast(f64),
+    /// The plant defines no criterion (a bridged environment without a reward threshold);
+    /// no episode counts as a success.
+    Unspecified,
 }
 
 impl Success {
@@ -58,6 +61,7 @@ impl Success {
             Success::ReachedGoal => terminated,
             Success::Survived => !terminated,
             Success::ReturnAtLeast(threshold) => total_return >= threshold,
+            Success::Unspecified => false,
         }
     }
 }
@@ -68,6 +72,7 @@ impl std::fmt::Display for Success {
             Success::ReachedGoal => f.write_str("reached the goal"),
             Success::Survived => f.write_str("ran to the time limit without failing"),
             Success::ReturnAtLeast(t) => write!(f, "return >= {t}"),
+            Success::Unspecified => f.write_str("none defined"),
         }
     }
 }
@@ -125,6 +130,9 @@ pub enum EnvError {
     /// `step` before the first `reset`, or after the episode ended.
     #[error("the episode is over (or never started): call reset first")]
     NeedsReset,
+    /// A bridged environment's process failed (see [`crate::bridge::BridgeError`]).
+    #[error("{0}")]
+    Bridge(String),
 }
 
 /// An environment: seeded resets and steps with actions in `[-1, 1]^A`.
@@ -171,12 +179,46 @@ pub trait Plant: Send {
     fn set_state(&mut self, state: &[f64]);
 }
 
+/// The checks every [`Env::step`] makes before anything changes: the action's length and
+/// finiteness, the observation buffer's length.
+///
+/// # Errors
+/// [`EnvError::ActionLength`], [`EnvError::NonFiniteAction`], [`EnvError::ObsBufferLength`].
+pub fn check_step(spec: &Spec, action: &[f32], obs: &[f32]) -> Result<(), EnvError> {
+    if action.len() != spec.act_dim() {
+        return Err(EnvError::ActionLength {
+            plant: spec.name,
+            expected: spec.act_dim(),
+            found: action.len(),
+        });
+    }
+    if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(EnvError::NonFiniteAction { index, value });
+    }
+    if obs.len() != spec.obs_dim {
+        return Err(EnvError::ObsBufferLength {
+            plant: spec.name,
+            expected: spec.obs_dim,
+            found: obs.len(),
+        });
+    }
+    Ok(())
+}
+
+/// `action` in `[-1, 1]` (clipped) in the plant's units: `mid + half * a`, in f64.
+pub fn scale_action(spec: &Spec, action: &[f32], out: &mut [f32]) {
+    let bounds = spec.action_low.iter().zip(&spec.action_high);
+    for ((o, &a), (&lo, &hi)) in out.iter_mut().zip(action).zip(bounds) {
+        let (lo, hi) = (f64::from(lo), f64::from(hi));
+        let (mid, half) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+        *o = (mid + half * f64::from(a.clamp(-1.0, 1.0))) as f32;
+    }
+}
+
 /// A plant driven through the [`Env`] contract.
 pub struct Episode<P> {
     plant: P,
     spec: Spec,
-    /// `(mid, half)` per action dimension: plant action = `mid + half * a`.
-    scale: Vec<(f64, f64)>,
     action: Vec<f32>,
     steps: u32,
     running: bool,
@@ -186,20 +228,10 @@ impl<P: Plant> Episode<P> {
     /// Wraps `plant`.
     pub fn new(plant: P) -> Self {
         let spec = plant.spec();
-        let scale = spec
-            .action_low
-            .iter()
-            .zip(&spec.action_high)
-            .map(|(&lo, &hi)| {
-                let (lo, hi) = (f64::from(lo), f64::from(hi));
-                ((lo + hi) / 2.0, (hi - lo) / 2.0)
-            })
-            .collect();
         let action = vec![0.0; spec.act_dim()];
         Self {
             plant,
             spec,
-            scale,
             action,
             steps: 0,
             running: false,
@@ -258,23 +290,11 @@ impl<P: Plant> Env for Episode<P> {
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
-        if action.len() != self.spec.act_dim() {
-            return Err(EnvError::ActionLength {
-                plant: self.spec.name,
-                expected: self.spec.act_dim(),
-                found: action.len(),
-            });
-        }
-        if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(EnvError::NonFiniteAction { index, value });
-        }
-        self.check_obs(obs)?;
+        check_step(&self.spec, action, obs)?;
         if !self.running {
             return Err(EnvError::NeedsReset);
         }
-        for ((out, &a), &(mid, half)) in self.action.iter_mut().zip(action).zip(&self.scale) {
-            *out = (mid + half * f64::from(a.clamp(-1.0, 1.0))) as f32;
-        }
+        scale_action(&self.spec, action, &mut self.action);
         let (reward, terminated) = self.plant.step(&self.action);
         self.plant.observe(obs);
         self.steps += 1;

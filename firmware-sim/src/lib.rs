@@ -6,6 +6,7 @@
 //!   trajectories recorded from its reference (Gymnasium 1.4.0, dm_control 1.0.52).
 //! - [`registry`]: plants by name ([`make`], [`list`]).
 
+pub mod bridge;
 pub mod conditions;
 pub mod env;
 pub mod plants;
@@ -15,4 +16,4 @@ pub mod sil;
 pub mod trace;
 
 pub use env::{Env, EnvError, Episode, Plant, Spec, Step, Success};
-pub use registry::{PLANTS, UnknownPlant, list, make};
+pub use registry::{MakeError, PLANTS, UnknownPlant, list, make};

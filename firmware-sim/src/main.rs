@@ -227,6 +227,10 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
     };
     let (report, traces) = match result {
         Ok(r) => r,
+        Err(e @ sil::SilError::Env(_)) => {
+            eprintln!("error: {plant}: {e}");
+            return ExitCode::FAILURE;
+        }
         Err(e) => return bad_input(format!("{}: {e}", policy.display())),
     };
     if let Some(dir) = args.trace
@@ -280,7 +284,18 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Plants { json } => {
-            let plants = firmware_sim::list();
+            let mut plants: Vec<(&str, String)> = firmware_sim::list()
+                .into_iter()
+                .map(|(n, d)| (n, d.to_string()))
+                .collect();
+            let bridge = match firmware_sim::bridge::check() {
+                Ok(versions) => format!("bridge ready: {versions}"),
+                Err(e) => format!("bridge not ready: {e}"),
+            };
+            plants.push((
+                "gym:ID",
+                format!("any Gymnasium environment with a box action space, through a Python child process ({bridge})"),
+            ));
             if json {
                 let list: Vec<_> = plants
                     .iter()

@@ -1,6 +1,7 @@
 //! Plants by name, as every command-line tool accepts them. Names and descriptions come
 //! from each plant's own [`Spec`](crate::Spec), so they are written once.
 
+use crate::bridge::{BridgeError, GymEnv};
 use crate::env::{Env, Episode, Plant};
 use crate::plants::{
     Cartpole, InvertedDoublePendulum, InvertedPendulum, MountainCar, Pendulum, Task,
@@ -41,11 +42,31 @@ pub struct UnknownPlant {
     pub known: String,
 }
 
-/// The plant called `name`, ready for `reset`.
+/// Why [`make`] gave no environment.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MakeError {
+    /// Not a built-in plant, nor a `gym:` name.
+    #[error(transparent)]
+    Unknown(#[from] UnknownPlant),
+    /// A `gym:` name whose bridge did not start.
+    #[error(transparent)]
+    Bridge(#[from] BridgeError),
+}
+
+/// The plant called `name`, ready for `reset`: a built-in plant, or `gym:ID` for
+/// Gymnasium's `ID` through the [bridge](crate::bridge) (a Python child process).
 ///
 /// # Errors
-/// [`UnknownPlant`], listing the known names.
-pub fn make(name: &str) -> Result<Box<dyn Env>, UnknownPlant> {
+/// [`MakeError::Unknown`], listing the known names; [`MakeError::Bridge`] when the
+/// bridge cannot start the environment.
+pub fn make(name: &str) -> Result<Box<dyn Env>, MakeError> {
+    if let Some(id) = name.strip_prefix(crate::bridge::PREFIX) {
+        return Ok(Box::new(GymEnv::new(id)?));
+    }
+    Ok(builtin(name)?)
+}
+
+fn builtin(name: &str) -> Result<Box<dyn Env>, UnknownPlant> {
     PLANTS
         .iter()
         .map(|build| build())
@@ -56,7 +77,8 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, UnknownPlant> {
                 .iter()
                 .map(|(n, _)| *n)
                 .collect::<Vec<_>>()
-                .join(", "),
+                .join(", ")
+                + ", or gym:ID for a Gymnasium environment",
         })
 }
 

@@ -5,7 +5,7 @@
 //! last command, and is counted.
 
 use crate::conditions::{Channel, Conditions};
-use crate::env::Env;
+use crate::env::{Env, EnvError};
 use crate::trace::{Trace, TraceRow};
 use std::time::Instant;
 use taac_infer::{Decider, Mode, Policy};
@@ -82,6 +82,9 @@ pub enum SilError {
         /// The plant.
         plant: &'static str,
     },
+    /// The environment failed (a bridged one's process died or hung).
+    #[error("the plant failed: {0}")]
+    Env(#[from] EnvError),
 }
 
 /// Checks that `policy` fits the plant of `env`.
@@ -113,7 +116,7 @@ pub fn check_fit(policy: &Policy<'_>, env: &dyn Env) -> Result<(), SilError> {
 /// conditions, episode `i` reset with seed `seed + i`.
 ///
 /// # Errors
-/// A bad file, or a policy that does not fit the plant.
+/// A bad file, a policy that does not fit the plant, or a (bridged) plant that failed.
 pub fn run(
     bytes: &[u8],
     env: &mut dyn Env,
@@ -126,7 +129,7 @@ pub fn run(
 /// As [`run`], with the sensor, actuator and fault models of `conditions`.
 ///
 /// # Errors
-/// A bad file, or a policy that does not fit the plant.
+/// A bad file, a policy that does not fit the plant, or a (bridged) plant that failed.
 pub fn run_under(
     bytes: &[u8],
     env: &mut dyn Env,
@@ -140,7 +143,7 @@ pub fn run_under(
 /// As [`run_under`], also recording every tick of every episode.
 ///
 /// # Errors
-/// A bad file, or a policy that does not fit the plant.
+/// A bad file, a policy that does not fit the plant, or a (bridged) plant that failed.
 pub fn run_traced(
     bytes: &[u8],
     env: &mut dyn Env,
@@ -188,8 +191,7 @@ fn closed_loop(
     let mut obs = vec![0.0f32; o];
     for i in 0..episodes {
         let episode_seed = seed.wrapping_add(i as u64);
-        env.reset(episode_seed, &mut obs)
-            .unwrap_or_else(|e| unreachable!("sized from the spec: {e}"));
+        env.reset(episode_seed, &mut obs)?;
         decider.reset();
         let mut channel = Channel::new(conditions, i as u64, o, a);
         let mut command = vec![0.0f32; a];
@@ -228,9 +230,7 @@ fn closed_loop(
                 reward: 0.0,
             });
             let applied = channel.actuate(steps, &command);
-            let step = env
-                .step(applied, &mut obs)
-                .unwrap_or_else(|e| unreachable!("the harness's command is valid: {e}"));
+            let step = env.step(applied, &mut obs)?;
             if let (Some(trace), Some(mut row)) = (trace.as_mut(), row) {
                 row.applied = applied.to_vec();
                 row.reward = step.reward;

@@ -1,24 +1,17 @@
 //! The `firmware-sim` command as a user runs it: every subcommand's `--help`, the
 //! reports and traces, and a one-line error with exit status 2 for each kind of bad input.
 
+#[path = "../../tests/support/cli.rs"]
+mod cli;
 #[path = "../../taac-infer/tests/common/mod.rs"]
 mod common;
 
+use cli::{assert_bad_input, scratch};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn firmware_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("fsim-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli::run(env!("CARGO_BIN_EXE_firmware-sim"), args)
 }
 
 /// A random policy with MountainCarContinuous' dimensions and actuator bounds.
@@ -29,15 +22,6 @@ fn mcc_policy(dir: &Path) -> PathBuf {
     let path = dir.join("mcc.taac");
     std::fs::write(&path, common::bytes(&model)).unwrap();
     path
-}
-
-/// Exit status 2 and a single `error: ...` line that mentions `needle`.
-fn assert_bad_input(out: &Output, needle: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    assert!(stderr.contains(needle), "{stderr} should mention {needle}");
 }
 
 #[test]

@@ -104,6 +104,12 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// A failure that is not the input's fault (an environment's process died): status 1.
+fn failed(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::FAILURE
+}
+
 /// What a run was started with; stored in `config.json` so that `--resume` can rebuild it.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct RunArgs {
@@ -141,7 +147,10 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
     } else {
         taac_train::act::Mode::Greedy
     };
-    let e = trainer.evaluate_with(seed, episodes, mode);
+    let e = match trainer.evaluate_with(seed, episodes, mode) {
+        Ok(e) => e,
+        Err(err) => return failed(format!("evaluation stopped: {err}")),
+    };
     if json {
         println!(
             "{}",
@@ -227,6 +236,24 @@ fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>)
     ExitCode::SUCCESS
 }
 
+/// A run that an environment's failure interrupted: say where it can resume from.
+fn stopped(out: &std::path::Path, frame: u64, err: &firmware_sim::EnvError) -> ExitCode {
+    let resume = match metrics::read(out)
+        .ok()
+        .and_then(|rows| rows.last().copied())
+    {
+        Some(row) => format!(
+            "resume from the checkpoint at frame {} with: taac-train train --resume --out {}",
+            row.frame,
+            out.display()
+        ),
+        None => "no checkpoint was written yet".into(),
+    };
+    failed(format!(
+        "training stopped at frame {frame}: {err}; {resume}"
+    ))
+}
+
 fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
     let args = if resume {
@@ -301,11 +328,16 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     let interval = hyper.eval_interval as u64;
     let mut next_eval = (trainer.frames / interval + 1) * interval;
     while trainer.frames < frames {
-        trainer.step();
+        if let Err(err) = trainer.step() {
+            return stopped(out, trainer.frames, &err);
+        }
         bar.set_position(trainer.frames);
         if trainer.frames >= next_eval || trainer.frames >= frames {
             next_eval += hyper.eval_interval as u64;
-            let eval = trainer.evaluate(hyper.eval_episodes);
+            let eval = match trainer.evaluate(hyper.eval_episodes) {
+                Ok(e) => e,
+                Err(err) => return stopped(out, trainer.frames, &err),
+            };
             let recent = trainer.recent_returns.iter().sum::<f64>()
                 / trainer.recent_returns.len().max(1) as f64;
             let rollout = trainer.take_rollout_repeat_ratio();
@@ -333,7 +365,10 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         }
     }
     bar.finish();
-    let eval = trainer.evaluate(hyper.eval_episodes);
+    let eval = match trainer.evaluate(hyper.eval_episodes) {
+        Ok(e) => e,
+        Err(err) => return stopped(out, trainer.frames, &err),
+    };
     println!(
         "{} on {plant}, seed {seed}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
         method.name(),

@@ -8,7 +8,7 @@ use crate::entropy;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
 use crate::taac::{Taac, TaacConfig, TaacState, Target};
-use firmware_sim::Env;
+use firmware_sim::{Env, EnvError};
 use rand::SeedableRng;
 
 type Rng = rand_xoshiro::Xoshiro256PlusPlus;
@@ -197,7 +197,11 @@ impl Trainer {
     }
 
     /// One step of every environment, then one update each once training has started.
-    pub fn step(&mut self) {
+    ///
+    /// # Errors
+    /// An environment that failed (only a bridged one can). The run in memory is then
+    /// part-way through a step: resume it from its last checkpoint.
+    pub fn step(&mut self) -> Result<(), EnvError> {
         let collecting = self.replay.len() < self.hyper.initial_collect_steps;
         let mode = if collecting {
             Mode::Uniform
@@ -209,10 +213,7 @@ impl Trainer {
             let choice = self.choose(&obs, &prev, mode);
             let s = &mut self.streams[e];
             let mut next = vec![0.0; obs.len()];
-            let step = match s.env.step(&choice.action, &mut next) {
-                Ok(step) => step,
-                Err(err) => unreachable!("the trainer's own actions are valid: {err}"),
-            };
+            let step = s.env.step(&choice.action, &mut next)?;
             self.replay.push(
                 e,
                 &Transition {
@@ -239,9 +240,7 @@ impl Trainer {
                 s.episode_return = 0.0;
                 s.prev.iter_mut().for_each(|p| *p = 0.0);
                 let seed = episode_seed(self.seed, e, s.episodes);
-                s.env
-                    .reset(seed, &mut s.obs)
-                    .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));
+                s.env.reset(seed, &mut s.obs)?;
             } else {
                 s.obs = next;
                 s.prev = choice.action;
@@ -260,6 +259,7 @@ impl Trainer {
                 self.updates += 1;
             }
         }
+        Ok(())
     }
 
     /// The run's state for a checkpoint.
@@ -331,19 +331,37 @@ impl Trainer {
     }
 
     /// `episodes` greedy episodes on seeds disjoint from training's.
-    pub fn evaluate(&mut self, episodes: usize) -> Evaluation {
+    ///
+    /// # Errors
+    /// A failed (bridged) environment.
+    pub fn evaluate(&mut self, episodes: usize) -> Result<Evaluation, EnvError> {
         self.evaluate_from(u64::MAX - self.seed.wrapping_mul(1_000), episodes)
     }
 
     /// `episodes` greedy episodes, episode `i` reset with seed `first_seed + i` (the
     /// convention of `firmware-sim run`, so that the two can be compared).
-    pub fn evaluate_from(&mut self, first_seed: u64, episodes: usize) -> Evaluation {
+    ///
+    /// # Errors
+    /// A failed (bridged) environment.
+    pub fn evaluate_from(
+        &mut self,
+        first_seed: u64,
+        episodes: usize,
+    ) -> Result<Evaluation, EnvError> {
         self.evaluate_with(first_seed, episodes, Mode::Greedy)
     }
 
     /// As [`Trainer::evaluate_from`], choosing actions by `mode` (greedy, or sampled as
     /// in rollout).
-    pub fn evaluate_with(&mut self, first_seed: u64, episodes: usize, mode: Mode) -> Evaluation {
+    ///
+    /// # Errors
+    /// A failed (bridged) environment.
+    pub fn evaluate_with(
+        &mut self,
+        first_seed: u64,
+        episodes: usize,
+        mode: Mode,
+    ) -> Result<Evaluation, EnvError> {
         let spec = self.eval_env.spec().clone();
         let mut returns = Vec::with_capacity(episodes);
         let (mut repeats, mut steps) = (0u64, 0u64);
@@ -351,17 +369,12 @@ impl Trainer {
             let mut obs = vec![0.0; spec.obs_dim];
             let mut prev = vec![0.0; spec.act_dim()];
             let seed = first_seed.wrapping_add(i as u64);
-            self.eval_env
-                .reset(seed, &mut obs)
-                .unwrap_or_else(|err| unreachable!("sized from the spec: {err}"));
+            self.eval_env.reset(seed, &mut obs)?;
             let mut total = 0.0;
             for t in 0.. {
                 let choice = self.choose(&obs, &prev, mode);
                 let mut next = vec![0.0; spec.obs_dim];
-                let step = self
-                    .eval_env
-                    .step(&choice.action, &mut next)
-                    .unwrap_or_else(|err| unreachable!("valid action: {err}"));
+                let step = self.eval_env.step(&choice.action, &mut next)?;
                 if t > 0 {
                     repeats += u64::from(!choice.switched);
                     steps += 1;
@@ -375,10 +388,10 @@ impl Trainer {
             }
             returns.push(total);
         }
-        Evaluation {
+        Ok(Evaluation {
             returns,
             repeat_ratio: repeats as f64 / steps.max(1) as f64,
-        }
+        })
     }
 }
 

@@ -2,39 +2,15 @@
 //! train, eval, export, plot and resume, and a one-line error with exit status 2 for each
 //! kind of bad input.
 
-use std::path::{Path, PathBuf};
+#[path = "../../tests/support/cli.rs"]
+mod cli;
+
+use cli::{assert_bad_input, ok, scratch};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn taac_train(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_taac-train"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ttrain-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Exit status 2 and a single `error: ...` line that mentions `needle`.
-fn assert_bad_input(out: &Output, needle: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    assert!(stderr.contains(needle), "{stderr} should mention {needle}");
+    cli::run(env!("CARGO_BIN_EXE_taac-train"), args)
 }
 
 const TOY: [&str; 10] = [
@@ -178,5 +154,41 @@ fn bad_input_is_one_line_and_exit_status_2() {
         &taac_train(&["export", "--run", sac.to_str().unwrap(), "--out", o]),
         "sac",
     );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
+    let dir = scratch("crash");
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/tests/bridge/crash.py");
+    let stand_in = cli::python_stand_in(&dir, &script);
+    let run = dir.join("run");
+    let train = |crash_after: &str, extra: &[&str]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_taac-train"));
+        cmd.env("TAAC_GYM_PYTHON", &stand_in)
+            .env("FAKE_CRASH_AFTER", crash_after)
+            .args(["train", "--out", run.to_str().unwrap(), "--frames", "400"])
+            .args(extra);
+        cmd.output().unwrap()
+    };
+    // the training stream's child dies after 300 requests (about frame 272)
+    let mut args = vec!["--plant", "gym:Fake-v0"];
+    args.extend_from_slice(&TOY);
+    args.extend_from_slice(&["--set", "eval_interval=50"]);
+    let out = train("300", &args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("segmentation fault"), "{stderr}");
+    assert!(
+        stderr.contains("resume from the checkpoint at frame 250"),
+        "{stderr}"
+    );
+    // resumed with a healthy child, the run finishes
+    let text = ok(&train("100000", &["--resume"]));
+    assert!(text.contains("resuming"), "{text}");
+    let rows = taac_train::metrics::read(&run).unwrap();
+    assert_eq!(rows.last().unwrap().frame, 400);
     std::fs::remove_dir_all(dir).unwrap();
 }

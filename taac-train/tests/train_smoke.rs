@@ -24,14 +24,14 @@ fn every_method_runs_on_pendulum() {
     for (name, method) in Method::ALL {
         let mut t = Trainer::new("Pendulum-v1", method, tiny(), 3).unwrap();
         while t.frames < 400 {
-            t.step();
+            t.step().unwrap();
         }
         assert_eq!(t.frames, 400, "{name}");
         assert_eq!(
             t.updates, 300,
             "{name}: one update per step after the initial collection"
         );
-        let eval = t.evaluate(2);
+        let eval = t.evaluate(2).unwrap();
         assert_eq!(eval.returns.len(), 2);
         assert!(
             eval.returns.iter().all(|r| r.is_finite() && *r <= 0.0),
@@ -53,7 +53,7 @@ fn every_method_runs_on_pendulum() {
 fn uniform_collection_repeats_about_half_the_time_for_taac() {
     let mut t = Trainer::new("MountainCarContinuous-v0", Method::Taac, tiny(), 1).unwrap();
     for _ in 0..100 {
-        t.step();
+        t.step().unwrap();
     }
     let share = t.take_rollout_repeat_ratio();
     assert!(
@@ -68,9 +68,9 @@ fn the_same_seed_gives_the_same_run() {
     let run = |seed| {
         let mut t = Trainer::new("Pendulum-v1", Method::Taac, tiny(), seed).unwrap();
         while t.frames < 250 {
-            t.step();
+            t.step().unwrap();
         }
-        t.evaluate(1).returns[0]
+        t.evaluate(1).unwrap().returns[0]
     };
     assert_eq!(run(5), run(5));
 }
@@ -80,7 +80,7 @@ fn an_exported_taac_policy_decides_as_the_trainer_does() {
     for plant in ["Pendulum-v1", "MountainCarContinuous-v0"] {
         let mut t = Trainer::new(plant, Method::Taac, tiny(), 2).unwrap();
         while t.frames < 300 {
-            t.step();
+            t.step().unwrap();
         }
         let Learner::Taac(taac) = &t.learner else {
             unreachable!()

@@ -17,7 +17,7 @@ fn trained(plant: &str) -> (Trainer, Vec<u8>) {
     }
     let mut t = Trainer::new(plant, Method::Taac, h, 11).unwrap();
     while t.frames < 600 {
-        t.step();
+        t.step().unwrap();
     }
     let Learner::Taac(taac) = &t.learner else {
         unreachable!("a TAAC run")
@@ -27,6 +27,18 @@ fn trained(plant: &str) -> (Trainer, Vec<u8>) {
     (t, bytes)
 }
 
+/// The SIL harness's returns are the trainer's greedy returns (f32 against the
+/// trainer's own f32 networks: equal up to summation order).
+fn assert_same_returns(sil: &[f64], trainer: &[f64]) {
+    assert_eq!(sil.len(), trainer.len());
+    for (sil, ours) in sil.iter().zip(trainer) {
+        assert!(
+            (sil - ours).abs() <= 1e-3 * ours.abs().max(1.0),
+            "SIL {sil} vs trainer {ours}"
+        );
+    }
+}
+
 #[test]
 fn the_loop_reproduces_the_trainers_greedy_returns() {
     let (mut trainer, bytes) = trained("Pendulum-v1");
@@ -34,13 +46,8 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
     assert_eq!(policy.model().obs_dim, 3);
     let mut env = firmware_sim::make("Pendulum-v1").unwrap();
     let report = sil::run(&bytes, env.as_mut(), 5, 100).unwrap();
-    let eval = trainer.evaluate_from(100, 5);
-    for (sil, ours) in report.returns.iter().zip(&eval.returns) {
-        assert!(
-            (sil - ours).abs() <= 1e-3 * ours.abs().max(1.0),
-            "SIL {sil} vs trainer {ours}"
-        );
-    }
+    let eval = trainer.evaluate_from(100, 5).unwrap();
+    assert_same_returns(&report.returns, &eval.returns);
     assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-3);
     assert_eq!(report.fallbacks, 0);
     assert_eq!(report.flash_bytes, bytes.len());
@@ -154,7 +161,7 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     }
     let mut t = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
     while t.frames < 300 {
-        t.step();
+        t.step().unwrap();
     }
     let dir = std::env::temp_dir().join(format!("taac-resume-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -166,10 +173,13 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
         .unwrap();
     assert_eq!((resumed.frames, resumed.updates), (t.frames, t.updates));
     // the same networks: the same greedy evaluation
-    assert_eq!(resumed.evaluate_from(9, 2), t.evaluate_from(9, 2));
+    assert_eq!(
+        resumed.evaluate_from(9, 2).unwrap(),
+        t.evaluate_from(9, 2).unwrap()
+    );
     // and training goes on
     while resumed.frames < 400 {
-        resumed.step();
+        resumed.step().unwrap();
     }
     assert_eq!(resumed.updates, t.updates + 100);
     // a checkpoint of another method is refused
@@ -182,4 +192,24 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     let err = taac_train::checkpoint::load::<taac_train::run::TrainerState>(&path).unwrap_err();
     assert!(err.contains("is not a valid checkpoint"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bridged_gymnasium_plant_trains_exports_and_runs_in_the_loop() {
+    if let Err(e) = firmware_sim::bridge::check() {
+        assert!(
+            std::env::var_os("TAAC_REQUIRE_GYM").is_none(),
+            "TAAC_REQUIRE_GYM is set: {e}"
+        );
+        eprintln!("skipped: {e}");
+        return;
+    }
+    let plant = "gym:Pendulum-v1";
+    let (mut trainer, bytes) = trained(plant);
+    let mut env = firmware_sim::make(plant).unwrap();
+    let report = sil::run(&bytes, env.as_mut(), 2, 50).unwrap();
+    let eval = trainer.evaluate_from(50, 2).unwrap();
+    assert_same_returns(&report.returns, &eval.returns);
+    assert_eq!(report.steps, [200, 200]);
+    assert_eq!(report.success_criterion, "none defined");
 }

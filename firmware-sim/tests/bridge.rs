@@ -1,0 +1,256 @@
+//! The Gymnasium bridge against Gymnasium itself (round trip, flags, several
+//! environments per process and per message) and against children that fail.
+//!
+//! The round-trip tests need the bridge's venv (`scripts/setup-gym.sh`); without it they
+//! say so and pass, unless `TAAC_REQUIRE_GYM` is set, as CI sets it.
+
+#[path = "../../tests/support/cli.rs"]
+mod cli;
+
+use firmware_sim::bridge::{BridgeError, GymBridge, GymEnv};
+use firmware_sim::{Env, EnvError, Step, Success};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The bridge's Python, when it has Gymnasium.
+fn gym_python() -> Option<String> {
+    match firmware_sim::bridge::check() {
+        Ok(_) => Some(firmware_sim::bridge::python()),
+        Err(e) => {
+            assert!(
+                std::env::var_os("TAAC_REQUIRE_GYM").is_none(),
+                "TAAC_REQUIRE_GYM is set: {e}"
+            );
+            eprintln!("skipped: {e}");
+            None
+        }
+    }
+}
+
+/// What Gymnasium itself gives for `id` reset with `seed` and stepped with `actions`
+/// (in the environment's units): the observations after reset and after each step, the
+/// rewards and the flags.
+fn reference(python: &str, id: &str, seed: u64, actions: &[f32]) -> serde_json::Value {
+    let code = format!(
+        "import gymnasium as gym, numpy as np, json\n\
+         env = gym.make('{id}')\n\
+         obs, _ = env.reset(seed={seed})\n\
+         out = {{'obs': [obs.astype(np.float32).tolist()], 'rewards': [], 'flags': []}}\n\
+         for a in {actions:?}:\n\
+         \x20   obs, r, te, tr, _ = env.step(np.array([a], dtype=np.float32))\n\
+         \x20   out['obs'].append(obs.astype(np.float32).tolist()); out['rewards'].append(float(r)); out['flags'].append([bool(te), bool(tr)])\n\
+         print(json.dumps(out))\n"
+    );
+    let out = Command::new(python).args(["-c", &code]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn f32s(v: &serde_json::Value) -> Vec<f32> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32)
+        .collect()
+}
+
+#[test]
+fn steps_match_gymnasium_itself() {
+    let Some(python) = gym_python() else { return };
+    // Pendulum's torque bound is 2: the bridge scales actions in [-1, 1] to it
+    let net = [0.5f32, -1.0, 0.25, 1.0, 0.0];
+    let plant: Vec<f32> = net.iter().map(|a| 2.0 * a).collect();
+    let want = reference(&python, "Pendulum-v1", 7, &plant);
+    let mut env = firmware_sim::make("gym:Pendulum-v1").unwrap();
+    let spec = env.spec().clone();
+    assert_eq!(spec.name, "gym:Pendulum-v1");
+    assert_eq!((spec.obs_dim, spec.act_dim(), spec.max_steps), (3, 1, 200));
+    assert_eq!(
+        (spec.action_low[0], spec.action_high[0], spec.dt),
+        (-2.0, 2.0, 0.05)
+    );
+    assert_eq!(spec.success, Success::Unspecified);
+    let mut obs = [0.0f32; 3];
+    env.reset(7, &mut obs).unwrap();
+    assert_eq!(obs.to_vec(), f32s(&want["obs"][0]), "reset(seed=7)");
+    for (t, a) in net.iter().enumerate() {
+        let step = env.step(&[*a], &mut obs).unwrap();
+        assert_eq!(obs.to_vec(), f32s(&want["obs"][t + 1]), "step {t}");
+        assert_eq!(
+            step.reward,
+            want["rewards"][t].as_f64().unwrap(),
+            "reward {t}"
+        );
+        assert!(!step.terminated && !step.truncated);
+    }
+    // LunarLander (Box2D) and its reward threshold
+    let lander = GymEnv::new("LunarLanderContinuous-v3").unwrap();
+    assert_eq!((lander.spec().obs_dim, lander.spec().act_dim()), (8, 2));
+    assert_eq!(lander.spec().success, Success::ReturnAtLeast(200.0));
+}
+
+#[test]
+fn termination_and_truncation_arrive_apart_and_end_the_episode() {
+    if gym_python().is_none() {
+        return;
+    }
+    let mut env = GymEnv::new("Pendulum-v1").unwrap();
+    let mut obs = [0.0f32; 3];
+    assert_eq!(env.step(&[0.0], &mut obs), Err(EnvError::NeedsReset));
+    env.reset(1, &mut obs).unwrap();
+    let mut last = None;
+    for t in 0..200 {
+        let step = env.step(&[0.1], &mut obs).unwrap();
+        assert!(!step.terminated);
+        assert_eq!(step.truncated, t == 199, "truncated at the time limit only");
+        last = Some(step);
+    }
+    assert!(last.unwrap().truncated);
+    assert_eq!(env.step(&[0.0], &mut obs), Err(EnvError::NeedsReset));
+    assert!(matches!(
+        env.step(&[f32::NAN], &mut obs),
+        Err(EnvError::NonFiniteAction { index: 0, .. })
+    ));
+
+    // full push on the inverted pendulum: it falls, terminated and not truncated
+    let mut env = GymEnv::new("InvertedPendulum-v5").unwrap();
+    let mut obs = [0.0f32; 4];
+    env.reset(0, &mut obs).unwrap();
+    let mut steps = 0;
+    let end = loop {
+        let step = env.step(&[1.0], &mut obs).unwrap();
+        steps += 1;
+        if step.terminated || step.truncated {
+            break step;
+        }
+    };
+    assert!(
+        end.terminated && !end.truncated && steps < 100,
+        "{steps} steps"
+    );
+    env.reset(0, &mut obs).unwrap();
+    assert!(
+        env.step(&[0.0], &mut obs).is_ok(),
+        "a reset starts a new episode"
+    );
+}
+
+#[test]
+fn several_environments_share_a_process_and_a_message() {
+    if gym_python().is_none() {
+        return;
+    }
+    let (mut bridge, spec) = GymBridge::spawn("Pendulum-v1", 3).unwrap();
+    assert_eq!(bridge.count(), 3);
+    let mut obs = vec![0.0f32; 9];
+    for k in 0..3 {
+        bridge
+            .reset(k, 10 + k as u64, &mut obs[3 * k..3 * k + 3])
+            .unwrap();
+    }
+    let first = obs.clone();
+    let none = Step {
+        reward: 0.0,
+        terminated: false,
+        truncated: false,
+    };
+    let mut steps = [none; 3];
+    bridge
+        .step_many(
+            &[(0, &[1.0]), (1, &[-1.0]), (2, &[0.5])],
+            &mut obs,
+            &mut steps,
+        )
+        .unwrap();
+    // each instance is its own episode: the same as a lone environment with that seed
+    let mut alone = GymEnv::handles(GymBridge::spawn("Pendulum-v1", 1).unwrap().0, &spec);
+    let mut one = [0.0f32; 3];
+    alone[0].reset(11, &mut one).unwrap();
+    assert_eq!(one, first[3..6]);
+    let step = alone[0].step(&[-0.5], &mut one).unwrap();
+    assert_eq!(one, obs[3..6], "action -0.5 is -1.0 in Pendulum's units");
+    assert_eq!(step, steps[1]);
+    // an index out of range is Python's error, and the bridge goes on
+    let err = bridge.reset(7, 0, &mut obs[..3]).unwrap_err();
+    assert!(matches!(err, BridgeError::Remote { .. }), "{err}");
+    bridge.reset(0, 10, &mut obs[..3]).unwrap();
+    assert_eq!(obs[..3], first[..3]);
+}
+
+fn stand_in(script: &str) -> PathBuf {
+    let dir = cli::scratch(&format!("stand-in-{script}"));
+    let target = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/bridge")
+        .join(script);
+    cli::python_stand_in(&dir, &target)
+}
+
+#[test]
+fn failing_children_are_reported_not_waited_for() {
+    let quick = Duration::from_secs(2);
+    // no interpreter
+    let err = GymBridge::spawn_with("/no/such/python", quick, "Pendulum-v1", 1)
+        .err()
+        .unwrap();
+    assert!(matches!(err, BridgeError::Spawn { .. }), "{err}");
+    assert!(err.to_string().contains("setup-gym.sh"), "{err}");
+
+    // a child that dies on its first request: the message carries its last words,
+    // and every later call fails the same way at once
+    let crash = stand_in("crash.py");
+    let (bridge, spec) =
+        GymBridge::spawn_with(crash.to_str().unwrap(), quick, "Fake-v0", 1).unwrap();
+    let mut env = GymEnv::handles(bridge, &spec).pop().unwrap();
+    let mut obs = [0.0f32];
+    let err = env.reset(0, &mut obs).unwrap_err();
+    let EnvError::Bridge(message) = &err else {
+        panic!("{err:?}")
+    };
+    assert!(message.contains("exited"), "{message}");
+    assert!(message.contains("segmentation fault"), "{message}");
+    let start = Instant::now();
+    assert_eq!(env.reset(0, &mut obs).unwrap_err(), err);
+    assert!(start.elapsed() < Duration::from_millis(500));
+
+    // a child that never answers: stopped at the deadline
+    let hang = stand_in("hang.py");
+    let start = Instant::now();
+    let err = GymBridge::spawn_with(hang.to_str().unwrap(), Duration::from_secs(1), "Fake-v0", 1)
+        .err()
+        .unwrap();
+    assert!(
+        matches!(err, BridgeError::Timeout { seconds: 1, .. }),
+        "{err}"
+    );
+    assert!(start.elapsed() < Duration::from_secs(5));
+
+    // Python without Gymnasium, or an id Gymnasium does not know
+    if let Some(python) = gym_python() {
+        let err = GymBridge::spawn_with(&python, quick * 10, "NoSuchEnv-v0", 1)
+            .err()
+            .unwrap();
+        assert!(
+            matches!(&err, BridgeError::Remote { message, .. } if message.contains("NoSuchEnv")),
+            "{err}"
+        );
+    }
+    let bare = Command::new("python3")
+        .args(["-c", "import gymnasium"])
+        .output()
+        .is_ok_and(|o| !o.status.success());
+    if bare {
+        let err = GymBridge::spawn_with("python3", quick * 5, "Pendulum-v1", 1)
+            .err()
+            .unwrap();
+        let text = err.to_string();
+        assert!(
+            text.contains("cannot import") && text.contains("setup-gym.sh"),
+            "{text}"
+        );
+    }
+}
