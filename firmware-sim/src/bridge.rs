@@ -315,6 +315,7 @@ impl GymBridge {
             success: h
                 .reward_threshold
                 .map_or(Success::Unspecified, Success::ReturnAtLeast),
+            reward_threshold: h.reward_threshold,
         })
     }
 

@@ -34,6 +34,9 @@ pub struct Spec {
     pub dt: f64,
     /// What counts as a successful episode on this plant.
     pub success: Success,
+    /// The return at which the reference registers the task as solved (Gymnasium's
+    /// `reward_threshold`), if it has one; reports give the first frame reaching it.
+    pub reward_threshold: Option<f64>,
 }
 
 /// A plant's own criterion of a successful episode, judged when the episode ends.

@@ -3,8 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use taac_train::bench;
-use taac_train::config::{Hyper, Method};
 use taac_train::run::{Learner, Trainer};
+use taac_train::rundir::{self, RunArgs};
 use taac_train::{export, metrics};
 
 #[derive(Parser)]
@@ -16,6 +16,20 @@ use taac_train::{export, metrics};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// The budget and hyperparameters of a run (of every run, in a sweep).
+#[derive(clap::Args)]
+struct Budget {
+    /// Environment frames to train for.
+    #[arg(long, default_value_t = 100_000)]
+    frames: u64,
+    /// Table 6 preset: simple-control, locomotion, terrain, manipulation.
+    #[arg(long, default_value = "simple-control")]
+    preset: String,
+    /// Override a hyperparameter, e.g. --set lr=3e-4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -31,15 +45,8 @@ enum Command {
         /// Seed of everything random in the run.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Environment frames to train for.
-        #[arg(long, default_value_t = 100_000)]
-        frames: u64,
-        /// Table 6 preset: simple-control, locomotion, terrain, manipulation.
-        #[arg(long, default_value = "simple-control")]
-        preset: String,
-        /// Override a hyperparameter, e.g. --set lr=3e-4 (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        budget: Budget,
         /// Run directory (must not exist yet, unless resuming).
         #[arg(long)]
         out: std::path::PathBuf,
@@ -87,6 +94,43 @@ enum Command {
         #[arg(long)]
         title: Option<String>,
     },
+    /// Run methods x plants x seeds at one budget, several at once; finished runs are
+    /// skipped, interrupted ones resumed.
+    Sweep {
+        /// Methods, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "taac,taac-1td,taac-ntd,sac"
+        )]
+        methods: Vec<String>,
+        /// Plants, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        plants: Vec<String>,
+        /// Seeds, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+        seeds: Vec<u64>,
+        #[command(flatten)]
+        budget: Budget,
+        /// Directory of the sweep: PLANT/METHOD-sSEED/ per run, logs/ for their output.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Runs at once (default: one per two cores, as each run uses two threads).
+        #[arg(long)]
+        parallel: Option<usize>,
+    },
+    /// Summarise runs: final scores over seeds, n-scores, repeat ratios, learning curves.
+    Report {
+        /// Directories to search for runs (a sweep's, or any).
+        #[arg(required = true)]
+        runs: Vec<std::path::PathBuf>,
+        /// Where report.md and the plots go.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Print the table as JSON too.
+        #[arg(long)]
+        json: bool,
+    },
     /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
     Bench {
         /// SAC updates to time (the median is reported; TAAC's, 4x larger, a quarter as many).
@@ -110,25 +154,10 @@ fn failed(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::FAILURE
 }
 
-/// What a run was started with; stored in `config.json` so that `--resume` can rebuild it.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct RunArgs {
-    plant: String,
-    method: String,
-    seed: u64,
-    frames: u64,
-    preset: String,
-    overrides: Vec<String>,
-}
-
 /// The run in `dir` as of its last checkpoint.
 fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
-    let args: RunArgs = taac_train::checkpoint::load(&dir.join("config.json"))?;
-    let method = Method::parse(&args.method)?;
-    let mut hyper = Hyper::preset(&args.preset)?;
-    for s in &args.overrides {
-        hyper.set(s)?;
-    }
+    let args = rundir::read_args(dir)?;
+    let (method, hyper) = args.resolve()?;
     let mut trainer = Trainer::new(&args.plant, method, hyper, args.seed)?;
     trainer.restore(taac_train::checkpoint::load(&dir.join("checkpoint.json"))?)?;
     Ok((args, trainer))
@@ -212,7 +241,7 @@ fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>)
     let mut curves = Vec::with_capacity(runs.len());
     let mut plants: Vec<String> = Vec::new();
     for dir in runs {
-        let args: RunArgs = match taac_train::checkpoint::load(&dir.join("config.json")) {
+        let args = match rundir::read_args(dir) {
             Ok(a) => a,
             Err(e) => return bad_input(e),
         };
@@ -254,10 +283,106 @@ fn stopped(out: &std::path::Path, frame: u64, err: &firmware_sim::EnvError) -> E
     ))
 }
 
+fn sweep(
+    plan: &taac_train::sweep::Plan,
+    out: &std::path::Path,
+    parallel: Option<usize>,
+) -> ExitCode {
+    if let Err(e) = plan.validate() {
+        return bad_input(e);
+    }
+    let exe = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => return failed(format!("cannot find this program: {e}")),
+    };
+    let parallel = parallel.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1))
+    });
+    if parallel == 0 {
+        return bad_input("--parallel must be at least 1");
+    }
+    let start = std::time::Instant::now();
+    let print = |line: &str| println!("{:>7.0} s  {line}", start.elapsed().as_secs_f64());
+    let outcomes = match taac_train::sweep::run(plan, out, parallel, &exe, &print) {
+        Ok(o) => o,
+        Err(e) => return bad_input(e),
+    };
+    let failures = outcomes.iter().filter(|o| o.error.is_some()).count();
+    let skipped = outcomes.iter().filter(|o| o.skipped).count();
+    println!(
+        "sweep {}: {} runs, {} finished before, {} failed; summarise with: taac-train report {} --out {}/report",
+        out.display(),
+        outcomes.len(),
+        skipped,
+        failures,
+        out.display(),
+        out.display()
+    );
+    if failures > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> ExitCode {
+    use taac_train::report;
+    let records = match report::collect(runs) {
+        Ok(r) if r.is_empty() => return bad_input("no run has an evaluation yet"),
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    let tasks = match report::build(&records, &report::plant_info) {
+        Ok(t) => t,
+        Err(e) => return failed(e),
+    };
+    let dirs: Vec<String> = runs.iter().map(|r| r.display().to_string()).collect();
+    let command = format!(
+        "taac-train report {} --out {}",
+        dirs.join(" "),
+        out.display()
+    );
+    let path = match report::write(&tasks, &command, out) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    if json {
+        let rows: Vec<_> = tasks
+            .iter()
+            .flat_map(|t| {
+                t.lines.iter().map(move |l| {
+                    serde_json::json!({"task": t.plant, "method": l.method, "seeds": l.seeds,
+                        "mean": l.mean, "std": l.std, "n_score": l.n_score,
+                        "repeat_ratio": l.repeat_ratio, "first_frames": l.first_frames,
+                        "frames_per_second": l.frames_per_second.is_finite().then_some(l.frames_per_second)})
+                })
+            })
+            .collect();
+        println!("{}", serde_json::Value::Array(rows));
+    } else {
+        for t in &tasks {
+            for l in &t.lines {
+                println!(
+                    "{:28} {:10} {} seeds  final {:9.2} ± {:7.2}  n-score {:5.2}  repeat {:.2}",
+                    t.plant,
+                    l.method,
+                    l.seeds.len(),
+                    l.mean,
+                    l.std,
+                    l.n_score,
+                    l.repeat_ratio
+                );
+            }
+        }
+        println!("wrote {}", path.display());
+    }
+    ExitCode::SUCCESS
+}
+
 fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
     let args = if resume {
-        let stored: RunArgs = match taac_train::checkpoint::load(&config_path) {
+        let stored = match rundir::read_args(out) {
             Ok(a) => a,
             Err(e) => return bad_input(format!("cannot resume: {e}")),
         };
@@ -269,19 +394,10 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     } else {
         args
     };
-    let method = match Method::parse(&args.method) {
-        Ok(m) => m,
+    let (method, hyper) = match args.resolve() {
+        Ok(r) => r,
         Err(e) => return bad_input(e),
     };
-    let mut hyper = match Hyper::preset(&args.preset) {
-        Ok(h) => h,
-        Err(e) => return bad_input(e),
-    };
-    for s in &args.overrides {
-        if let Err(e) = hyper.set(s) {
-            return bad_input(e);
-        }
-    }
     if out.exists() && !resume {
         return bad_input(format!(
             "{} exists; choose a new run directory or pass --resume",
@@ -325,6 +441,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = std::time::Instant::now();
+    let frames_at_start = trainer.frames;
     let interval = hyper.eval_interval as u64;
     let mut next_eval = (trainer.frames / interval + 1) * interval;
     while trainer.frames < frames {
@@ -369,6 +486,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         Ok(e) => e,
         Err(err) => return stopped(out, trainer.frames, &err),
     };
+    let seconds = start.elapsed().as_secs_f64();
     println!(
         "{} on {plant}, seed {seed}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
         method.name(),
@@ -376,8 +494,19 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         eval.returns.len(),
         eval.repeat_ratio,
         trainer.frames,
-        start.elapsed().as_secs_f64()
+        seconds
     );
+    let summary = rundir::Summary {
+        frames: trainer.frames,
+        final_return: eval.mean(),
+        final_returns: eval.returns.clone(),
+        repeat_ratio: eval.repeat_ratio,
+        seconds,
+        frames_per_second: (trainer.frames - frames_at_start) as f64 / seconds.max(1e-9),
+    };
+    if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
+        return bad_input(e);
+    }
     if let Learner::Taac(taac) = &trainer.learner {
         match export::export_checked(taac, plant, 1000, seed) {
             Ok((bytes, parity)) if parity.passed() => {
@@ -414,9 +543,7 @@ fn main() -> ExitCode {
             plant,
             method,
             seed,
-            frames,
-            preset,
-            set,
+            budget,
             out,
             resume,
         } => {
@@ -424,9 +551,9 @@ fn main() -> ExitCode {
                 plant: plant.unwrap_or_default(),
                 method,
                 seed,
-                frames,
-                preset,
-                overrides: set,
+                frames: budget.frames,
+                preset: budget.preset,
+                overrides: budget.set,
             };
             train(args, &out, resume)
         }
@@ -439,6 +566,25 @@ fn main() -> ExitCode {
         } => eval(&run, episodes, sampled, seed, json),
         Command::Export { run, out } => export_run(&run, &out),
         Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
+        Command::Sweep {
+            methods,
+            plants,
+            seeds,
+            budget,
+            out,
+            parallel,
+        } => {
+            let plan = taac_train::sweep::Plan {
+                methods,
+                plants,
+                seeds,
+                frames: budget.frames,
+                preset: budget.preset,
+                overrides: budget.set,
+            };
+            sweep(&plan, &out, parallel)
+        }
+        Command::Report { runs, out, json } => report(&runs, &out, json),
         Command::Bench { updates, json } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");

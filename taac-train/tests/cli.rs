@@ -192,3 +192,88 @@ fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
     assert_eq!(rows.last().unwrap().frame, 400);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_sweep_runs_resumes_and_reports() {
+    let dir = scratch("sweep");
+    let root = dir.join("sweep");
+    let mut args = vec![
+        "sweep",
+        "--methods",
+        "taac,sac",
+        "--plants",
+        "Pendulum-v1",
+        "--seeds",
+        "0,1",
+        "--frames",
+        "300",
+        "--parallel",
+        "2",
+        "--out",
+    ];
+    args.push(root.to_str().unwrap());
+    args.extend_from_slice(&TOY);
+    let text = ok(&taac_train(&args));
+    assert!(
+        text.contains("4 runs, 0 finished before, 0 failed"),
+        "{text}"
+    );
+    for run in ["taac-s0", "taac-s1", "sac-s0", "sac-s1"] {
+        assert!(
+            root.join("Pendulum-v1")
+                .join(run)
+                .join("summary.json")
+                .is_file(),
+            "{run}"
+        );
+    }
+    // a second sweep over the same directory has nothing left to do
+    let text = ok(&taac_train(&args));
+    assert!(
+        text.contains("4 runs, 4 finished before, 0 failed"),
+        "{text}"
+    );
+
+    let out = dir.join("report");
+    let json = ok(&taac_train(&[
+        "report",
+        root.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    let rows: serde_json::Value = serde_json::from_str(json.lines().next().unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2, "taac and sac on one task");
+    assert_eq!(rows[0]["method"], "taac");
+    assert_eq!(rows[0]["seeds"], serde_json::json!([0, 1]));
+    assert!(
+        rows.iter().any(|r| r["n_score"] == 1.0),
+        "the best method scores 1"
+    );
+    for file in ["report.md", "Pendulum-v1.png", "n-score.png"] {
+        assert!(out.join(file).is_file(), "{file}");
+    }
+    assert_bad_input(
+        &taac_train(&[
+            "sweep",
+            "--methods",
+            "ppo",
+            "--plants",
+            "Pendulum-v1",
+            "--out",
+            "x",
+        ]),
+        "ppo",
+    );
+    assert_bad_input(
+        &taac_train(&[
+            "report",
+            dir.join("nothing").to_str().unwrap(),
+            "--out",
+            "x",
+        ]),
+        "no run",
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -102,6 +102,7 @@ impl Plant for Cartpole {
             dt: DT,
             // dm_control defines none; rewards are in [0, 1] per step over 1000 steps.
             success: Success::ReturnAtLeast(800.0),
+            reward_threshold: None,
         }
     }
 

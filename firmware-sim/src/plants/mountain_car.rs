@@ -56,6 +56,7 @@ impl Plant for MountainCar {
             max_steps: 999,
             dt: 1.0,
             success: Success::ReachedGoal,
+            reward_threshold: Some(90.0),
         }
     }
 

@@ -91,6 +91,7 @@ impl Plant for InvertedPendulum {
             max_steps: 1000,
             dt: 0.04,
             success: Success::Survived,
+            reward_threshold: Some(950.0),
         }
     }
 
@@ -171,6 +172,7 @@ impl Plant for InvertedDoublePendulum {
             max_steps: 1000,
             dt: 0.05,
             success: Success::Survived,
+            reward_threshold: Some(9100.0),
         }
     }
 

@@ -52,6 +52,7 @@ impl Plant for Pendulum {
             dt: DT,
             // Gymnasium registers no threshold; -200 is the level usually called solved.
             success: Success::ReturnAtLeast(-200.0),
+            reward_threshold: None,
         }
     }
 

@@ -1,0 +1,585 @@
+//! `taac-train report`: the runs found under some directories (a sweep's, or any),
+//! grouped by plant and method: final greedy scores (mean and standard deviation over
+//! seeds), n-scores per task and per category, repeat ratios, speed, and learning
+//! curves, written as a Markdown page with PNG plots.
+//!
+//! n-score (TAAC.md decision 7): `(score - random) / (best - random)` per task, with
+//! `random` the mean return of a uniform random policy over [`RANDOM_EPISODES`] seeded
+//! episodes and `best` the best mean final score of any method in the report.
+
+use crate::metrics::{Row, first_frame_at_least, read};
+use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
+use firmware_sim::plot::{Corner, Panel, Series, line_panels};
+use rand::{RngExt, SeedableRng};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Episodes of the random policy behind each task's n-score floor.
+pub const RANDOM_EPISODES: usize = 10;
+
+/// One run as found on disk.
+#[derive(Clone, Debug)]
+pub struct Record {
+    /// Its directory.
+    pub dir: PathBuf,
+    /// What it was started with.
+    pub args: RunArgs,
+    /// Its evaluations.
+    pub rows: Vec<Row>,
+    /// Its final evaluation, once finished.
+    pub summary: Option<Summary>,
+}
+
+impl Record {
+    /// Final greedy score: the final evaluation's, else the last row's.
+    pub fn final_return(&self) -> f64 {
+        self.summary.as_ref().map_or_else(
+            || self.rows.last().map_or(f64::NAN, |r| r.eval_return),
+            |s| s.final_return,
+        )
+    }
+
+    /// Repeat ratio of the final (or last) greedy evaluation.
+    pub fn repeat_ratio(&self) -> f64 {
+        self.summary.as_ref().map_or_else(
+            || self.rows.last().map_or(f64::NAN, |r| r.eval_repeat_ratio),
+            |s| s.repeat_ratio,
+        )
+    }
+
+    /// Frames trained so far.
+    pub fn frames(&self) -> u64 {
+        self.rows.last().map_or(0, |r| r.frame)
+    }
+}
+
+/// Every run with at least one evaluation at or under `roots`.
+///
+/// # Errors
+/// A root that holds no run, or a run whose files are unreadable.
+pub fn collect(roots: &[PathBuf]) -> Result<Vec<Record>, String> {
+    let mut records = Vec::new();
+    for root in roots {
+        let dirs = find_runs(root);
+        if dirs.is_empty() {
+            return Err(format!(
+                "no run directory (with config.json) under {}",
+                root.display()
+            ));
+        }
+        // a run that has not evaluated yet has no metrics.csv: nothing to report
+        for dir in dirs.into_iter().filter(|d| d.join("metrics.csv").is_file()) {
+            let args = read_args(&dir)?;
+            let rows = read(&dir)?;
+            if rows.is_empty() {
+                continue;
+            }
+            let summary = read_summary(&dir);
+            records.push(Record {
+                dir,
+                args,
+                rows,
+                summary,
+            });
+        }
+    }
+    Ok(records)
+}
+
+/// What a report needs to know of a plant besides the runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantInfo {
+    /// Mean return of the uniform random policy ([`random_return`]).
+    pub random: f64,
+    /// The reference's solved threshold, if any.
+    pub threshold: Option<f64>,
+}
+
+/// [`PlantInfo`] of `plant`, measured.
+///
+/// # Errors
+/// An unknown plant, or a bridged one that fails.
+pub fn plant_info(plant: &str) -> Result<PlantInfo, String> {
+    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+    Ok(PlantInfo {
+        threshold: env.spec().reward_threshold,
+        random: random_return(env.as_mut(), RANDOM_EPISODES)?,
+    })
+}
+
+/// Mean return of actions drawn uniformly from `[-1, 1]^A` on `env`, episodes reset
+/// with seeds `0..episodes`.
+///
+/// # Errors
+/// A bridged environment that fails.
+pub fn random_return(env: &mut dyn firmware_sim::Env, episodes: usize) -> Result<f64, String> {
+    let spec = env.spec().clone();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0x5eed);
+    let (mut obs, mut action) = (vec![0.0; spec.obs_dim], vec![0.0; spec.act_dim()]);
+    let mut total = 0.0;
+    for seed in 0..episodes as u64 {
+        env.reset(seed, &mut obs).map_err(|e| e.to_string())?;
+        loop {
+            action
+                .iter_mut()
+                .for_each(|a| *a = rng.random_range(-1.0..=1.0));
+            let step = env.step(&action, &mut obs).map_err(|e| e.to_string())?;
+            total += step.reward;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+    }
+    Ok(total / episodes.max(1) as f64)
+}
+
+/// One method on one task.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Line {
+    /// The method.
+    pub method: String,
+    /// Seeds found.
+    pub seeds: Vec<u64>,
+    /// Frames trained by the least advanced seed (below the budget while runs go on).
+    pub frames: u64,
+    /// Mean final score over seeds.
+    pub mean: f64,
+    /// Standard deviation over seeds (n - 1 in the denominator; 0 for one seed).
+    pub std: f64,
+    /// Mean repeat ratio over seeds.
+    pub repeat_ratio: f64,
+    /// n-score of the mean final score.
+    pub n_score: f64,
+    /// Mean frames per second of the finished seeds (`NaN` when none has finished).
+    pub frames_per_second: f64,
+    /// Per seed, the first evaluation frame whose return reached the task's threshold.
+    pub first_frames: Vec<Option<u64>>,
+    /// Mean over seeds of the learning curve: `(frame, eval return)` at the frames
+    /// every seed has.
+    pub curve: Vec<(f64, f64)>,
+}
+
+/// One task (plant) of the report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    /// The plant.
+    pub plant: String,
+    /// Its category: the runs' preset.
+    pub category: String,
+    /// The random policy's mean return.
+    pub random: f64,
+    /// The best mean final score of any method.
+    pub best: f64,
+    /// The reference's solved threshold, if any.
+    pub threshold: Option<f64>,
+    /// The methods, in the order of [`crate::config::Method::ALL`] then by name.
+    pub lines: Vec<Line>,
+}
+
+impl Task {
+    /// `score` as an n-score of this task.
+    pub fn normalise(&self, score: f64) -> f64 {
+        let span = self.best - self.random;
+        if span.abs() < 1e-12 {
+            return 0.0;
+        }
+        (score - self.random) / span
+    }
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn std_dev(v: &[f64]) -> f64 {
+    if v.len() < 2 {
+        return 0.0;
+    }
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// The mean over runs of their learning curves, at the frames every run has.
+fn mean_curve(runs: &[&Record]) -> Vec<(f64, f64)> {
+    let Some(first) = runs.first() else {
+        return Vec::new();
+    };
+    first
+        .rows
+        .iter()
+        .filter_map(|row| {
+            let values: Option<Vec<f64>> = runs
+                .iter()
+                .map(|r| {
+                    r.rows
+                        .iter()
+                        .find(|x| x.frame == row.frame)
+                        .map(|x| x.eval_return)
+                })
+                .collect();
+            values.map(|v| (row.frame as f64, mean(&v)))
+        })
+        .collect()
+}
+
+fn method_rank(name: &str) -> usize {
+    crate::config::Method::ALL
+        .iter()
+        .position(|(n, _)| *n == name)
+        .unwrap_or(usize::MAX)
+}
+
+/// Groups `records` into tasks and methods; `random` gives each plant's random-policy
+/// return.
+///
+/// # Errors
+/// What `random` returns.
+pub fn build(
+    records: &[Record],
+    info: &dyn Fn(&str) -> Result<PlantInfo, String>,
+) -> Result<Vec<Task>, String> {
+    let mut by_task: BTreeMap<&str, BTreeMap<&str, Vec<&Record>>> = BTreeMap::new();
+    for r in records {
+        by_task
+            .entry(&r.args.plant)
+            .or_default()
+            .entry(&r.args.method)
+            .or_default()
+            .push(r);
+    }
+    let mut tasks = Vec::new();
+    for (plant, methods) in by_task {
+        let PlantInfo { random, threshold } = info(plant)?;
+        let mut lines: Vec<Line> = methods
+            .into_iter()
+            .map(|(method, mut runs)| {
+                runs.sort_by_key(|r| r.args.seed);
+                let finals: Vec<f64> = runs.iter().map(|r| r.final_return()).collect();
+                let speeds: Vec<f64> = runs
+                    .iter()
+                    .filter_map(|r| r.summary.as_ref().map(|s| s.frames_per_second))
+                    .collect();
+                Line {
+                    method: method.to_string(),
+                    seeds: runs.iter().map(|r| r.args.seed).collect(),
+                    frames: runs.iter().map(|r| r.frames()).min().unwrap_or(0),
+                    mean: mean(&finals),
+                    std: std_dev(&finals),
+                    repeat_ratio: mean(&runs.iter().map(|r| r.repeat_ratio()).collect::<Vec<_>>()),
+                    n_score: f64::NAN,
+                    frames_per_second: if speeds.is_empty() {
+                        f64::NAN
+                    } else {
+                        mean(&speeds)
+                    },
+                    curve: mean_curve(&runs),
+                    first_frames: runs
+                        .iter()
+                        .map(|r| threshold.and_then(|t| first_frame_at_least(&r.rows, t)))
+                        .collect(),
+                }
+            })
+            .collect();
+        lines.sort_by(|a, b| {
+            (method_rank(&a.method), &a.method).cmp(&(method_rank(&b.method), &b.method))
+        });
+        let best = lines
+            .iter()
+            .map(|l| l.mean)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let category = records
+            .iter()
+            .find(|r| r.args.plant == plant)
+            .map_or_else(String::new, |r| r.args.preset.clone());
+        let mut task = Task {
+            plant: plant.to_string(),
+            category,
+            random,
+            best,
+            threshold,
+            lines,
+        };
+        let normalised: Vec<f64> = task.lines.iter().map(|l| task.normalise(l.mean)).collect();
+        for (line, n) in task.lines.iter_mut().zip(normalised) {
+            line.n_score = n;
+        }
+        tasks.push(task);
+    }
+    Ok(tasks)
+}
+
+/// Mean n-score over `tasks` of each method that appears in all of them.
+pub fn n_scores(tasks: &[&Task]) -> Vec<(String, f64)> {
+    let Some(first) = tasks.first() else {
+        return Vec::new();
+    };
+    first
+        .lines
+        .iter()
+        .filter_map(|line| {
+            let scores: Option<Vec<f64>> = tasks
+                .iter()
+                .map(|t| {
+                    t.lines
+                        .iter()
+                        .find(|l| l.method == line.method)
+                        .map(|l| l.n_score)
+                })
+                .collect();
+            scores.map(|s| (line.method.clone(), mean(&s)))
+        })
+        .collect()
+}
+
+fn file_name(plant: &str) -> String {
+    format!("{}.png", plant.replace(':', "_"))
+}
+
+/// Writes `out/report.md`, a learning-curve plot per task and `out/n-score.png` (the
+/// mean n-score curve of each method over the tasks, at the frames all tasks share).
+///
+/// # Errors
+/// The directory or a file cannot be written.
+pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut md = String::from("# Learning results\n\n");
+    let _ = writeln!(md, "Regenerate with `{command}`.\n");
+    md.push_str(
+        "Final score: the mean greedy return of each run's final evaluation, then mean and \
+         standard deviation over seeds. n-score: (score - random) / (best - random), with \
+         random the mean return of a uniform random policy over 10 episodes and best the \
+         best mean final score of any method here. Repeat ratio: share of greedy steps \
+         (first step of each episode excluded) that repeated the previous action.\n\n",
+    );
+    md.push_str(
+        "| task | method | seeds | frames | final score | n-score | repeat ratio | first frame >= threshold, per seed | frames/s |\n",
+    );
+    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for task in tasks {
+        for line in &task.lines {
+            let seeds: Vec<String> = line.seeds.iter().map(u64::to_string).collect();
+            let first: Vec<String> = line
+                .first_frames
+                .iter()
+                .map(|f| f.map_or_else(|| "-".into(), |f| f.to_string()))
+                .collect();
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {:.1} ± {:.1} | {:.2} | {:.2} | {} | {} |",
+                task.plant,
+                line.method,
+                seeds.join(", "),
+                line.frames,
+                line.mean,
+                line.std,
+                line.n_score,
+                line.repeat_ratio,
+                first.join(", "),
+                if line.frames_per_second.is_finite() {
+                    format!("{:.0}", line.frames_per_second)
+                } else {
+                    "-".into()
+                }
+            );
+        }
+    }
+    md.push_str(
+        "\n| task | category | random policy | best | threshold |\n|---|---|---|---|---|\n",
+    );
+    for task in tasks {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.1} | {:.1} | {} |",
+            task.plant,
+            task.category,
+            task.random,
+            task.best,
+            task.threshold.map_or_else(|| "-".into(), |t| t.to_string())
+        );
+    }
+    let mut categories: BTreeMap<&str, Vec<&Task>> = BTreeMap::new();
+    for t in tasks {
+        categories.entry(&t.category).or_default().push(t);
+    }
+    md.push_str(
+        "\n## Mean n-score by category\n\n| category | tasks | method: n-score |\n|---|---|---|\n",
+    );
+    let all: Vec<&Task> = tasks.iter().collect();
+    for (name, group) in categories
+        .iter()
+        .map(|(k, v)| (*k, v.clone()))
+        .chain([("all", all.clone())])
+    {
+        let scores: Vec<String> = n_scores(&group)
+            .iter()
+            .map(|(m, s)| format!("{m} {s:.2}"))
+            .collect();
+        let _ = writeln!(md, "| {name} | {} | {} |", group.len(), scores.join(", "));
+    }
+    md.push_str("\n## Learning curves\n\n");
+    for task in tasks {
+        let series = task
+            .lines
+            .iter()
+            .map(|l| Series {
+                label: format!("{} ({} seeds)", l.method, l.seeds.len()),
+                points: l.curve.clone(),
+            })
+            .collect();
+        let panel = Panel {
+            y_label: "greedy eval return (mean over seeds)".into(),
+            series,
+            legend: Corner::LowerRight,
+        };
+        let name = file_name(&task.plant);
+        line_panels(
+            &out.join(&name),
+            &task.plant,
+            "environment frames",
+            &[panel],
+        )
+        .map_err(|e| e.to_string())?;
+        let _ = writeln!(md, "![{}]({name})\n", task.plant);
+    }
+    let methods = n_scores(&all);
+    let series = methods
+        .iter()
+        .map(|(method, _)| {
+            let curves: Vec<Vec<(f64, f64)>> = tasks
+                .iter()
+                .filter_map(|t| {
+                    t.lines
+                        .iter()
+                        .find(|l| &l.method == method)
+                        .map(|l| l.curve.iter().map(|&(x, y)| (x, t.normalise(y))).collect())
+                })
+                .collect();
+            let points = curves
+                .first()
+                .map(|c0| {
+                    c0.iter()
+                        .filter_map(|&(x, _)| {
+                            let ys: Option<Vec<f64>> = curves
+                                .iter()
+                                .map(|c| c.iter().find(|p| p.0 == x).map(|p| p.1))
+                                .collect();
+                            ys.map(|ys| (x, mean(&ys)))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            Series {
+                label: method.clone(),
+                points,
+            }
+        })
+        .collect();
+    let panel = Panel {
+        y_label: "mean n-score over tasks".into(),
+        series,
+        legend: Corner::LowerRight,
+    };
+    line_panels(
+        &out.join("n-score.png"),
+        "n-score",
+        "environment frames",
+        &[panel],
+    )
+    .map_err(|e| e.to_string())?;
+    md.push_str("![mean n-score](n-score.png)\n");
+    let path = out.join("report.md");
+    std::fs::write(&path, md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(plant: &str, method: &str, seed: u64, returns: &[f64]) -> Record {
+        Record {
+            dir: PathBuf::from(format!("/r/{plant}/{method}-{seed}")),
+            args: RunArgs {
+                plant: plant.into(),
+                method: method.into(),
+                seed,
+                frames: 100,
+                preset: "simple-control".into(),
+                overrides: vec![],
+            },
+            rows: returns
+                .iter()
+                .enumerate()
+                .map(|(i, &r)| Row {
+                    frame: 50 * (i as u64 + 1),
+                    updates: 0,
+                    seconds: 0.0,
+                    train_return: 0.0,
+                    eval_return: r,
+                    eval_repeat_ratio: 0.5,
+                    rollout_repeat_ratio: 0.5,
+                })
+                .collect(),
+            summary: None,
+        }
+    }
+
+    #[test]
+    fn scores_and_n_scores_by_hand() {
+        let records = [
+            record("A", "taac", 0, &[0.0, 10.0]),
+            record("A", "taac", 1, &[2.0, 20.0]),
+            record("A", "sac", 0, &[0.0, 5.0]),
+            record("B", "taac", 0, &[-100.0, -50.0]),
+            record("B", "sac", 0, &[-100.0, -20.0]),
+        ];
+        let info = |plant: &str| {
+            Ok(PlantInfo {
+                random: if plant == "A" { 0.0 } else { -100.0 },
+                threshold: (plant == "A").then_some(12.0),
+            })
+        };
+        let tasks = build(&records, &info).unwrap();
+        assert_eq!(tasks.len(), 2);
+        let a = &tasks[0];
+        assert_eq!((a.plant.as_str(), a.best, a.random), ("A", 15.0, 0.0));
+        assert_eq!(a.lines[0].method, "taac", "TAAC first, as in Method::ALL");
+        assert_eq!(a.lines[0].seeds, [0, 1]);
+        assert_eq!(a.lines[0].mean, 15.0);
+        assert!((a.lines[0].std - 50f64.sqrt()).abs() < 1e-12);
+        assert_eq!(a.lines[0].curve, [(50.0, 1.0), (100.0, 15.0)]);
+        assert!((a.lines[1].n_score - 5.0 / 15.0).abs() < 1e-12);
+        let b = &tasks[1];
+        assert_eq!(b.lines[1].n_score, 1.0, "sac is best on B");
+        assert!((b.lines[0].n_score - 50.0 / 80.0).abs() < 1e-12);
+        let all: Vec<&Task> = tasks.iter().collect();
+        let scores = n_scores(&all);
+        assert_eq!(scores[0].0, "taac");
+        assert!((scores[0].1 - (1.0 + 0.625) / 2.0).abs() < 1e-12);
+
+        let out = std::env::temp_dir().join(format!("taac-report-{}", std::process::id()));
+        let path = write(&tasks, "taac-train report x", &out).unwrap();
+        let md = std::fs::read_to_string(path).unwrap();
+        assert!(
+            md.contains("| A | taac | 0, 1 | 100 | 15.0 ± 7.1 | 1.00 | 0.50 | -, 100 | - |"),
+            "{md}"
+        );
+        assert_eq!(a.lines[0].first_frames, [None, Some(100)]);
+        assert_eq!(tasks[1].lines[0].first_frames, [None]);
+        assert!(out.join("A.png").is_file() && out.join("n-score.png").is_file());
+        std::fs::remove_dir_all(out).unwrap();
+    }
+
+    #[test]
+    fn the_random_floor_is_seeded() {
+        let a = plant_info("Pendulum-v1").unwrap();
+        assert_eq!(a, plant_info("Pendulum-v1").unwrap());
+        assert!(a.random < -500.0, "{a:?}");
+        assert_eq!(
+            plant_info("MountainCarContinuous-v0").unwrap().threshold,
+            Some(90.0)
+        );
+        assert!(plant_info("Segway-v9").is_err());
+    }
+}

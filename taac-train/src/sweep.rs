@@ -1,0 +1,305 @@
+//! `taac-train sweep`: methods x plants x seeds at one budget and preset, each run a
+//! `taac-train train` child process (so a crash or a bridged plant's failure ends one
+//! run, not the sweep), several at once, all under one directory as
+//! `ROOT/PLANT/METHOD-sSEED/`, with each run's output in `ROOT/logs/`.
+//!
+//! Resumable: a run with a `summary.json` for the budget is skipped, one with a
+//! checkpoint is resumed, any other is started afresh.
+
+use crate::rundir::{self, RunArgs};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+/// What a sweep runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Methods, by name.
+    pub methods: Vec<String>,
+    /// Plants, by name.
+    pub plants: Vec<String>,
+    /// Seeds.
+    pub seeds: Vec<u64>,
+    /// The frame budget of every run.
+    pub frames: u64,
+    /// The preset of every run.
+    pub preset: String,
+    /// Overrides applied to every run.
+    pub overrides: Vec<String>,
+}
+
+/// Where a run of the sweep stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum State {
+    /// `summary.json` shows the whole budget trained.
+    Finished,
+    /// A checkpoint exists: `train --resume` continues it.
+    Partial,
+    /// Nothing usable yet.
+    Fresh,
+}
+
+/// One run of a plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Job {
+    /// What the run is started with.
+    pub args: RunArgs,
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Its log file.
+    pub log: PathBuf,
+}
+
+impl Plan {
+    /// Checks every name before anything runs.
+    ///
+    /// # Errors
+    /// An unknown method or preset, a bad override, an empty list, an unknown plant.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.methods.is_empty() || self.plants.is_empty() || self.seeds.is_empty() {
+            return Err("a sweep needs at least one method, one plant and one seed".into());
+        }
+        for job in self.jobs(Path::new(".")) {
+            job.args.resolve()?;
+        }
+        for plant in &self.plants {
+            if !plant.starts_with(firmware_sim::bridge::PREFIX) {
+                firmware_sim::make(plant).map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The runs, plant by plant, then method, then seed.
+    pub fn jobs(&self, root: &Path) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for plant in &self.plants {
+            for method in &self.methods {
+                for &seed in &self.seeds {
+                    let name = format!("{method}-s{seed}");
+                    let plant_dir = plant.replace(':', "_");
+                    jobs.push(Job {
+                        args: RunArgs {
+                            plant: plant.clone(),
+                            method: method.clone(),
+                            seed,
+                            frames: self.frames,
+                            preset: self.preset.clone(),
+                            overrides: self.overrides.clone(),
+                        },
+                        dir: root.join(&plant_dir).join(&name),
+                        log: root.join("logs").join(format!("{plant_dir}-{name}.log")),
+                    });
+                }
+            }
+        }
+        jobs
+    }
+}
+
+/// Where the run in `dir` stands against a budget of `frames`.
+pub fn state(dir: &Path, frames: u64) -> State {
+    match rundir::read_summary(dir) {
+        Some(s) if s.frames >= frames => State::Finished,
+        _ if dir.join("checkpoint.json").is_file() => State::Partial,
+        _ => State::Fresh,
+    }
+}
+
+/// How one run of a sweep ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The run.
+    pub job: Job,
+    /// `None` when it finished (now or before), else what went wrong.
+    pub error: Option<String>,
+    /// Whether it had finished before this sweep started.
+    pub skipped: bool,
+}
+
+/// The command line of `taac-train train` for `job` in state `state`.
+fn train_args(job: &Job, state: State) -> Vec<String> {
+    let out = job.dir.display().to_string();
+    let frames = job.args.frames.to_string();
+    if state == State::Partial {
+        return ["train", "--resume", "--out", &out, "--frames", &frames]
+            .map(String::from)
+            .to_vec();
+    }
+    let mut args: Vec<String> = [
+        "train",
+        "--plant",
+        &job.args.plant,
+        "--method",
+        &job.args.method,
+        "--seed",
+        &job.args.seed.to_string(),
+        "--frames",
+        &frames,
+        "--preset",
+        &job.args.preset,
+        "--out",
+        &out,
+    ]
+    .map(String::from)
+    .to_vec();
+    for o in &job.args.overrides {
+        args.extend(["--set".to_string(), o.clone()]);
+    }
+    args
+}
+
+/// Runs `job` with the `taac-train` program `exe`.
+fn run_one(exe: &Path, job: &Job) -> Result<(), String> {
+    let state = state(&job.dir, job.args.frames);
+    if state == State::Fresh && job.dir.exists() {
+        // started but stopped before its first checkpoint: nothing to keep
+        std::fs::remove_dir_all(&job.dir)
+            .map_err(|e| format!("cannot clear {}: {e}", job.dir.display()))?;
+    }
+    if let Some(parent) = job.dir.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    }
+    let log = std::fs::File::create(&job.log)
+        .map_err(|e| format!("cannot write {}: {e}", job.log.display()))?;
+    let err = log
+        .try_clone()
+        .map_err(|e| format!("cannot write {}: {e}", job.log.display()))?;
+    let status = Command::new(exe)
+        .args(train_args(job, state))
+        .stdout(log)
+        .stderr(err)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if status.success() {
+        Ok(())
+    } else {
+        let text = std::fs::read_to_string(&job.log).unwrap_or_default();
+        let last = text
+            .lines()
+            .rev()
+            .find(|l| l.starts_with("error"))
+            .unwrap_or("no error line");
+        Err(format!("{status}: {last} (log: {})", job.log.display()))
+    }
+}
+
+/// Runs every job of `plan` under `root`, `parallel` at a time, with the `taac-train`
+/// program `exe`; `report` is called as each run starts and ends.
+///
+/// # Errors
+/// The root or log directory cannot be created. Runs that fail are reported in their
+/// [`Outcome`], and the others go on.
+pub fn run(
+    plan: &Plan,
+    root: &Path,
+    parallel: usize,
+    exe: &Path,
+    report: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<Outcome>, String> {
+    std::fs::create_dir_all(root.join("logs"))
+        .map_err(|e| format!("cannot create {}: {e}", root.join("logs").display()))?;
+    let jobs = plan.jobs(root);
+    let total = jobs.len();
+    let queue = Mutex::new(jobs.into_iter().enumerate().collect::<VecDeque<_>>());
+    let outcomes = Mutex::new(Vec::with_capacity(total));
+    std::thread::scope(|scope| {
+        for _ in 0..parallel.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let next = queue
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .pop_front();
+                    let Some((i, job)) = next else { break };
+                    let name = format!(
+                        "[{}/{total}] {} {} seed {}",
+                        i + 1,
+                        job.args.plant,
+                        job.args.method,
+                        job.args.seed
+                    );
+                    let skipped = state(&job.dir, job.args.frames) == State::Finished;
+                    let error = if skipped {
+                        report(&format!("{name}: finished before, skipped"));
+                        None
+                    } else {
+                        report(&format!("{name}: started"));
+                        let result = run_one(exe, &job).err();
+                        match &result {
+                            None => report(&format!("{name}: finished")),
+                            Some(e) => report(&format!("{name}: FAILED {e}")),
+                        }
+                        result
+                    };
+                    outcomes
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .push(Outcome {
+                            job,
+                            error,
+                            skipped,
+                        });
+                }
+            });
+        }
+    });
+    Ok(outcomes
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan() -> Plan {
+        Plan {
+            methods: vec!["taac".into(), "sac".into()],
+            plants: vec!["Pendulum-v1".into(), "gym:LunarLanderContinuous-v3".into()],
+            seeds: vec![0, 1],
+            frames: 500,
+            preset: "simple-control".into(),
+            overrides: vec!["lr=1e-3".into()],
+        }
+    }
+
+    #[test]
+    fn jobs_cover_the_product_with_one_directory_each() {
+        let jobs = plan().jobs(Path::new("/s"));
+        assert_eq!(jobs.len(), 8);
+        assert_eq!(jobs[0].dir, Path::new("/s/Pendulum-v1/taac-s0"));
+        assert_eq!(
+            jobs[7].dir,
+            Path::new("/s/gym_LunarLanderContinuous-v3/sac-s1")
+        );
+        assert_eq!(
+            jobs[7].log,
+            Path::new("/s/logs/gym_LunarLanderContinuous-v3-sac-s1.log")
+        );
+        let args = train_args(&jobs[1], State::Fresh);
+        assert_eq!(args[..3], ["train", "--plant", "Pendulum-v1"]);
+        assert_eq!(args[args.len() - 2..], ["--set", "lr=1e-3"]);
+        let args = train_args(&jobs[1], State::Partial);
+        assert_eq!(args[..2], ["train", "--resume"]);
+    }
+
+    #[test]
+    fn bad_plans_are_refused_before_anything_runs() {
+        assert!(plan().validate().is_ok(), "gym names are checked when run");
+        let mut p = plan();
+        p.methods.push("ppo".into());
+        assert!(p.validate().unwrap_err().contains("ppo"));
+        let mut p = plan();
+        p.plants.push("Segway-v9".into());
+        assert!(p.validate().unwrap_err().contains("Segway-v9"));
+        let mut p = plan();
+        p.overrides.push("warp=9".into());
+        assert!(p.validate().unwrap_err().contains("warp"));
+        let mut p = plan();
+        p.seeds.clear();
+        assert!(p.validate().is_err());
+    }
+}
