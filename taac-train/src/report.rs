@@ -48,6 +48,16 @@ impl Record {
         )
     }
 
+    /// Frames per wall-clock second: the summary's, else the last evaluation's frame
+    /// over its time stamp (which restarts when a run is resumed).
+    pub fn frames_per_second(&self) -> Option<f64> {
+        match (&self.summary, self.rows.last()) {
+            (Some(s), _) => Some(s.frames_per_second),
+            (None, Some(r)) if r.seconds > 0.0 => Some(r.frame as f64 / r.seconds),
+            _ => None,
+        }
+    }
+
     /// Frames trained so far.
     pub fn frames(&self) -> u64 {
         self.rows.last().map_or(0, |r| r.frame)
@@ -151,7 +161,7 @@ pub struct Line {
     pub repeat_ratio: f64,
     /// n-score of the mean final score.
     pub n_score: f64,
-    /// Mean frames per second of the finished seeds (`NaN` when none has finished).
+    /// Mean frames per second over seeds (`NaN` when unknown).
     pub frames_per_second: f64,
     /// Per seed, the first evaluation frame whose return reached the task's threshold.
     pub first_frames: Vec<Option<u64>>,
@@ -256,10 +266,7 @@ pub fn build(
             .map(|(method, mut runs)| {
                 runs.sort_by_key(|r| r.args.seed);
                 let finals: Vec<f64> = runs.iter().map(|r| r.final_return()).collect();
-                let speeds: Vec<f64> = runs
-                    .iter()
-                    .filter_map(|r| r.summary.as_ref().map(|s| s.frames_per_second))
-                    .collect();
+                let speeds: Vec<f64> = runs.iter().filter_map(|r| r.frames_per_second()).collect();
                 Line {
                     method: method.to_string(),
                     seeds: runs.iter().map(|r| r.args.seed).collect(),
