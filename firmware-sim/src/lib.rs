@@ -16,4 +16,4 @@ pub mod sil;
 pub mod trace;
 
 pub use env::{Env, EnvError, Episode, Plant, Spec, Step, Success};
-pub use registry::{MakeError, PLANTS, UnknownPlant, list, make};
+pub use registry::{MakeError, PLANTS, UnknownPlant, list, make, make_many};

@@ -66,6 +66,22 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, MakeError> {
     Ok(builtin(name)?)
 }
 
+/// `count` independent environments `name`, for parallel rollouts: built-in plants are
+/// made `count` times; a `gym:` name starts one child process hosting all of them.
+///
+/// # Errors
+/// As [`make`].
+pub fn make_many(name: &str, count: usize) -> Result<Vec<Box<dyn Env>>, MakeError> {
+    if let Some(id) = name.strip_prefix(crate::bridge::PREFIX) {
+        let envs = GymEnv::many(id, count)?;
+        return Ok(envs
+            .into_iter()
+            .map(|e| Box::new(e) as Box<dyn Env>)
+            .collect());
+    }
+    (0..count).map(|_| Ok(builtin(name)?)).collect()
+}
+
 fn builtin(name: &str) -> Result<Box<dyn Env>, UnknownPlant> {
     PLANTS
         .iter()
@@ -92,6 +108,8 @@ mod tests {
             assert_eq!(make(name).unwrap().spec().name, name);
             assert!(!description.is_empty());
         }
+        assert_eq!(make_many("Pendulum-v1", 3).unwrap().len(), 3);
+        assert!(make_many("CartPole-v1", 2).is_err());
         let err = make("CartPole-v1").err().unwrap();
         assert!(
             err.to_string()

@@ -175,6 +175,12 @@ fn several_environments_share_a_process_and_a_message() {
     let step = alone[0].step(&[-0.5], &mut one).unwrap();
     assert_eq!(one, obs[3..6], "action -0.5 is -1.0 in Pendulum's units");
     assert_eq!(step, steps[1]);
+    // make_many gives handles on one child, each its own episode
+    let mut envs = firmware_sim::make_many("gym:Pendulum-v1", 2).unwrap();
+    for (k, env) in envs.iter_mut().enumerate() {
+        env.reset(10 + k as u64, &mut one).unwrap();
+        assert_eq!(one, first[3 * k..3 * k + 3]);
+    }
     // an index out of range is Python's error, and the bridge goes on
     let err = bridge.reset(7, 0, &mut obs[..3]).unwrap_err();
     assert!(matches!(err, BridgeError::Remote { .. }), "{err}");

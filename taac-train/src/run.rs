@@ -99,8 +99,7 @@ impl Trainer {
     /// # Errors
     /// An unknown plant.
     pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, String> {
-        let make = || firmware_sim::make(plant).map_err(|e| e.to_string());
-        let eval_env = make()?;
+        let eval_env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
         let spec = eval_env.spec().clone();
         let (o, a) = (spec.obs_dim, spec.act_dim());
         let mut rng = Rng::seed_from_u64(seed);
@@ -155,9 +154,9 @@ impl Trainer {
             Learner::Taac(t) => Actor::for_taac(t),
             Learner::Sac(s) => Actor::for_sac(s),
         };
+        let envs = firmware_sim::make_many(plant, hyper.num_envs).map_err(|e| e.to_string())?;
         let mut streams = Vec::with_capacity(hyper.num_envs);
-        for e in 0..hyper.num_envs {
-            let mut env = make()?;
+        for (e, mut env) in envs.into_iter().enumerate() {
             let mut obs = vec![0.0; o];
             env.reset(episode_seed(seed, e, 0), &mut obs)
                 .map_err(|e| e.to_string())?;
