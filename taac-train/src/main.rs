@@ -469,9 +469,8 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
             };
             csv.push_str(&row.to_line());
             bar.set_message(format!(
-                "eval {:.1}, repeat {:.2}",
-                eval.mean(),
-                eval.repeat_ratio
+                "recent return {:.1}, greedy eval {:.1}, repeat {:.2}",
+                row.train_return, row.eval_return, row.eval_repeat_ratio
             ));
             if let Err(e) = write("metrics.csv", csv.clone()) {
                 return bad_input(format!("cannot write into {}: {e}", out.display()));
