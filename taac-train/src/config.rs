@@ -14,16 +14,24 @@ pub enum Method {
     TaacNtd,
     /// SAC.
     Sac,
+    /// SAC with epsilon-z-greedy exploration ([`crate::ez`]).
+    SacEz,
 }
 
 impl Method {
     /// Every method, as named on the command line.
-    pub const ALL: [(&'static str, Method); 4] = [
+    pub const ALL: [(&'static str, Method); 5] = [
         ("taac", Method::Taac),
         ("taac-1td", Method::Taac1td),
         ("taac-ntd", Method::TaacNtd),
         ("sac", Method::Sac),
+        ("sac-ez", Method::SacEz),
     ];
+
+    /// Whether the learner is SAC's (the actor has no previous-action input).
+    pub fn is_sac(self) -> bool {
+        matches!(self, Method::Sac | Method::SacEz)
+    }
 
     /// The method called `name`.
     ///
@@ -86,6 +94,9 @@ pub struct Hyper {
     pub log_std_min: f32,
     /// Actor log-std clip.
     pub log_std_max: f32,
+    /// SAC-EZ: frames over which epsilon falls from 1 to 0.01 (`train` makes it a tenth
+    /// of the run's frames unless it is set).
+    pub ez_epsilon_frames: usize,
 }
 
 /// The task categories of Table 6.
@@ -115,6 +126,7 @@ impl Hyper {
             advantage_clip: false,
             log_std_min: -20.0,
             log_std_max: 2.0,
+            ez_epsilon_frames: 10_000,
         };
         match preset {
             "simple-control" => Ok(simple),
@@ -204,6 +216,7 @@ impl Hyper {
             "advantage_clip" => self.advantage_clip = num(key, value)?,
             "log_std_min" => self.log_std_min = num(key, value)?,
             "log_std_max" => self.log_std_max = num(key, value)?,
+            "ez_epsilon_frames" => self.ez_epsilon_frames = num(key, value)?,
             "hidden" => {
                 let widths: Result<Vec<usize>, String> = value
                     .split(',')

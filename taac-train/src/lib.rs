@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod entropy;
 pub mod export;
+pub mod ez;
 pub mod learner;
 pub mod metrics;
 pub mod nn;

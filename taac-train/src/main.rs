@@ -39,7 +39,7 @@ enum Command {
         /// Plant name (see `firmware-sim plants`), e.g. MountainCarContinuous-v0.
         #[arg(long, required_unless_present = "resume")]
         plant: Option<String>,
-        /// taac, taac-1td, taac-ntd or sac.
+        /// taac, taac-1td, taac-ntd, sac or sac-ez.
         #[arg(long, default_value = "taac")]
         method: String,
         /// Seed of everything random in the run.

@@ -5,6 +5,7 @@
 use crate::act::{Actor, Choice, Mode};
 use crate::config::{Hyper, Method};
 use crate::entropy;
+use crate::ez::{self, Explorer};
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
 use crate::taac::{Taac, TaacConfig, TaacState, Target};
@@ -62,6 +63,8 @@ impl Evaluation {
 /// One parallel environment's rollout state.
 struct Stream {
     env: Box<dyn Env>,
+    /// SAC-EZ's exploratory option (unused by the other methods).
+    explorer: Explorer,
     obs: Vec<f32>,
     prev: Vec<f32>,
     episode_return: f64,
@@ -106,12 +109,12 @@ impl Trainer {
         let length = match method {
             Method::Taac | Method::TaacNtd => hyper.mini_batch_length,
             Method::Taac1td => 2,
-            Method::Sac => 1,
+            Method::Sac | Method::SacEz => 1,
         };
         let reward_clip = (hyper.reward_clip > 0.0).then_some(hyper.reward_clip);
         let target_entropy = entropy::continuous(a, hyper.entropy_delta) as f32;
         let learner = match method {
-            Method::Sac => Learner::Sac(Box::new(Sac::new(
+            Method::Sac | Method::SacEz => Learner::Sac(Box::new(Sac::new(
                 SacConfig {
                     obs_dim: o,
                     act_dim: a,
@@ -162,6 +165,7 @@ impl Trainer {
                 .map_err(|e| e.to_string())?;
             streams.push(Stream {
                 env,
+                explorer: Explorer::default(),
                 obs,
                 prev: vec![0.0; a],
                 episode_return: 0.0,
@@ -195,6 +199,21 @@ impl Trainer {
         }
     }
 
+    /// SAC-EZ: replaces the policy's `choice` on stream `e` by an exploratory option's
+    /// action when one runs or starts (a continued option counts as a repeat).
+    fn explore(&mut self, e: usize, choice: &mut Choice) {
+        let spec = self.eval_env.spec();
+        let (cap, act_dim) = (spec.max_steps, spec.act_dim());
+        let anneal = self.hyper.ez_epsilon_frames as u64;
+        let step = self.streams[e]
+            .explorer
+            .step(self.frames, anneal, cap, act_dim, &mut self.rng);
+        if let ez::Step::Explore { action, continued } = step {
+            choice.action = action;
+            choice.switched = !continued;
+        }
+    }
+
     /// One step of every environment, then one update each once training has started.
     ///
     /// # Errors
@@ -209,7 +228,10 @@ impl Trainer {
         };
         for e in 0..self.streams.len() {
             let (obs, prev) = (self.streams[e].obs.clone(), self.streams[e].prev.clone());
-            let choice = self.choose(&obs, &prev, mode);
+            let mut choice = self.choose(&obs, &prev, mode);
+            if self.method == Method::SacEz && !collecting {
+                self.explore(e, &mut choice);
+            }
             let s = &mut self.streams[e];
             let mut next = vec![0.0; obs.len()];
             let step = s.env.step(&choice.action, &mut next)?;
@@ -238,6 +260,7 @@ impl Trainer {
                 }
                 s.episode_return = 0.0;
                 s.prev.iter_mut().for_each(|p| *p = 0.0);
+                s.explorer.end_episode();
                 let seed = episode_seed(self.seed, e, s.episodes);
                 s.env.reset(seed, &mut s.obs)?;
             } else {

@@ -32,6 +32,8 @@ impl RunArgs {
     pub fn resolve(&self) -> Result<(Method, Hyper), String> {
         let method = Method::parse(&self.method)?;
         let mut hyper = Hyper::preset(&self.preset)?;
+        // SAC-EZ anneals epsilon over the first tenth of the run's frames
+        hyper.ez_epsilon_frames = usize::try_from(self.frames / 10).unwrap_or(usize::MAX);
         for s in &self.overrides {
             hyper.set(s)?;
         }
@@ -117,6 +119,12 @@ mod tests {
         assert_eq!(read_args(&found[0]).unwrap(), args);
         let (method, hyper) = args.resolve().unwrap();
         assert_eq!((method, hyper.lr), (Method::Sac, 1e-3));
+        assert_eq!(hyper.ez_epsilon_frames, 10, "a tenth of the 100 frames");
+        let set = RunArgs {
+            overrides: vec!["ez_epsilon_frames=7".into()],
+            ..args.clone()
+        };
+        assert_eq!(set.resolve().unwrap().1.ez_epsilon_frames, 7);
         assert!(read_summary(&found[0]).is_none());
         std::fs::remove_dir_all(root).unwrap();
     }

@@ -38,8 +38,8 @@ fn every_method_runs_on_pendulum() {
             "{name}: {eval:?}"
         );
         assert!((0.0..=1.0).contains(&eval.repeat_ratio));
-        if method == Method::Sac {
-            assert_eq!(eval.repeat_ratio, 0.0, "SAC never repeats");
+        if method.is_sac() {
+            assert_eq!(eval.repeat_ratio, 0.0, "SAC's greedy policy never repeats");
         }
         assert_eq!(
             t.recent_returns.len(),
@@ -92,4 +92,28 @@ fn an_exported_taac_policy_decides_as_the_trainer_does() {
         let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
         assert_eq!(usize::from(policy.model().obs_dim), t.learner_obs_dim());
     }
+}
+
+#[test]
+fn sac_ez_explores_with_held_actions_while_epsilon_is_high() {
+    let rollout_repeats = |method, anneal: &str| {
+        let mut h = tiny();
+        h.set(&format!("ez_epsilon_frames={anneal}")).unwrap();
+        let mut t = Trainer::new("Pendulum-v1", method, h, 5).unwrap();
+        while t.frames < 100 {
+            t.step().unwrap();
+        }
+        t.take_rollout_repeat_ratio();
+        while t.frames < 400 {
+            t.step().unwrap();
+        }
+        t.take_rollout_repeat_ratio()
+    };
+    // epsilon about 1: options of mean length about 4.2 (zeta(2) capped at 200 steps)
+    let high = rollout_repeats(Method::SacEz, "1000000");
+    assert!((0.6..0.9).contains(&high), "{high}");
+    // epsilon at its floor of 0.01 from the start: almost only the policy
+    let low = rollout_repeats(Method::SacEz, "1");
+    assert!(low < 0.08, "{low}");
+    assert_eq!(rollout_repeats(Method::Sac, "1000000"), 0.0);
 }

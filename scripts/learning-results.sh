@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The README's learning results, from scratch: the runs (hours on 2 cores; each run is
+# resumable, and finished runs are skipped), the report under docs/results/, and the
+# main job's policy in the loop under ideal, noisy, delayed and faulty conditions.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q -p taac-train -p firmware-sim
+T=target/release/taac-train
+F=target/release/firmware-sim
+$T sweep --methods taac,sac --plants MountainCarContinuous-v0 --seeds 0,1,2 \
+  --frames 100000 --out runs/results
+$T sweep --methods taac,sac --plants Pendulum-v1 --seeds 0,1,2 --frames 20000 \
+  --set lr=1e-3 --set initial_collect_steps=1000 --out runs/results
+$T report runs/results --out docs/results
+policy=runs/results/MountainCarContinuous-v0/taac-s0/policy.taac
+mcc=MountainCarContinuous-v0
+run() { echo "## firmware-sim run $*"; $F run --policy "$policy" --plant $mcc --episodes 10 "$@"; }
+run --trace docs/results/trace-ideal
+run --sensor-noise 0.005 --act-delay 1
+run --sensor-bits 12 --sensor-range 2 --act-delay 2 --act-rate 0.2
+run --fault nan:20:30 --fault dropout:40:60 --fault stuck:70:80 --fault authority:0:50:0.5
+scripts/callgrind.sh "$policy"
