@@ -344,14 +344,29 @@ impl GymBridge {
     /// `steps[k]`.
     ///
     /// # Errors
-    /// See [`GymBridge::spawn`]; also a Python exception in `step`.
+    /// See [`GymBridge::spawn`]; also a Python exception in `step`, and buffers or
+    /// actions of the wrong size ([`BridgeError::Protocol`], nothing sent).
     pub fn step_many(
         &mut self,
         actions: &[(usize, &[f32])],
         obs: &mut [f32],
         steps: &mut [Step],
     ) -> Result<(), BridgeError> {
-        let mut msg = Vec::with_capacity(5 + actions.len() * (4 + 4 * self.act_dim));
+        let n = actions.len();
+        if obs.len() < n * self.obs_dim
+            || steps.len() < n
+            || actions.iter().any(|(_, a)| a.len() != self.act_dim)
+        {
+            return Err(BridgeError::Protocol {
+                id: self.id.clone(),
+                reason: format!(
+                    "step_many of {n} environments needs {n} actions of {} values, {} observation values and {n} steps",
+                    self.act_dim,
+                    n * self.obs_dim
+                ),
+            });
+        }
+        let mut msg = Vec::with_capacity(5 + n * (4 + 4 * self.act_dim));
         msg.push(b'S');
         msg.extend_from_slice(&(actions.len() as u32).to_le_bytes());
         for &(index, action) in actions {

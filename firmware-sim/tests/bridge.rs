@@ -181,6 +181,15 @@ fn several_environments_share_a_process_and_a_message() {
         env.reset(10 + k as u64, &mut one).unwrap();
         assert_eq!(one, first[3 * k..3 * k + 3]);
     }
+    // buffers of the wrong size are refused before anything is sent
+    let err = bridge
+        .step_many(&[(0, &[1.0, 2.0])], &mut obs, &mut steps)
+        .unwrap_err();
+    assert!(matches!(err, BridgeError::Protocol { .. }), "{err}");
+    let err = bridge
+        .step_many(&[(0, &[1.0]), (1, &[1.0])], &mut obs[..3], &mut steps)
+        .unwrap_err();
+    assert!(matches!(err, BridgeError::Protocol { .. }), "{err}");
     // an index out of range is Python's error, and the bridge goes on
     let err = bridge.reset(7, 0, &mut obs[..3]).unwrap_err();
     assert!(matches!(err, BridgeError::Remote { .. }), "{err}");
