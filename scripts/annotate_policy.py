@@ -51,7 +51,9 @@ def main(path):
     data = open(path, "rb").read()
     r = Reader(data)
     r.take(4, "magic", data[:4].decode("ascii", "replace"))
-    r.varint("format version")
+    version = r.varint("format version")
+    if version not in (1, 2):
+        sys.exit("format version %d is not one this script reads (1, 2)" % version)
     r.varint("payload length")
     r.varint("obs_dim")
     r.varint("act_dim")
@@ -76,6 +78,8 @@ def main(path):
         r.dense("critic2.output")
     r.f32("switch_alpha")
     r.take(1, "advantage_clip", bool(data[r.pos]))
+    if version >= 2:
+        r.varint("switching (0 = critic, 1 = always act)")
     crc = zlib.crc32(data[:r.pos])
     r.take(4, "crc32 (LE)", "0x%08x (computed 0x%08x)" % (struct.unpack("<I", data[r.pos:r.pos + 4])[0], crc))
     print("| offset | bytes | field | value |")

@@ -159,6 +159,7 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         "action_high": m.action_high.iter().collect::<Vec<_>>(),
         "switch_alpha": m.switch_alpha,
         "advantage_clip": m.advantage_clip,
+        "switching": format!("{:?}", m.switching),
     });
     if json {
         println!("{info}");

@@ -2,7 +2,7 @@
 //! keeping the previous action with switching to the proposal, and the switch `b` picks.
 
 use crate::error::{DecideError, Dim, FormatError};
-use crate::format::{F32Bytes, Model, Policy};
+use crate::format::{F32Bytes, Model, Policy, Switching};
 use crate::forward::{Input, critic_pair, linear, mlp, prefix, prefix_mut};
 use crate::math;
 use crate::rng::Rng;
@@ -221,9 +221,10 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         if !finite {
             return Err(DecideError::NumericOverflow);
         }
-        let switched = match mode {
-            Mode::Greedy => q1 > q0,
-            Mode::Sampled => {
+        let switched = match (m.switching, mode) {
+            (Switching::Always, _) => true,
+            (Switching::Critic, Mode::Greedy) => q1 > q0,
+            (Switching::Critic, Mode::Sampled) => {
                 let mut advantage = q1 - q0;
                 if m.advantage_clip {
                     advantage = advantage.max(0.0);

@@ -55,6 +55,28 @@ fn repeats_when_the_previous_action_is_worth_more() {
 }
 
 #[test]
+fn the_always_rule_acts_where_the_critic_would_repeat() {
+    let mut m = common::tiny();
+    m.switching = taac_infer::format::Switching::Always;
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    // the second decision of the test above: the critic prefers a_prev (q0 = t > q1 = 0),
+    // but the rule acts on the proposal a_hat = 0; the values are still reported
+    for mode in [Mode::Greedy, Mode::Sampled] {
+        d.set_prev_action(&[TANH_1_25]).unwrap();
+        let out = d.decide(&[1.0, -2.0], mode).unwrap();
+        close(out.q_repeat, TANH_1_25);
+        assert!(out.switched, "{mode:?}");
+        if mode == Mode::Greedy {
+            close(out.q_switch, 0.0);
+            close(out.net_action()[0], 0.0);
+            close(out.action()[0], 5.0);
+        }
+    }
+}
+
+#[test]
 fn reset_zeroes_a_prev_and_an_exact_tie_repeats() {
     let bytes = common::bytes(&common::tiny());
     let mut d = Tiny::from_bytes(&bytes, 0).unwrap();

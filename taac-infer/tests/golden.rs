@@ -35,7 +35,7 @@ fn encoding_of_the_tiny_model_matches_the_golden_file() {
 fn golden_file_header_bytes() {
     let golden = std::fs::read(golden_path()).unwrap();
     assert_eq!(golden[..4], MAGIC);
-    assert_eq!(golden[4], 1, "version 1 as a one-byte varint");
+    assert_eq!(golden[4], 2, "version 2 as a one-byte varint");
     // payload length varint, then the payload's first fields: obs 2, act 1, hidden [2],
     // activation ReLU, Some(norm).
     let (len, rest) = if golden[5] < 0x80 {

@@ -1,15 +1,22 @@
-//! Export of a trained TAAC policy as a `taac-infer` file, and the parity check that
-//! must pass before the file is written: on observations from real greedy episodes,
+//! Export of a trained policy as a `taac-infer` file, and the parity check that must
+//! pass before the file is written: on observations from real greedy episodes,
 //! `taac-infer`'s decision has the same switch and actions within `1e-5` as the
 //! trainer's own greedy policy.
+//!
+//! TAAC policies keep their second stage ([`Switching::Critic`]). SAC policies become
+//! files whose rule is [`Switching::Always`]: the actor's previous-action input is
+//! given zero weights (its outputs are exactly SAC's) and the critics ride along for
+//! the telemetry of `q_repeat` and `q_switch`.
 
 use crate::act::{Actor, Mode};
 use crate::nn::{Linear, Mlp};
+use crate::run::Learner;
+use crate::sac::Sac;
 use crate::taac::Taac;
 use firmware_sim::Spec;
 use rand::SeedableRng;
 use taac_infer::format::{
-    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model,
+    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, Switching,
     encode_to_vec,
 };
 use taac_infer::{Decider, Mode as InferMode};
@@ -37,34 +44,41 @@ fn trunk(net: &Mlp) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS> {
     out
 }
 
-/// The file contents for `t` on a plant with `spec`.
-///
-/// # Errors
-/// More hidden layers than the format holds.
-pub fn to_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
-    let c = &t.config;
+fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, String> {
+    let out = m.layers.last().ok_or("empty critic")?;
+    Ok(Critic {
+        trunk: trunk(m),
+        output: dense(out, 0..1),
+    })
+}
+
+/// What TAAC and SAC files share: dimensions, bounds, the log-std clip, the critics.
+struct Common {
+    obs_dim: usize,
+    act_dim: usize,
+    hidden: Vec<usize>,
+    log_std_range: (f32, f32),
+}
+
+fn model(
+    c: &Common,
+    spec: &Spec,
+    actor: InferActor<Vec<f32>>,
+    critics: &[Mlp; 2],
+) -> Result<Model<Vec<f32>>, String> {
     if c.hidden.len() > MAX_HIDDEN_LAYERS {
         return Err(format!(
             "{} hidden layers; the policy format holds {MAX_HIDDEN_LAYERS}",
             c.hidden.len()
         ));
     }
-    let a = c.act_dim;
-    let heads = t.trunk.layers.last().ok_or("empty actor")?;
-    let critic = |m: &Mlp| -> Result<Critic<Vec<f32>>, String> {
-        let out = m.layers.last().ok_or("empty critic")?;
-        Ok(Critic {
-            trunk: trunk(m),
-            output: dense(out, 0..1),
-        })
-    };
     let mut hidden = heapless::Vec::new();
     for &h in &c.hidden {
         let _ = hidden.push(u16::try_from(h).map_err(|_| format!("hidden width {h} over 65535"))?);
     }
     Ok(Model {
         obs_dim: u16::try_from(c.obs_dim).map_err(|_| "observation dimension over 65535")?,
-        act_dim: u16::try_from(a).map_err(|_| "action dimension over 65535")?,
+        act_dim: u16::try_from(c.act_dim).map_err(|_| "action dimension over 65535")?,
         hidden,
         activation: Activation::Relu,
         obs_norm: None,
@@ -72,17 +86,88 @@ pub fn to_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
         action_high: spec.action_high.clone(),
         log_std_min: c.log_std_range.0,
         log_std_max: c.log_std_range.1,
-        actor: InferActor {
-            prev_projection: dense(&t.projection.layers[0], 0..c.obs_dim),
-            trunk: trunk(&t.trunk),
-            mean: dense(heads, 0..a),
-            log_std: dense(heads, a..2 * a),
-        },
-        critic: critic(&t.critics[0])?,
-        critic2: Some(critic(&t.critics[1])?),
+        actor,
+        critic: critic(&critics[0])?,
+        critic2: Some(critic(&critics[1])?),
+        switch_alpha: 1.0,
+        advantage_clip: false,
+        switching: Switching::Always,
+    })
+}
+
+/// The file contents for a TAAC learner on a plant with `spec`.
+///
+/// # Errors
+/// More hidden layers than the format holds.
+pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+    let c = &t.config;
+    let a = c.act_dim;
+    let heads = t.trunk.layers.last().ok_or("empty actor")?;
+    let actor = InferActor {
+        prev_projection: dense(&t.projection.layers[0], 0..c.obs_dim),
+        trunk: trunk(&t.trunk),
+        mean: dense(heads, 0..a),
+        log_std: dense(heads, a..2 * a),
+    };
+    let common = Common {
+        obs_dim: c.obs_dim,
+        act_dim: a,
+        hidden: c.hidden.clone(),
+        log_std_range: c.log_std_range,
+    };
+    Ok(Model {
         switch_alpha: t.log_alpha[1].exp(),
         advantage_clip: c.advantage_clip,
+        switching: Switching::Critic,
+        ..model(&common, spec, actor, &t.critics)?
     })
+}
+
+/// The file contents for a SAC learner: its actor `pi(a | s)` becomes a TAAC-shaped actor
+/// whose previous-action projection and weights are zero, under [`Switching::Always`].
+///
+/// # Errors
+/// More hidden layers than the format holds.
+pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+    let c = &s.config;
+    let (o, a) = (c.obs_dim, c.act_dim);
+    let heads = s.actor.layers.last().ok_or("empty actor")?;
+    let mut trunk = trunk(&s.actor);
+    if let Some(first) = trunk.first_mut() {
+        // each row [w_s] becomes [w_s, 0...0]: the projection's O inputs count for nothing
+        first.weight = first
+            .weight
+            .chunks(o)
+            .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o)))
+            .collect();
+    }
+    let actor = InferActor {
+        prev_projection: Dense {
+            weight: vec![0.0; o * a],
+            bias: vec![0.0; o],
+        },
+        trunk,
+        mean: dense(heads, 0..a),
+        log_std: dense(heads, a..2 * a),
+    };
+    let common = Common {
+        obs_dim: o,
+        act_dim: a,
+        hidden: c.hidden.clone(),
+        log_std_range: c.log_std_range,
+    };
+    model(&common, spec, actor, &s.critics)
+}
+
+/// The file contents for `learner` on a plant with `spec`.
+///
+/// # Errors
+/// More hidden layers than the format holds.
+pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+    match learner {
+        Learner::Taac(t) => taac_model(t, spec),
+        Learner::Sac(s) => sac_model(s, spec),
+    }
 }
 
 /// What the parity check saw.
@@ -110,29 +195,29 @@ impl Parity {
     }
 }
 
-/// Encodes `t` and runs greedy episodes on `plant` until at least `decisions`
+/// Encodes `learner` and runs greedy episodes on `plant` until at least `decisions`
 /// observations have been decided by both the trainer and `taac-infer`.
 ///
 /// # Errors
 /// An unknown plant, or a model the format refuses.
 pub fn export_checked(
-    t: &Taac,
+    learner: &Learner,
     plant: &str,
     decisions: usize,
     seed: u64,
 ) -> Result<(Vec<u8>, Parity), String> {
     let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
     let spec = env.spec().clone();
-    let model = to_model(t, &spec)?;
+    let model = to_model(learner, &spec)?;
     let bytes =
         encode_to_vec(&model.map(&|v: &Vec<f32>| F32Slice(v))).map_err(|e| e.to_string())?;
-    let parity = compare(t, &bytes, env.as_mut(), decisions, seed)?;
+    let parity = compare(learner, &bytes, env.as_mut(), decisions, seed)?;
     Ok((bytes, parity))
 }
 
 /// Decides greedy episodes with both the trainer's networks and the encoded `bytes`.
 fn compare(
-    t: &Taac,
+    learner: &Learner,
     bytes: &[u8],
     env: &mut dyn firmware_sim::Env,
     decisions: usize,
@@ -141,7 +226,10 @@ fn compare(
     let spec = env.spec().clone();
     let mut decider =
         Decider::<64, 16, 1024>::from_bytes(bytes, seed).map_err(|e| e.to_string())?;
-    let mut actor = Actor::for_taac(t);
+    let mut actor = match learner {
+        Learner::Taac(t) => Actor::for_taac(t),
+        Learner::Sac(s) => Actor::for_sac(s),
+    };
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut parity = Parity {
         decisions: 0,
@@ -157,7 +245,10 @@ fn compare(
         decider.reset();
         let mut prev = vec![0.0; a];
         loop {
-            let ours = actor.taac(t, &obs, &prev, Mode::Greedy, &mut rng);
+            let ours = match learner {
+                Learner::Taac(t) => actor.taac(t, &obs, &prev, Mode::Greedy, &mut rng),
+                Learner::Sac(s) => actor.sac(s, &obs, Mode::Greedy, &mut rng),
+            };
             let theirs = decider
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;

@@ -202,25 +202,22 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
 }
 
 fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
-    let (args, trainer) = match load_run(dir) {
-        Ok(r) => r,
-        Err(e) => return bad_input(e),
-    };
-    let Learner::Taac(taac) = &trainer.learner else {
-        return bad_input(format!(
-            "{} is a {} run; only the TAAC methods export so far",
-            dir.display(),
-            args.method
-        ));
-    };
-    match export::export_checked(taac, &args.plant, 1000, args.seed) {
+    match load_run(dir) {
+        Ok((args, trainer)) => export_file(&trainer.learner, &args.plant, args.seed, out),
+        Err(e) => bad_input(e),
+    }
+}
+
+/// Exports `learner` to `path` after the parity check on `plant`, and says so.
+fn export_file(learner: &Learner, plant: &str, seed: u64, path: &std::path::Path) -> ExitCode {
+    match export::export_checked(learner, plant, 1000, seed) {
         Ok((bytes, parity)) if parity.passed() => {
-            if let Err(e) = export::write_atomically(out, &bytes) {
-                return bad_input(format!("cannot write {}: {e}", out.display()));
+            if let Err(e) = export::write_atomically(path, &bytes) {
+                return bad_input(format!("cannot write {}: {e}", path.display()));
             }
             println!(
                 "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
-                out.display(),
+                path.display(),
                 bytes.len(),
                 parity.decisions,
                 parity.max_action_diff,
@@ -228,11 +225,10 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
             );
             ExitCode::SUCCESS
         }
-        Ok((_, parity)) => {
-            eprintln!("error: parity check failed, no policy written: {parity:?}");
-            ExitCode::FAILURE
-        }
-        Err(e) => bad_input(e),
+        Ok((_, parity)) => failed(format!(
+            "parity check failed, no policy written: {parity:?}"
+        )),
+        Err(e) => failed(format!("export failed: {e}")),
     }
 }
 
@@ -506,33 +502,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
         return bad_input(e);
     }
-    if let Learner::Taac(taac) = &trainer.learner {
-        match export::export_checked(taac, plant, 1000, seed) {
-            Ok((bytes, parity)) if parity.passed() => {
-                let path = out.join("policy.taac");
-                if let Err(e) = export::write_atomically(&path, &bytes) {
-                    return bad_input(format!("cannot write {}: {e}", path.display()));
-                }
-                println!(
-                    "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
-                    path.display(),
-                    bytes.len(),
-                    parity.decisions,
-                    parity.max_action_diff,
-                    parity.near_ties
-                );
-            }
-            Ok((_, parity)) => {
-                eprintln!("error: parity check failed, no policy written: {parity:?}");
-                return ExitCode::FAILURE;
-            }
-            Err(e) => {
-                eprintln!("error: export failed: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-    }
-    ExitCode::SUCCESS
+    export_file(&trainer.learner, plant, seed, &out.join("policy.taac"))
 }
 
 fn main() -> ExitCode {

@@ -93,6 +93,17 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
         "the same checkpoint exports the same bytes"
     );
 
+    // a SAC run exports too, under the always-act rule
+    let sac = dir.join("sac");
+    let text = ok(&train(&sac, "sac", "200"));
+    assert!(text.contains("exported"), "{text}");
+    let bytes = std::fs::read(sac.join("policy.taac")).unwrap();
+    let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(
+        policy.model().switching,
+        taac_infer::format::Switching::Always
+    );
+
     let png = dir.join("curves.png");
     ok(&taac_train(&[
         "plot",
@@ -147,13 +158,16 @@ fn bad_input_is_one_line_and_exit_status_2() {
         &taac_train(&["train", "--resume", "--out", m]),
         "cannot resume",
     );
-    // a SAC run has no switching stage to export yet
-    let sac = dir.join("sac");
-    ok(&train(&sac, "sac", "200"));
+    // a run directory whose checkpoint is corrupt
+    let broken = dir.join("broken");
+    ok(&train(&broken, "sac", "200"));
+    std::fs::write(broken.join("checkpoint.json"), b"{").unwrap();
+    let b = broken.to_str().unwrap();
     assert_bad_input(
-        &taac_train(&["export", "--run", sac.to_str().unwrap(), "--out", o]),
-        "sac",
+        &taac_train(&["export", "--run", b, "--out", o]),
+        "checkpoint",
     );
+    assert_bad_input(&taac_train(&["eval", "--run", b]), "checkpoint");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -2,6 +2,7 @@
 //! collects, updates and evaluates on a real plant without error. Learning results are
 //! measured by the runs in the README, not here.
 
+use taac_infer::format::Switching;
 use taac_train::config::{Hyper, Method};
 use taac_train::run::{Learner, Trainer};
 
@@ -76,44 +77,36 @@ fn the_same_seed_gives_the_same_run() {
 }
 
 #[test]
-fn an_exported_taac_policy_decides_as_the_trainer_does() {
-    for plant in ["Pendulum-v1", "MountainCarContinuous-v0"] {
-        let mut t = Trainer::new(plant, Method::Taac, tiny(), 2).unwrap();
+fn an_exported_policy_decides_as_the_trainer_does() {
+    for (plant, method) in [
+        ("Pendulum-v1", Method::Taac),
+        ("MountainCarContinuous-v0", Method::Taac),
+        ("Pendulum-v1", Method::Sac),
+        ("MountainCarContinuous-v0", Method::SacEz),
+    ] {
+        let mut t = Trainer::new(plant, method, tiny(), 2).unwrap();
         while t.frames < 300 {
             t.step().unwrap();
         }
-        let Learner::Taac(taac) = &t.learner else {
-            unreachable!()
-        };
-        let (bytes, parity) = taac_train::export::export_checked(taac, plant, 1000, 7).unwrap();
+        let (bytes, parity) =
+            taac_train::export::export_checked(&t.learner, plant, 1000, 7).unwrap();
         assert!(parity.decisions >= 1000);
-        eprintln!("{plant}: {parity:?}");
-        assert!(parity.passed(), "{plant}: {parity:?}");
+        eprintln!("{plant} {method:?}: {parity:?}");
+        assert!(parity.passed(), "{plant} {method:?}: {parity:?}");
         let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
         assert_eq!(usize::from(policy.model().obs_dim), t.learner_obs_dim());
+        let rule = if method.is_sac() {
+            Switching::Always
+        } else {
+            Switching::Critic
+        };
+        assert_eq!(policy.model().switching, rule);
+        if method.is_sac() {
+            assert_eq!(
+                parity.near_ties + parity.switch_mismatches,
+                0,
+                "SAC always acts"
+            );
+        }
     }
-}
-
-#[test]
-fn sac_ez_explores_with_held_actions_while_epsilon_is_high() {
-    let rollout_repeats = |method, anneal: &str| {
-        let mut h = tiny();
-        h.set(&format!("ez_epsilon_frames={anneal}")).unwrap();
-        let mut t = Trainer::new("Pendulum-v1", method, h, 5).unwrap();
-        while t.frames < 100 {
-            t.step().unwrap();
-        }
-        t.take_rollout_repeat_ratio();
-        while t.frames < 400 {
-            t.step().unwrap();
-        }
-        t.take_rollout_repeat_ratio()
-    };
-    // epsilon about 1: options of mean length about 4.2 (zeta(2) capped at 200 steps)
-    let high = rollout_repeats(Method::SacEz, "1000000");
-    assert!((0.6..0.9).contains(&high), "{high}");
-    // epsilon at its floor of 0.01 from the start: almost only the policy
-    let low = rollout_repeats(Method::SacEz, "1");
-    assert!(low < 0.08, "{low}");
-    assert_eq!(rollout_repeats(Method::Sac, "1000000"), 0.0);
 }

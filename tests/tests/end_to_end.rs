@@ -4,7 +4,7 @@
 use firmware_sim::sil::{self, SilError};
 use taac_infer::{FormatError, Policy};
 use taac_train::config::{Hyper, Method};
-use taac_train::run::{Learner, Trainer};
+use taac_train::run::Trainer;
 
 fn trained(plant: &str) -> (Trainer, Vec<u8>) {
     let mut h = Hyper::preset("simple-control").unwrap();
@@ -19,10 +19,7 @@ fn trained(plant: &str) -> (Trainer, Vec<u8>) {
     while t.frames < 600 {
         t.step().unwrap();
     }
-    let Learner::Taac(taac) = &t.learner else {
-        unreachable!("a TAAC run")
-    };
-    let (bytes, parity) = taac_train::export::export_checked(taac, plant, 1000, 3).unwrap();
+    let (bytes, parity) = taac_train::export::export_checked(&t.learner, plant, 1000, 3).unwrap();
     assert!(parity.passed(), "{parity:?}");
     (t, bytes)
 }
@@ -96,12 +93,12 @@ fn corrupt_files_are_rejected_with_the_right_error() {
         run(&flipped, env.as_mut()),
         Err(SilError::Format(FormatError::Checksum { .. }))
     ));
-    // a version this build does not read
+    // a version this build does not read (the previous one)
     let mut version = bytes.clone();
-    version[4] = 2;
+    version[4] = 1;
     assert_eq!(
         run(&version, env.as_mut()).unwrap_err(),
-        SilError::Format(FormatError::UnsupportedVersion { found: 2 })
+        SilError::Format(FormatError::UnsupportedVersion { found: 1 })
     );
     // the right file for the wrong plant
     let mut pendulum = firmware_sim::make("Pendulum-v1").unwrap();

@@ -17,7 +17,7 @@ mod model;
 mod tensor;
 mod validate;
 
-pub use model::{Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, Model, ObsNorm};
+pub use model::{Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, Model, ObsNorm, Switching};
 pub use tensor::{F32Bytes, F32Slice, Floats};
 pub use validate::validate;
 
@@ -27,8 +27,9 @@ use serde::Serialize;
 /// The first four bytes of every policy file.
 pub const MAGIC: [u8; 4] = *b"TAAC";
 
-/// The layout version this build reads and writes. Bumped on any change to [`Model`].
-pub const FORMAT_VERSION: u16 = 1;
+/// The layout version this build reads and writes. Bumped on any change to [`Model`]:
+/// 1, the first; 2 added [`Model::switching`] (so SAC policies export).
+pub const FORMAT_VERSION: u16 = 2;
 
 /// CRC-32/ISO-HDLC (the zlib/PNG CRC) with a 256-entry table: 1 KiB of flash.
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);

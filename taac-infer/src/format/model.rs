@@ -22,6 +22,17 @@ pub enum Activation {
     Tanh = 1,
 }
 
+/// How the second stage chooses between the previous action and the proposal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum Switching {
+    /// TAAC: compare the critic's values of both (closed-form beta).
+    Critic = 0,
+    /// Always act on the proposal (a SAC policy). The critic's two values are still
+    /// computed and reported, as telemetry.
+    Always = 1,
+}
+
 /// A fully connected layer `y = W x + b`, `W` row-major `[outputs][inputs]`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Dense<T> {
@@ -95,6 +106,8 @@ pub struct Model<T> {
     /// Clip the advantage `q1 - q0` to `[0, inf)` before the sampled switch
     /// (TAAC's Locomotion setting). The greedy switch is the same either way.
     pub advantage_clip: bool,
+    /// The second stage's rule (format version 2).
+    pub switching: Switching,
 }
 
 impl<T> Model<T> {
@@ -169,6 +182,7 @@ impl<T> Model<T> {
             critic2: self.critic2.as_ref().map(|c| c.map(f)),
             switch_alpha: self.switch_alpha,
             advantage_clip: self.advantage_clip,
+            switching: self.switching,
         }
     }
 }

@@ -3,7 +3,8 @@
 #![allow(dead_code, missing_docs)]
 
 use taac_infer::format::{
-    Activation, Actor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, ObsNorm, encode_to_vec,
+    Activation, Actor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, ObsNorm, Switching,
+    encode_to_vec,
 };
 
 pub type Owned = Model<Vec<f32>>;
@@ -63,6 +64,7 @@ pub fn tiny() -> Owned {
         }),
         switch_alpha: 0.5,
         advantage_clip: false,
+        switching: Switching::Critic,
     }
 }
 
@@ -178,6 +180,7 @@ pub fn random(shape: &Shape, seed: u64) -> Owned {
         critic2: c2,
         switch_alpha: 0.2,
         advantage_clip: false,
+        switching: Switching::Critic,
     }
 }
 
