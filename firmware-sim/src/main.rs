@@ -129,6 +129,18 @@ fn bad_input(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// What to do about a file of an older format version.
+fn hint(e: &taac_infer::FormatError) -> &'static str {
+    match e {
+        taac_infer::FormatError::UnsupportedVersion { found }
+            if *found < taac_infer::format::FORMAT_VERSION =>
+        {
+            "; re-export the run with this version: taac-train export --run DIR --out FILE"
+        }
+        _ => "",
+    }
+}
+
 fn read(path: &std::path::Path) -> Result<Vec<u8>, String> {
     std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
 }
@@ -140,7 +152,7 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
     };
     let policy = match Policy::from_bytes(&bytes) {
         Ok(p) => p,
-        Err(e) => return bad_input(format!("{}: {e}", path.display())),
+        Err(e) => return bad_input(format!("{}: {e}{}", path.display(), hint(&e))),
     };
     let m = policy.model();
     let info = serde_json::json!({
@@ -231,6 +243,13 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         Err(e @ sil::SilError::Env(_)) => {
             eprintln!("error: {plant}: {e}");
             return ExitCode::FAILURE;
+        }
+        Err(sil::SilError::Format(e)) => {
+            return bad_input(format!(
+                "{}: bad policy file: {e}{}",
+                policy.display(),
+                hint(&e)
+            ));
         }
         Err(e) => return bad_input(format!("{}: {e}", policy.display())),
     };
