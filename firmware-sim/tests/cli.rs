@@ -138,6 +138,12 @@ fn bad_input_is_one_line_and_exit_status_2() {
         &firmware_sim(&["inspect", "/no/such/file.taac"]),
         "cannot read",
     );
+    // a file of the previous format version says what to do about it
+    let v1 = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../taac-infer/tests/data/tiny-v1.taac"
+    );
+    assert_bad_input(&firmware_sim(&["inspect", v1]), "re-export the run");
     let mut bytes = std::fs::read(&policy).unwrap();
     bytes.truncate(bytes.len() - 9);
     let cut = dir.join("cut.taac");
