@@ -154,16 +154,21 @@ fn draw(
         mesh.draw().map_err(|e| text(&e))?;
         for (j, series) in panel.series.iter().enumerate() {
             let c = color(j);
-            let finite = series
+            // a non-finite point breaks the line (a fault's gap stays visible)
+            let runs = series
                 .points
-                .iter()
-                .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite());
-            chart
-                .draw_series(LineSeries::new(finite, c.stroke_width(1)))
-                .map_err(|e| text(&e))?
-                .label(series.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+                .split(|(x, y)| !(x.is_finite() && y.is_finite()))
+                .filter(|run| !run.is_empty());
+            for (k, run) in runs.enumerate() {
+                let drawn = chart
+                    .draw_series(LineSeries::new(run.iter().copied(), c.stroke_width(1)))
+                    .map_err(|e| text(&e))?;
+                if k == 0 {
+                    drawn
+                        .label(series.label.as_str())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+                }
+            }
         }
         chart
             .configure_series_labels()
