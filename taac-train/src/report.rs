@@ -210,26 +210,32 @@ fn std_dev(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
-/// The mean over runs of their learning curves, at the frames every run has.
-fn mean_curve(runs: &[&Record]) -> Vec<(f64, f64)> {
-    let Some(first) = runs.first() else {
+/// For each key of the first group, the mean over all groups of their value at that
+/// key, where every group has one (runs at shared frames, tasks of shared methods).
+fn common_means<G, K>(
+    groups: &[G],
+    keys: impl Fn(&G) -> Vec<K>,
+    value: impl Fn(&G, &K) -> Option<f64>,
+) -> Vec<(K, f64)> {
+    let Some(first) = groups.first() else {
         return Vec::new();
     };
-    first
-        .rows
-        .iter()
-        .filter_map(|row| {
-            let values: Option<Vec<f64>> = runs
-                .iter()
-                .map(|r| {
-                    r.rows
-                        .iter()
-                        .find(|x| x.frame == row.frame)
-                        .map(|x| x.eval_return)
-                })
-                .collect();
-            values.map(|v| (row.frame as f64, mean(&v)))
+    keys(first)
+        .into_iter()
+        .filter_map(|k| {
+            let values: Option<Vec<f64>> = groups.iter().map(|g| value(g, &k)).collect();
+            values.map(|v| (k, mean(&v)))
         })
+        .collect()
+}
+
+/// The mean over runs of their learning curves, at the frames every run has.
+fn mean_curve(runs: &[&Record]) -> Vec<(f64, f64)> {
+    let frames = |r: &&Record| r.rows.iter().map(|x| x.frame).collect();
+    let at = |r: &&Record, f: &u64| r.rows.iter().find(|x| x.frame == *f).map(|x| x.eval_return);
+    common_means(runs, frames, at)
+        .into_iter()
+        .map(|(f, v)| (f as f64, v))
         .collect()
 }
 
@@ -318,25 +324,9 @@ pub fn build(
 
 /// Mean n-score over `tasks` of each method that appears in all of them.
 pub fn n_scores(tasks: &[&Task]) -> Vec<(String, f64)> {
-    let Some(first) = tasks.first() else {
-        return Vec::new();
-    };
-    first
-        .lines
-        .iter()
-        .filter_map(|line| {
-            let scores: Option<Vec<f64>> = tasks
-                .iter()
-                .map(|t| {
-                    t.lines
-                        .iter()
-                        .find(|l| l.method == line.method)
-                        .map(|l| l.n_score)
-                })
-                .collect();
-            scores.map(|s| (line.method.clone(), mean(&s)))
-        })
-        .collect()
+    let methods = |t: &&Task| t.lines.iter().map(|l| l.method.clone()).collect();
+    let score = |t: &&Task, m: &String| t.lines.iter().find(|l| &l.method == m).map(|l| l.n_score);
+    common_means(tasks, methods, score)
 }
 
 fn file_name(plant: &str) -> String {
@@ -462,20 +452,9 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
                         .map(|l| l.curve.iter().map(|&(x, y)| (x, t.normalise(y))).collect())
                 })
                 .collect();
-            let points = curves
-                .first()
-                .map(|c0| {
-                    c0.iter()
-                        .filter_map(|&(x, _)| {
-                            let ys: Option<Vec<f64>> = curves
-                                .iter()
-                                .map(|c| c.iter().find(|p| p.0 == x).map(|p| p.1))
-                                .collect();
-                            ys.map(|ys| (x, mean(&ys)))
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
+            let xs = |c: &Vec<(f64, f64)>| c.iter().map(|p| p.0).collect();
+            let at = |c: &Vec<(f64, f64)>, x: &f64| c.iter().find(|p| p.0 == *x).map(|p| p.1);
+            let points = common_means(&curves, xs, at);
             Series {
                 label: method.clone(),
                 points,
