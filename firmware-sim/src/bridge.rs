@@ -524,7 +524,6 @@ pub struct GymEnv {
     spec: Spec,
     action: Vec<f32>,
     running: bool,
-    steps: Vec<Step>,
 }
 
 impl GymEnv {
@@ -558,20 +557,17 @@ impl GymEnv {
                 action: vec![0.0; spec.act_dim()],
                 spec: spec.clone(),
                 running: false,
-                steps: vec![Step {
-                    reward: 0.0,
-                    terminated: false,
-                    truncated: false,
-                }],
             })
             .collect()
     }
+}
 
-    fn bridge(&self) -> std::sync::MutexGuard<'_, GymBridge> {
-        self.bridge
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-    }
+/// The shared child, locked (a poisoned lock still holds a usable bridge: every call
+/// on it checks the child's state).
+fn lock(bridge: &Mutex<GymBridge>) -> std::sync::MutexGuard<'_, GymBridge> {
+    bridge
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 fn bridge_error(e: BridgeError) -> EnvError {
@@ -593,7 +589,7 @@ impl Env for GymEnv {
         }
         self.running = false;
         let index = self.index;
-        self.bridge()
+        lock(&self.bridge)
             .reset(index, seed, obs)
             .map_err(bridge_error)?;
         self.running = true;
@@ -606,15 +602,17 @@ impl Env for GymEnv {
             return Err(EnvError::NeedsReset);
         }
         crate::env::scale_action(&self.spec, action, &mut self.action);
-        let (index, act) = (self.index, self.action.clone());
-        let mut steps = std::mem::take(&mut self.steps);
-        let result = self.bridge().step_many(&[(index, &act)], obs, &mut steps);
-        self.steps = steps;
+        let mut steps = [Step {
+            reward: 0.0,
+            terminated: false,
+            truncated: false,
+        }];
+        let result = lock(&self.bridge).step_many(&[(self.index, &self.action)], obs, &mut steps);
         result.map_err(|e| {
             self.running = false;
             bridge_error(e)
         })?;
-        let step = self.steps[0];
+        let [step] = steps;
         self.running = !(step.terminated || step.truncated);
         Ok(step)
     }
