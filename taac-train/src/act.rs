@@ -3,9 +3,12 @@
 //!
 //! TAAC proposes `a_hat` from `pi(. | s, a_prev)`, values `q0 = Q(s, a_prev)` and
 //! `q1 = Q(s, a_hat)` (min over the online replicas) and switches with `beta*`: sampled
-//! in rollout, `q1 > q0` in evaluation. SAC always "switches" to its own action.
+//! in rollout, `q1 > q0` in evaluation. SAC always "switches" to its own action;
+//! SAC-Nrep then holds it for N frames, SAC-Krep for a count drawn from its critic's
+//! heads (their mode in evaluation).
 
 use crate::nn::{Cache, Mlp, SquashedGaussian};
+use crate::repeat::{Repeat, choose_count};
 use crate::sac::Sac;
 use crate::taac::{Taac, switch_probability};
 use faer::Mat;
@@ -32,6 +35,9 @@ pub struct Choice {
     pub switched: bool,
     /// `(q0, q1)` for TAAC, where they were computed.
     pub values: Option<(f32, f32)>,
+    /// Frames to execute `action` for before deciding again (1 but for SAC-Nrep and
+    /// SAC-Krep).
+    pub hold: usize,
 }
 
 /// Single-row work space for acting.
@@ -91,14 +97,23 @@ impl Actor {
             .collect()
     }
 
-    /// `min_i Q_i(s, a)`.
-    fn value(&mut self, critics: &[Mlp; 2], obs: &[f32], a: &[f32]) -> f32 {
+    /// `min_i Q_i(s, a)`, head by head.
+    fn values(&mut self, critics: &[Mlp; 2], obs: &[f32], a: &[f32]) -> Vec<f32> {
         for (j, v) in obs.iter().chain(a).enumerate() {
             self.x_critic[(0, j)] = *v;
         }
-        let q0 = critics[0].forward(self.x_critic.as_ref(), &mut self.critic_cache)[(0, 0)];
-        let q1 = critics[1].forward(self.x_critic.as_ref(), &mut self.critic_cache)[(0, 0)];
-        q0.min(q1)
+        let first = critics[0].forward(self.x_critic.as_ref(), &mut self.critic_cache);
+        let mut q: Vec<f32> = (0..first.ncols()).map(|k| first[(0, k)]).collect();
+        let second = critics[1].forward(self.x_critic.as_ref(), &mut self.critic_cache);
+        for (k, q) in q.iter_mut().enumerate() {
+            *q = q.min(second[(0, k)]);
+        }
+        q
+    }
+
+    /// `min_i Q_i(s, a)` of a one-head critic.
+    fn value(&mut self, critics: &[Mlp; 2], obs: &[f32], a: &[f32]) -> f32 {
+        self.values(critics, obs, a)[0]
     }
 
     /// TAAC's two-stage decision.
@@ -119,6 +134,7 @@ impl Actor {
                 action,
                 switched,
                 values: None,
+                hold: 1,
             };
         }
         for (j, v) in prev.iter().enumerate() {
@@ -148,10 +164,12 @@ impl Actor {
             action,
             switched,
             values: Some((q0, q1)),
+            hold: 1,
         }
     }
 
-    /// SAC's action (SAC collects with its own stochastic actor from the start).
+    /// SAC's action and how long to hold it (SAC collects with its own stochastic actor
+    /// from the start).
     pub fn sac(&mut self, s: &Sac, obs: &[f32], mode: Mode, rng: &mut impl rand::Rng) -> Choice {
         for (d, v) in obs.iter().enumerate() {
             self.x_actor[(0, d)] = *v;
@@ -162,10 +180,19 @@ impl Actor {
             mode
         };
         let action = self.propose(&s.actor, obs.len(), s.config.log_std_range, mode, rng);
+        let hold = match s.config.repeat {
+            Repeat::Never => 1,
+            Repeat::Fixed(n) => n,
+            Repeat::Learned(_) => {
+                let q = self.values(&s.critics, obs, &action);
+                choose_count(&q, s.log_alpha_repeat.exp(), mode == Mode::Greedy, rng)
+            }
+        };
         Choice {
             action,
             switched: true,
             values: None,
+            hold,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `taac-train bench`: the time of one gradient update beside the bound set by its
 //! floating-point work at the GEMM speed measured in the same run.
 
+use crate::repeat::Repeat;
 use crate::replay::{Replay, Transition};
 use crate::sac::{Sac, SacConfig};
 use crate::taac::{Taac, TaacConfig, Target};
@@ -83,6 +84,8 @@ pub fn sac_update(gemm: f64, updates: usize) -> Row {
         log_std_range: (-20.0, 2.0),
         target_entropy: -1.0,
         reward_clip: Some(5.0),
+        repeat: Repeat::Never,
+        target_repeat_entropy: 0.0,
     };
     let mut sac = Sac::new(config, &mut rng);
     let replay = pendulum_like_replay(&mut rng);
@@ -165,6 +168,7 @@ fn pendulum_like_replay(rng: &mut impl rand::Rng) -> Replay {
                 terminated: false,
                 truncated,
                 next_obs: &next,
+                frames: 1,
             },
         );
         prev = if truncated { [0.0] } else { action };

@@ -16,21 +16,30 @@ pub enum Method {
     Sac,
     /// SAC with epsilon-z-greedy exploration ([`crate::ez`]).
     SacEz,
+    /// SAC whose every action is held for N frames ([`crate::repeat`]).
+    SacNrep,
+    /// SAC with a learned repeat count in 1..=N ([`crate::repeat`]).
+    SacKrep,
 }
 
 impl Method {
     /// Every method, as named on the command line.
-    pub const ALL: [(&'static str, Method); 5] = [
+    pub const ALL: [(&'static str, Method); 7] = [
         ("taac", Method::Taac),
         ("taac-1td", Method::Taac1td),
         ("taac-ntd", Method::TaacNtd),
-        ("sac", Method::Sac),
+        ("sac-nrep", Method::SacNrep),
+        ("sac-krep", Method::SacKrep),
         ("sac-ez", Method::SacEz),
+        ("sac", Method::Sac),
     ];
 
     /// Whether the learner is SAC's (the actor has no previous-action input).
     pub fn is_sac(self) -> bool {
-        matches!(self, Method::Sac | Method::SacEz)
+        matches!(
+            self,
+            Method::Sac | Method::SacEz | Method::SacNrep | Method::SacKrep
+        )
     }
 
     /// The method called `name`.
@@ -70,7 +79,8 @@ pub struct Hyper {
     pub replay_size: usize,
     /// Segments per mini-batch.
     pub mini_batch_size: usize,
-    /// Steps per segment for TAAC (`N + 1`); one-step methods use 2.
+    /// Steps per segment for TAAC (`N + 1`); one-step methods use 2. The same `N` is
+    /// SAC-Nrep's and SAC-Krep's repeat count (TAAC.md section 5).
     pub mini_batch_length: usize,
     /// Environment steps collected before training starts.
     pub initial_collect_steps: usize,
@@ -94,6 +104,10 @@ pub struct Hyper {
     pub log_std_min: f32,
     /// Actor log-std clip.
     pub log_std_max: f32,
+    /// Stored steps per environment between training iterations.
+    pub unroll_length: usize,
+    /// Gradient steps per training iteration, each on a fresh mini-batch.
+    pub num_updates_per_train_iter: usize,
     /// SAC-EZ: frames over which epsilon falls from 1 to 0.01 (`train` makes it a tenth
     /// of the run's frames unless it is set).
     pub ez_epsilon_frames: usize,
@@ -127,6 +141,8 @@ impl Hyper {
             log_std_min: -20.0,
             log_std_max: 2.0,
             ez_epsilon_frames: 10_000,
+            unroll_length: 1,
+            num_updates_per_train_iter: 1,
         };
         match preset {
             "simple-control" => Ok(simple),
@@ -150,6 +166,7 @@ impl Hyper {
                 initial_collect_steps: 20_000,
                 reward_clip: 1.0,
                 eval_interval: 32_000,
+                unroll_length: 5,
                 ..simple
             }),
             "manipulation" => Ok(Hyper {
@@ -163,6 +180,8 @@ impl Hyper {
                 reward_clip: 1.0,
                 hidden: vec![256, 256, 256],
                 eval_interval: 114_000,
+                unroll_length: 50,
+                num_updates_per_train_iter: 40,
                 ..simple
             }),
             _ => Err(format!(
@@ -217,6 +236,10 @@ impl Hyper {
             "log_std_min" => self.log_std_min = num(key, value)?,
             "log_std_max" => self.log_std_max = num(key, value)?,
             "ez_epsilon_frames" => self.ez_epsilon_frames = num(key, value)?,
+            "unroll_length" => self.unroll_length = positive(key, num(key, value)?)?,
+            "num_updates_per_train_iter" => {
+                self.num_updates_per_train_iter = positive(key, num(key, value)?)?;
+            }
             "hidden" => {
                 let widths: Result<Vec<usize>, String> = value
                     .split(',')
@@ -233,6 +256,13 @@ impl Hyper {
             return Err("lr must be positive".into());
         }
         Ok(())
+    }
+}
+
+impl Hyper {
+    /// `N`: TAAC's compare-through horizon and SAC-Nrep's and SAC-Krep's repeat count.
+    pub fn repeat_n(&self) -> usize {
+        self.mini_batch_length - 1
     }
 }
 

@@ -10,6 +10,7 @@
 
 use crate::act::{Actor, Mode};
 use crate::nn::{Linear, Mlp};
+use crate::repeat::Repeat;
 use crate::run::Learner;
 use crate::sac::Sac;
 use crate::taac::Taac;
@@ -127,9 +128,13 @@ pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 /// whose previous-action projection and weights are zero, under [`Switching::Always`].
 ///
 /// # Errors
-/// More hidden layers than the format holds.
+/// More hidden layers than the format holds, or a policy that holds its actions for
+/// several frames (SAC-Nrep, SAC-Krep), which the format cannot express yet.
 pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &s.config;
+    if c.repeat != Repeat::Never {
+        return Err(HOLDS.into());
+    }
     let (o, a) = (c.obs_dim, c.act_dim);
     let heads = s.actor.layers.last().ok_or("empty actor")?;
     let mut trunk = trunk(&s.actor);
@@ -157,6 +162,20 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
         log_std_range: c.log_std_range,
     };
     model(&common, spec, actor, &s.critics)
+}
+
+const HOLDS: &str = "this policy holds each action for several ticks (sac-nrep, sac-krep), \
+     which the policy format cannot express yet; evaluate it with `taac-train eval`";
+
+/// Whether `learner` can be written as a policy file.
+///
+/// # Errors
+/// Why not: a policy that holds its actions for several frames.
+pub fn supported(learner: &Learner) -> Result<(), &'static str> {
+    match learner {
+        Learner::Sac(s) if s.config.repeat != Repeat::Never => Err(HOLDS),
+        _ => Ok(()),
+    }
 }
 
 /// The file contents for `learner` on a plant with `spec`.

@@ -96,10 +96,16 @@ pub fn actor_net(inputs: usize, hidden: &[usize], act_dim: usize, rng: &mut impl
     )
 }
 
-/// Two independently initialised critic replicas on `inputs = obs + act` inputs: hidden
-/// layers variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
+/// Two independently initialised critic replicas on `inputs = obs + act` inputs with
+/// `heads` outputs (1, or SAC-Krep's one per repeat count): hidden layers
+/// variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
 /// uniform in +-0.003 (TAAC.md section 2).
-pub fn critic_pair(inputs: usize, hidden: &[usize], rng: &mut impl rand::Rng) -> [Mlp; 2] {
+pub fn critic_pair(
+    inputs: usize,
+    hidden: &[usize],
+    heads: usize,
+    rng: &mut impl rand::Rng,
+) -> [Mlp; 2] {
     let hidden_init = Init::VarianceScaling {
         gain: (2.0f32 / 3.0).sqrt(),
     };
@@ -107,7 +113,7 @@ pub fn critic_pair(inputs: usize, hidden: &[usize], rng: &mut impl rand::Rng) ->
         Mlp::new(
             inputs,
             hidden,
-            1,
+            heads,
             hidden_init,
             Init::Uniform { limit: 0.003 },
             rng,

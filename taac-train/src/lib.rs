@@ -13,6 +13,7 @@ pub mod learner;
 pub mod metrics;
 pub mod nn;
 pub mod normalizer;
+pub mod repeat;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -39,7 +39,8 @@ enum Command {
         /// Plant name (see `firmware-sim plants`), e.g. MountainCarContinuous-v0.
         #[arg(long, required_unless_present = "resume")]
         plant: Option<String>,
-        /// taac, taac-1td, taac-ntd, sac or sac-ez.
+        /// taac, taac-1td, taac-ntd, sac-nrep, sac-krep, sac-ez or sac (sac-nrep and
+        /// sac-krep hold actions for N = mini_batch_length - 1 frames or up to N).
         #[arg(long, default_value = "taac")]
         method: String,
         /// Seed of everything random in the run.
@@ -203,6 +204,12 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
 
 fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
     match load_run(dir) {
+        Ok((_, trainer)) if export::supported(&trainer.learner).is_err() => {
+            let why = export::supported(&trainer.learner)
+                .err()
+                .unwrap_or_default();
+            bad_input(format!("cannot export {}: {why}", dir.display()))
+        }
         Ok((args, trainer)) => export_file(&trainer.learner, &args.plant, args.seed, out),
         Err(e) => bad_input(e),
     }
@@ -501,6 +508,10 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     };
     if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
         return bad_input(e);
+    }
+    if let Err(why) = export::supported(&trainer.learner) {
+        println!("no policy file: {why}");
+        return ExitCode::SUCCESS;
     }
     export_file(&trainer.learner, plant, seed, &out.join("policy.taac"))
 }

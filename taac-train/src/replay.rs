@@ -30,6 +30,9 @@ pub struct Transition<'a> {
     pub truncated: bool,
     /// The observation after the step, `s_{t+1}`.
     pub next_obs: &'a [f32],
+    /// Environment frames the row spans: 1, or the frames an action was held open-loop
+    /// (SAC-Nrep, SAC-Krep), whose discounted rewards `reward` sums.
+    pub frames: u16,
 }
 
 /// One environment's ring buffer.
@@ -41,6 +44,9 @@ struct Stream {
     action: Vec<f32>,
     reward: Vec<f32>,
     flags: Vec<u8>,
+    /// Frames per row; empty in checkpoints written before it existed (all rows 1).
+    #[serde(default)]
+    frames: Vec<u16>,
     /// Next slot to write.
     head: usize,
     /// Filled slots.
@@ -74,6 +80,8 @@ pub struct SegmentBatch {
     pub terminated: Vec<bool>,
     /// Truncation flags, `B*T`.
     pub truncated: Vec<bool>,
+    /// Frames each row spans, `B*T` (see [`Transition::frames`]).
+    pub frames: Vec<u16>,
     /// Which environment each segment came from, `B`.
     pub env: Vec<usize>,
 }
@@ -97,6 +105,7 @@ impl Replay {
             action: vec![0.0; capacity * act_dim],
             reward: vec![0.0; capacity],
             flags: vec![0; capacity],
+            frames: vec![1; capacity],
             head: 0,
             len: 0,
         };
@@ -142,6 +151,10 @@ impl Replay {
         s.flags[i] = (u8::from(t.switched) * SWITCHED)
             | (u8::from(t.terminated) * TERMINATED)
             | (u8::from(t.truncated) * TRUNCATED);
+        if s.frames.len() != cap {
+            s.frames = vec![1; cap]; // a restored checkpoint of before the column
+        }
+        s.frames[i] = t.frames;
         s.head = (i + 1) % cap;
         s.len = (s.len + 1).min(cap);
     }
@@ -160,6 +173,7 @@ impl Replay {
             switched: vec![false; rows],
             terminated: vec![false; rows],
             truncated: vec![false; rows],
+            frames: vec![1; rows],
             env: vec![0; segments],
         }
     }
@@ -212,6 +226,7 @@ impl Replay {
                 batch.switched[row] = s.flags[i] & SWITCHED != 0;
                 batch.terminated[row] = s.flags[i] & TERMINATED != 0;
                 batch.truncated[row] = s.flags[i] & TRUNCATED != 0;
+                batch.frames[row] = s.frames.get(i).copied().unwrap_or(1);
             }
         }
         true
@@ -241,6 +256,7 @@ mod tests {
                     terminated: end && (t / 5) % 2 == 1,
                     truncated: end && (t / 5) % 2 == 0,
                     next_obs: &next,
+                    frames: 1 + (t % 3) as u16,
                 };
                 r.push(e, &tr);
             }
@@ -281,6 +297,7 @@ mod tests {
             assert_eq!(b.truncated[row], t == 4, "step {t}");
             assert_eq!(b.terminated[row], t == 9, "step {t}");
             assert_eq!(b.switched[row], t.is_multiple_of(2));
+            assert_eq!(usize::from(b.frames[row]), 1 + t % 3);
             if b.truncated[row] {
                 saw_truncated = true;
                 // the final observation of the truncated episode, not the next episode's first

@@ -1,11 +1,18 @@
-//! The training loop: roll out on the plants, store segments, update once per
-//! environment step after the initial collection, evaluate by mode every
-//! `eval_interval` frames (TAAC.md sections 4 and 9; unroll length 1, one update).
+//! The training loop: roll out on the plants, store segments, and after the initial
+//! collection run `num_updates_per_train_iter` updates on fresh mini-batches for every
+//! `unroll_length` steps stored per environment; evaluate by mode every `eval_interval`
+//! frames (TAAC.md sections 4 and 9).
+//!
+//! Every decision is held for `Choice::hold` frames (one but for SAC-Nrep and SAC-Krep)
+//! and stored as one row when it ends: so a "step" of the schedule is a stored
+//! (macro-)transition, as for an algorithm behind an action-repeat wrapper, while
+//! `frames` counts every environment frame.
 
 use crate::act::{Actor, Choice, Mode};
 use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::ez::{self, Explorer};
+use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
 use crate::taac::{Taac, TaacConfig, TaacState, Target};
@@ -39,6 +46,9 @@ pub struct TrainerState {
     recent_returns: Vec<f64>,
     rollout_repeats: (u64, u64),
     episodes: Vec<u64>,
+    /// Rows stored since the last training iteration (absent in older checkpoints).
+    #[serde(default)]
+    pending: usize,
     rng: Rng,
     replay: Replay,
     learner: LearnerState,
@@ -67,8 +77,47 @@ struct Stream {
     explorer: Explorer,
     obs: Vec<f32>,
     prev: Vec<f32>,
+    /// The decision being executed, if it holds for more frames.
+    hold: Option<Hold>,
     episode_return: f64,
     episodes: u64,
+}
+
+/// A decision held open-loop, and the (macro-)transition it adds up to.
+struct Hold {
+    obs: Vec<f32>,
+    prev: Vec<f32>,
+    action: Vec<f32>,
+    switched: bool,
+    /// Frames still to execute.
+    left: usize,
+    frames: u16,
+    /// `sum_i gamma^i r_i` over the frames so far.
+    reward: f64,
+    discount: f64,
+}
+
+impl Hold {
+    fn new(obs: Vec<f32>, prev: Vec<f32>, choice: Choice) -> Self {
+        Self {
+            obs,
+            prev,
+            action: choice.action,
+            switched: choice.switched,
+            left: choice.hold.clamp(1, usize::from(u16::MAX)),
+            frames: 0,
+            reward: 0.0,
+            discount: 1.0,
+        }
+    }
+
+    /// Counts one executed frame and its reward.
+    fn add(&mut self, reward: f64, gamma: f64) {
+        self.reward += self.discount * reward;
+        self.discount *= gamma;
+        self.frames += 1;
+        self.left -= 1;
+    }
 }
 
 /// A training run in memory.
@@ -94,6 +143,8 @@ pub struct Trainer {
     pub updates: u64,
     /// Share of rollout steps that repeated, over the last evaluation interval.
     rollout_repeats: (u64, u64),
+    /// Rows stored since the last training iteration.
+    pending: usize,
 }
 
 impl Trainer {
@@ -109,12 +160,23 @@ impl Trainer {
         let length = match method {
             Method::Taac | Method::TaacNtd => hyper.mini_batch_length,
             Method::Taac1td => 2,
-            Method::Sac | Method::SacEz => 1,
+            _ => 1,
         };
         let reward_clip = (hyper.reward_clip > 0.0).then_some(hyper.reward_clip);
         let target_entropy = entropy::continuous(a, hyper.entropy_delta) as f32;
+        let n = hyper.repeat_n();
+        let repeat = match method {
+            Method::SacNrep => Repeat::Fixed(n),
+            Method::SacKrep => Repeat::Learned(n),
+            _ => Repeat::Never,
+        };
+        let target_repeat_entropy = if repeat.heads() > 1 {
+            entropy::discrete(n, hyper.beta_entropy_delta) as f32
+        } else {
+            0.0
+        };
         let learner = match method {
-            Method::Sac | Method::SacEz => Learner::Sac(Box::new(Sac::new(
+            m if m.is_sac() => Learner::Sac(Box::new(Sac::new(
                 SacConfig {
                     obs_dim: o,
                     act_dim: a,
@@ -126,6 +188,8 @@ impl Trainer {
                     log_std_range: (hyper.log_std_min, hyper.log_std_max),
                     target_entropy,
                     reward_clip,
+                    repeat,
+                    target_repeat_entropy,
                 },
                 &mut rng,
             ))),
@@ -168,6 +232,7 @@ impl Trainer {
                 explorer: Explorer::default(),
                 obs,
                 prev: vec![0.0; a],
+                hold: None,
                 episode_return: 0.0,
                 episodes: 0,
             });
@@ -189,6 +254,7 @@ impl Trainer {
             recent_returns: Vec::new(),
             updates: 0,
             rollout_repeats: (0, 0),
+            pending: 0,
         })
     }
 
@@ -214,7 +280,8 @@ impl Trainer {
         }
     }
 
-    /// One step of every environment, then one update each once training has started.
+    /// One frame of every environment; then, once training has started, the training
+    /// iterations that the rows stored so far call for.
     ///
     /// # Errors
     /// An environment that failed (only a bridged one can). The run in memory is then
@@ -226,33 +293,51 @@ impl Trainer {
         } else {
             Mode::Sample
         };
+        let gamma = f64::from(self.hyper.gamma);
         for e in 0..self.streams.len() {
-            let (obs, prev) = (self.streams[e].obs.clone(), self.streams[e].prev.clone());
-            let mut choice = self.choose(&obs, &prev, mode);
-            if self.method == Method::SacEz && !collecting {
-                self.explore(e, &mut choice);
+            if self.streams[e].hold.is_none() {
+                let (obs, prev) = (self.streams[e].obs.clone(), self.streams[e].prev.clone());
+                let mut choice = self.choose(&obs, &prev, mode);
+                if self.method == Method::SacEz && !collecting {
+                    self.explore(e, &mut choice);
+                }
+                self.rollout_repeats.0 += u64::from(!choice.switched);
+                self.streams[e].hold = Some(Hold::new(obs, prev, choice));
+            } else {
+                self.rollout_repeats.0 += 1; // a held frame repeats
             }
-            let s = &mut self.streams[e];
-            let mut next = vec![0.0; obs.len()];
-            let step = s.env.step(&choice.action, &mut next)?;
-            self.replay.push(
-                e,
-                &Transition {
-                    obs: &obs,
-                    prev_action: &prev,
-                    action: &choice.action,
-                    switched: choice.switched,
-                    reward: step.reward as f32,
-                    terminated: step.terminated,
-                    truncated: step.truncated,
-                    next_obs: &next,
-                },
-            );
-            self.rollout_repeats.0 += u64::from(!choice.switched);
             self.rollout_repeats.1 += 1;
+            let s = &mut self.streams[e];
+            let Some(hold) = s.hold.as_mut() else {
+                continue; // set above
+            };
+            let mut next = vec![0.0; s.obs.len()];
+            let step = s.env.step(&hold.action, &mut next)?;
+            hold.add(step.reward, gamma);
             s.episode_return += step.reward;
             self.frames += 1;
-            if step.terminated || step.truncated {
+            let ended = step.terminated || step.truncated;
+            let action = hold.action.clone();
+            if (ended || hold.left == 0)
+                && let Some(h) = s.hold.take()
+            {
+                self.replay.push(
+                    e,
+                    &Transition {
+                        obs: &h.obs,
+                        prev_action: &h.prev,
+                        action: &h.action,
+                        switched: h.switched,
+                        reward: h.reward as f32,
+                        terminated: step.terminated,
+                        truncated: step.truncated,
+                        next_obs: &next,
+                        frames: h.frames,
+                    },
+                );
+                self.pending += 1;
+            }
+            if ended {
                 s.episodes += 1;
                 self.recent_returns.push(s.episode_return);
                 if self.recent_returns.len() > 10 {
@@ -265,11 +350,20 @@ impl Trainer {
                 s.env.reset(seed, &mut s.obs)?;
             } else {
                 s.obs = next;
-                s.prev = choice.action;
+                s.prev = action;
             }
         }
-        if !collecting && self.replay.sample(&mut self.batch, &mut self.rng) {
-            for _ in 0..self.streams.len() {
+        if collecting {
+            self.pending = 0;
+            return Ok(());
+        }
+        let per_iteration = self.hyper.unroll_length * self.streams.len();
+        while self.pending >= per_iteration {
+            self.pending -= per_iteration;
+            for _ in 0..self.hyper.num_updates_per_train_iter {
+                if !self.replay.sample(&mut self.batch, &mut self.rng) {
+                    break;
+                }
                 match &mut self.learner {
                     Learner::Taac(t) => {
                         t.update(&self.batch, &mut self.rng);
@@ -292,6 +386,7 @@ impl Trainer {
             recent_returns: self.recent_returns.clone(),
             rollout_repeats: self.rollout_repeats,
             episodes: self.streams.iter().map(|s| s.episodes).collect(),
+            pending: self.pending,
             rng: self.rng.clone(),
             replay: self.replay.clone(),
             learner: match &self.learner {
@@ -326,11 +421,13 @@ impl Trainer {
         self.updates = s.updates;
         self.recent_returns = s.recent_returns;
         self.rollout_repeats = s.rollout_repeats;
+        self.pending = s.pending;
         self.rng = s.rng;
         self.replay = s.replay;
         for (e, (stream, episodes)) in self.streams.iter_mut().zip(s.episodes).enumerate() {
             stream.episodes = episodes + 1;
             stream.episode_return = 0.0;
+            stream.hold = None;
             stream.prev.iter_mut().for_each(|p| *p = 0.0);
             let seed = episode_seed(self.seed, e, stream.episodes);
             stream
@@ -392,18 +489,25 @@ impl Trainer {
             let mut prev = vec![0.0; spec.act_dim()];
             let seed = first_seed.wrapping_add(i as u64);
             self.eval_env.reset(seed, &mut obs)?;
-            let mut total = 0.0;
+            let (mut total, mut left) = (0.0, 0);
             for t in 0.. {
-                let choice = self.choose(&obs, &prev, mode);
+                let repeated = if left == 0 {
+                    let choice = self.choose(&obs, &prev, mode);
+                    left = choice.hold.max(1);
+                    prev = choice.action;
+                    !choice.switched
+                } else {
+                    true // a held frame
+                };
+                left -= 1;
                 let mut next = vec![0.0; spec.obs_dim];
-                let step = self.eval_env.step(&choice.action, &mut next)?;
+                let step = self.eval_env.step(&prev, &mut next)?;
                 if t > 0 {
-                    repeats += u64::from(!choice.switched);
+                    repeats += u64::from(repeated);
                     steps += 1;
                 }
                 total += step.reward;
                 obs = next;
-                prev = choice.action;
                 if step.terminated || step.truncated {
                     break;
                 }

@@ -2,6 +2,15 @@
 //! Gaussian actor, and the learned temperature (TAAC.md section 11, decision 2: the
 //! entropy bonus of the soft target is masked at true terminals).
 //!
+//! The same learner is SAC-Nrep's and SAC-Krep's ([`Repeat`]): their rows are
+//! macro-transitions of `f` frames, bootstrapped with `gamma^f`. SAC-Krep's critic has
+//! one head per repeat count `k`; its soft value over counts is
+//! `alpha' ln sum_k exp(Q_k / alpha')` (the Boltzmann count policy from the target
+//! critic's values), its actor ascends the same soft value of the online critic at
+//! `(s, a~)` (gradient `sum_k pi_k dQ_k/da~`, as TAAC's `beta*_1`), the regression fits the head of the stored count, and `alpha'` follows
+//! the count policy's entropy at `(s, a~)` toward its target. With one head every one of
+//! these is SAC's.
+//!
 //! One update samples nothing itself: it takes a mini-batch of transitions (segments
 //! of length 1, each row with its own next observation) and computes all losses with
 //! the parameters as they were, then steps the three optimisers, then the targets, as
@@ -12,6 +21,7 @@ use crate::learner::{
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
+use crate::repeat::{Repeat, boltzmann};
 use crate::replay::SegmentBatch;
 use faer::{Accum, Mat};
 use rand_distr::{Distribution, StandardNormal};
@@ -39,6 +49,10 @@ pub struct SacConfig {
     pub target_entropy: f32,
     /// Reward normalisation clip, or `None` for raw rewards.
     pub reward_clip: Option<f64>,
+    /// How the policy holds its actions (SAC, SAC-Nrep, SAC-Krep).
+    pub repeat: Repeat,
+    /// SAC-Krep: target entropy of the repeat-count policy (Eq. 15 with `K = N`).
+    pub target_repeat_entropy: f32,
 }
 
 /// What one update measured.
@@ -54,6 +68,12 @@ pub struct SacStats {
     pub entropy: f32,
     /// Gradient of the temperature loss with respect to `log alpha`.
     pub alpha_grad: f32,
+    /// SAC-Krep: the count policy's temperature `alpha'` (1 and unused otherwise).
+    pub repeat_alpha: f32,
+    /// SAC-Krep: mean entropy of the count policy at `(s, a~)`.
+    pub repeat_entropy: f32,
+    /// SAC-Krep: gradient of the loss with respect to `log alpha'`.
+    pub repeat_alpha_grad: f32,
 }
 
 /// What of a [`Sac`] learner a checkpoint keeps.
@@ -67,6 +87,11 @@ pub struct SacState {
     actor_opt: Adam,
     critic_opt: Adam,
     alpha_opt: Adam,
+    /// SAC-Krep's count temperature (absent from older checkpoints).
+    #[serde(default)]
+    log_alpha_repeat: f32,
+    #[serde(default)]
+    repeat_alpha_opt: Option<Adam>,
 }
 
 /// The SAC learner: networks, optimisers and every buffer an update needs.
@@ -82,11 +107,14 @@ pub struct Sac {
     pub targets: [Mlp; 2],
     /// `log alpha`.
     pub log_alpha: f32,
+    /// `log alpha'` of SAC-Krep's count policy.
+    pub log_alpha_repeat: f32,
     /// The reward normaliser.
     pub normalizer: Option<RewardNormalizer>,
     actor_opt: Adam,
     critic_opt: Adam,
     alpha_opt: Adam,
+    repeat_alpha_opt: Adam,
     buf: Buffers,
     replica: [ReplicaBuffers; 2],
 }
@@ -106,6 +134,8 @@ struct Buffers {
     next_samples: Vec<SquashedGaussian>,
     samples: Vec<SquashedGaussian>,
     rewards: Vec<f32>,
+    /// The count policy at `(s, a~)`, `B x heads`.
+    probs: Vec<f32>,
     /// Standard normal draws for the two actor samples.
     noise: [Vec<f32>; 2],
 }
@@ -116,7 +146,7 @@ struct ReplicaBuffers {
     critic_cache: Cache,
     probe_cache: Cache,
     target_cache: Cache,
-    /// `Qbar_i(s', a')`, `Q_i(s, a~)`.
+    /// `Qbar_i(s', a')`, `Q_i(s, a~)`, row-major `B x heads`.
     target_q: Vec<f32>,
     probe_q: Vec<f32>,
     /// `dL/dQ_i` of the regression and of the actor loss, and `dL/d[s, a~]`.
@@ -135,17 +165,18 @@ impl Sac {
             config.hidden.clone(),
             config.batch,
         );
+        let k = config.repeat.heads();
         let actor = actor_net(o, &h, a, rng);
-        let critics = critic_pair(o + a, &h, rng);
+        let critics = critic_pair(o + a, &h, k, rng);
         let targets = critics.clone();
         let replica = || ReplicaBuffers {
             critic_cache: critics[0].cache(b),
             probe_cache: critics[0].cache(b),
             target_cache: critics[0].cache(b),
-            target_q: vec![0.0; b],
-            probe_q: vec![0.0; b],
-            dq: Mat::zeros(b, 1),
-            dq_probe: Mat::zeros(b, 1),
+            target_q: vec![0.0; b * k],
+            probe_q: vec![0.0; b * k],
+            dq: Mat::zeros(b, k),
+            dq_probe: Mat::zeros(b, k),
             dx_probe: Mat::zeros(b, o + a),
             loss: 0.0,
         };
@@ -161,12 +192,14 @@ impl Sac {
             next_samples: vec![unset; b * a],
             samples: vec![unset; b * a],
             rewards: vec![0.0; b],
+            probs: vec![0.0; b * k],
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
         Self {
             actor_opt: Adam::for_mlps(config.lr, [&actor]),
             critic_opt: Adam::for_mlps(config.lr, critics.iter()),
             alpha_opt: Adam::new(config.lr, [1]),
+            repeat_alpha_opt: Adam::new(config.lr, [1]),
             normalizer: config.reward_clip.map(RewardNormalizer::new),
             replica: [replica(), replica()],
             config,
@@ -174,6 +207,7 @@ impl Sac {
             critics,
             targets,
             log_alpha: 0.0,
+            log_alpha_repeat: 0.0,
             buf,
         }
     }
@@ -189,6 +223,8 @@ impl Sac {
             actor_opt: self.actor_opt.clone(),
             critic_opt: self.critic_opt.clone(),
             alpha_opt: self.alpha_opt.clone(),
+            log_alpha_repeat: self.log_alpha_repeat,
+            repeat_alpha_opt: Some(self.repeat_alpha_opt.clone()),
         }
     }
 
@@ -210,6 +246,10 @@ impl Sac {
         self.actor_opt = s.actor_opt;
         self.critic_opt = s.critic_opt;
         self.alpha_opt = s.alpha_opt;
+        self.log_alpha_repeat = s.log_alpha_repeat;
+        if let Some(opt) = s.repeat_alpha_opt {
+            self.repeat_alpha_opt = opt;
+        }
         Ok(())
     }
 
@@ -229,6 +269,12 @@ impl Sac {
         self.alpha_opt
             .step_slices(&mut [&mut la], &[&[stats.alpha_grad]]);
         self.log_alpha = la[0];
+        if self.config.repeat.heads() > 1 {
+            let mut la = [self.log_alpha_repeat];
+            self.repeat_alpha_opt
+                .step_slices(&mut [&mut la], &[&[stats.repeat_alpha_grad]]);
+            self.log_alpha_repeat = la[0];
+        }
         polyak(&mut self.targets, &self.critics, self.config.tau);
         stats
     }
@@ -239,7 +285,9 @@ impl Sac {
         let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
         assert_eq!(batch.segments * batch.length, n, "batch rows");
         let (gamma, range) = (self.config.gamma, self.config.log_std_range);
+        let heads = self.config.repeat.heads();
         let alpha = self.log_alpha.exp();
+        let alpha_k = self.log_alpha_repeat.exp();
         let b = &mut self.buf;
 
         // rewards, normalised from the sampled batch (App. I.1)
@@ -304,44 +352,64 @@ impl Sac {
             &mut self.replica,
             |critic, target, r| {
                 let t = target.forward(xq_next.as_ref(), &mut r.target_cache);
-                r.target_q.copy_from_slice(crate::nn::linear::column(t, 0));
+                row_major(t, &mut r.target_q);
                 let p = critic.forward(xq_probe.as_ref(), &mut r.probe_cache);
-                r.probe_q.copy_from_slice(crate::nn::linear::column(p, 0));
+                row_major(p, &mut r.probe_q);
                 critic.forward(xq.as_ref(), &mut r.critic_cache);
             },
         );
 
-        // soft target y = r + gamma (1 - term) (min_i Qbar_i(s', a') - alpha log pi(a'|s'))
-        // and the actor loss alpha log pi(a~|s) - min_i Q_i(s, a~)
+        // soft target y = r + gamma^f (1 - term) (V(s', a') - alpha log pi(a'|s')), V the
+        // soft value over counts of min_i Qbar_i (SAC: min_i Qbar_i(s', a') itself), and the
+        // actor loss alpha log pi(a~|s) - alpha' ln sum_k exp(min_i Q_i(s, a~, k) / alpha')
         let [r0, r1] = &mut self.replica;
-        let (mut actor_loss, mut entropy) = (0.0, 0.0);
+        let (mut actor_loss, mut entropy, mut repeat_entropy) = (0.0, 0.0, 0.0);
+        let mut q = vec![0.0; heads];
         for i in 0..n {
             let log_pi_next = row_log_prob(&b.next_samples, i, a);
             let live = if batch.terminated[i] { 0.0 } else { 1.0 };
-            let soft = r0.target_q[i].min(r1.target_q[i]) - alpha * log_pi_next;
-            b.y[i] = b.rewards[i] + gamma * live * soft;
+            let row = i * heads..(i + 1) * heads;
+            for (k, q) in q.iter_mut().enumerate() {
+                *q = r0.target_q[i * heads + k].min(r1.target_q[i * heads + k]);
+            }
+            let (value, _) = boltzmann(&q, alpha_k, &mut b.probs[row.clone()]);
+            let discount = gamma.powi(i32::from(batch.frames[i]));
+            b.y[i] = b.rewards[i] + discount * live * (value - alpha * log_pi_next);
+            for (k, q) in q.iter_mut().enumerate() {
+                *q = r0.probe_q[i * heads + k].min(r1.probe_q[i * heads + k]);
+            }
+            // the soft value over counts, whose gradient in a~ is sum_k pi_k dQ_k/da~
+            let (soft, h) = boltzmann(&q, alpha_k, &mut b.probs[row]);
             let log_pi = row_log_prob(&b.samples, i, a);
-            let (qa, qb) = (r0.probe_q[i], r1.probe_q[i]);
-            actor_loss += (alpha * log_pi - qa.min(qb)) / n as f32;
+            actor_loss += (alpha * log_pi - soft) / n as f32;
             entropy -= log_pi / n as f32;
-            let second = qb < qa;
-            r0.dq_probe[(i, 0)] = if second { 0.0 } else { -1.0 / n as f32 };
-            r1.dq_probe[(i, 0)] = if second { -1.0 / n as f32 } else { 0.0 };
+            repeat_entropy += h / n as f32;
+            for k in 0..heads {
+                let g = -b.probs[i * heads + k] / n as f32;
+                let second = r1.probe_q[i * heads + k] < r0.probe_q[i * heads + k];
+                r0.dq_probe[(i, k)] = if second { 0.0 } else { g };
+                r1.dq_probe[(i, k)] = if second { g } else { 0.0 };
+            }
         }
 
         // phase 2, per replica: regression backward (parameters), probe backward (input)
-        let y = &b.y;
+        let (y, frames) = (&b.y, &batch.frames);
         both(
             &mut self.critics,
             &mut self.targets,
             &mut self.replica,
             |critic, _, r| {
-                let q = crate::nn::linear::column(r.critic_cache.output(), 0);
+                let q = r.critic_cache.output();
                 let mut loss = 0.0;
-                for (i, (&q, &y)) in q.iter().zip(y).enumerate() {
-                    let err = q - y;
+                for (i, &y) in y.iter().enumerate() {
+                    // the head of the stored count (a hold cut short by the episode's end
+                    // had the outcome of the shorter count)
+                    let head = usize::from(frames[i]).clamp(1, heads) - 1;
+                    let err = q[(i, head)] - y;
                     loss += err * err / n as f32;
-                    r.dq[(i, 0)] = 2.0 * err / n as f32;
+                    for k in 0..heads {
+                        r.dq[(i, k)] = if k == head { 2.0 * err / n as f32 } else { 0.0 };
+                    }
                 }
                 r.loss = loss;
                 let cache = &mut r.critic_cache;
@@ -389,6 +457,13 @@ impl Sac {
             entropy,
             // temperature: log alpha * sg(-log pi - target), mean over the batch
             alpha_grad: entropy - self.config.target_entropy,
+            repeat_alpha: alpha_k,
+            repeat_entropy,
+            repeat_alpha_grad: if heads > 1 {
+                repeat_entropy - self.config.target_repeat_entropy
+            } else {
+                0.0
+            },
         }
     }
 
@@ -414,5 +489,15 @@ impl Sac {
             + bwd_input(critic) * 2.0
             + bwd_params(&self.actor);
         2.0 * macs
+    }
+}
+
+/// Copies a `B x heads` network output into a row-major slice.
+fn row_major(m: faer::MatRef<'_, f32>, out: &mut [f32]) {
+    let k = m.ncols();
+    for i in 0..m.nrows() {
+        for j in 0..k {
+            out[i * k + j] = m[(i, j)];
+        }
     }
 }

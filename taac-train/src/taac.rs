@@ -238,7 +238,7 @@ impl Taac {
         let rows = config.segments * config.length;
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
         let trunk = actor_net(2 * o, &h, a, rng);
-        let critics = critic_pair(o + a, &h, rng);
+        let critics = critic_pair(o + a, &h, 1, rng);
         let targets = critics.clone();
         let replica = || EvalReplica {
             prev_cache: critics[0].cache(rows),

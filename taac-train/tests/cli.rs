@@ -51,6 +51,37 @@ fn every_subcommand_has_help() {
 }
 
 #[test]
+fn a_run_that_holds_actions_trains_and_evaluates_but_does_not_export() {
+    let dir = scratch("nrep");
+    let run = dir.join("run");
+    let text = ok(&train(&run, "sac-nrep", "300"));
+    assert!(text.contains("no policy file: this policy holds"), "{text}");
+    assert!(!run.join("policy.taac").exists());
+    let eval = ok(&taac_train(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&eval).unwrap();
+    let repeat = v["repeat_ratio"].as_f64().unwrap();
+    assert!((repeat - 133.0 / 199.0).abs() < 1e-9, "{v}");
+    let file = dir.join("p.taac");
+    let out = taac_train(&[
+        "export",
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("several ticks"), "{err}");
+    assert!(!file.exists());
+}
+
+#[test]
 fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     let dir = scratch("run");
     let run = dir.join("run");

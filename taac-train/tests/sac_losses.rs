@@ -2,9 +2,12 @@
 //! regression for a critic weight, the actor loss (through the critics' action input and
 //! the squashed Gaussian) for actor weights. Same noise in every evaluation (a re-seeded
 //! generator); f32 losses, central differences with h = 1e-3: tolerance 2e-3 relative
-//! plus 2e-4 absolute.
+//! plus 2e-4 absolute. Each check runs for SAC (one head, one frame per row), SAC-Nrep
+//! (rows of 1-3 frames) and SAC-Krep (three heads, the count policy in every loss); a
+//! hand-computed case pins the macro-transition target.
 
 use rand::{RngExt as _, SeedableRng};
+use taac_train::repeat::Repeat;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::sac::{Sac, SacConfig};
 
@@ -12,7 +15,9 @@ fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
     rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed)
 }
 
-fn setup() -> (Sac, SegmentBatch) {
+const MODES: [Repeat; 3] = [Repeat::Never, Repeat::Fixed(3), Repeat::Learned(3)];
+
+fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let config = SacConfig {
         obs_dim: 3,
         act_dim: 2,
@@ -24,6 +29,8 @@ fn setup() -> (Sac, SegmentBatch) {
         log_std_range: (-5.0, 2.0),
         target_entropy: -2.0,
         reward_clip: None,
+        repeat,
+        target_repeat_entropy: 0.5,
     };
     let mut g = rng(1);
     let mut sac = Sac::new(config, &mut g);
@@ -32,7 +39,26 @@ fn setup() -> (Sac, SegmentBatch) {
         .b
         .iter_mut()
         .for_each(|b| *b += 0.3);
+    // output layers of order 1 (initialised at +-0.003, their action gradients would
+    // vanish beside the entropy term's)
+    for net in sac.critics.iter_mut().chain(sac.targets.iter_mut()) {
+        let out = net.layers.last_mut().expect("layers");
+        for j in 0..out.w.ncols() {
+            for i in 0..out.w.nrows() {
+                out.w[(i, j)] *= 300.0;
+            }
+        }
+    }
+    // and the online replicas too, head by head (no near-ties for the min to flip at in
+    // a finite difference): replica 1 is the lower for the first head only
+    let out = sac.critics[1].layers.last_mut().expect("layers");
+    for (k, b) in out.b.iter_mut().enumerate() {
+        *b += if k == 0 { -0.3 } else { 0.3 };
+    }
     sac.log_alpha = -0.7;
+    sac.log_alpha_repeat = -1.2;
+    // the rows come from their own generator: the same batch for every mode
+    let mut g = rng(2);
     let mut replay = Replay::new(1, 64, 3, 2);
     for t in 0..20 {
         let obs: Vec<f32> = (0..3).map(|_| g.random_range(-1.0..1.0)).collect();
@@ -49,6 +75,11 @@ fn setup() -> (Sac, SegmentBatch) {
                 terminated: t % 7 == 6,
                 truncated: false,
                 next_obs: &next,
+                frames: if repeat == Repeat::Never {
+                    1
+                } else {
+                    1 + t % 3
+                },
             },
         );
     }
@@ -66,7 +97,13 @@ fn close(analytic: f32, numeric: f32, what: &str) {
 
 #[test]
 fn actor_loss_gradient_matches_finite_differences() {
-    let (sac, batch) = setup();
+    for repeat in MODES {
+        actor_gradient(repeat);
+    }
+}
+
+fn actor_gradient(repeat: Repeat) {
+    let (sac, batch) = setup(repeat);
     let mut base = sac.clone();
     base.gradients(&batch, &mut rng(9));
     let h = 1e-3;
@@ -81,7 +118,7 @@ fn actor_loss_gradient_matches_finite_differences() {
             close(
                 base.actor.layers[l].grad_w[(i, j)],
                 fd,
-                &format!("actor layer {l} w[{i}][{j}]"),
+                &format!("{repeat:?}: actor layer {l} w[{i}][{j}]"),
             );
         }
         for j in 0..layer.b.len().min(4) {
@@ -94,7 +131,7 @@ fn actor_loss_gradient_matches_finite_differences() {
             close(
                 base.actor.layers[l].grad_b[j],
                 fd,
-                &format!("actor layer {l} b[{j}]"),
+                &format!("{repeat:?}: actor layer {l} b[{j}]"),
             );
         }
     }
@@ -102,34 +139,126 @@ fn actor_loss_gradient_matches_finite_differences() {
 
 #[test]
 fn critic_loss_gradient_matches_finite_differences() {
-    let (sac, batch) = setup();
+    for repeat in MODES {
+        critic_gradient(repeat);
+    }
+}
+
+fn critic_gradient(repeat: Repeat) {
+    let (sac, batch) = setup(repeat);
     let mut base = sac.clone();
     base.gradients(&batch, &mut rng(9));
     let h = 1e-3;
     for k in 0..2 {
         for l in 0..3 {
-            let loss = |delta: f32| {
-                let mut s = sac.clone();
-                s.critics[k].layers[l].w[(0, 0)] += delta;
-                s.gradients(&batch, &mut rng(9)).critic_loss
-            };
-            let fd = (loss(h) - loss(-h)) / (2.0 * h);
-            close(
-                base.critics[k].layers[l].grad_w[(0, 0)],
-                fd,
-                &format!("critic {k} layer {l}"),
-            );
+            let w = &sac.critics[k].layers[l].w;
+            // the first weight, and the last (the last head's, in the output layer)
+            for (i, j) in [(0, 0), (w.nrows() - 1, w.ncols() - 1)] {
+                let loss = |delta: f32| {
+                    let mut s = sac.clone();
+                    s.critics[k].layers[l].w[(i, j)] += delta;
+                    s.gradients(&batch, &mut rng(9)).critic_loss
+                };
+                let fd = (loss(h) - loss(-h)) / (2.0 * h);
+                close(
+                    base.critics[k].layers[l].grad_w[(i, j)],
+                    fd,
+                    &format!("{repeat:?}: critic {k} layer {l} w[{i}][{j}]"),
+                );
+            }
         }
     }
 }
 
+/// Sets a critic's output to the constants `q` (one per head) for every input.
+fn constant(net: &mut taac_train::nn::Mlp, q: &[f32]) {
+    let out = net.layers.last_mut().expect("layers");
+    for j in 0..out.w.ncols() {
+        for i in 0..out.w.nrows() {
+            out.w[(i, j)] = 0.0;
+        }
+    }
+    out.b.copy_from_slice(q);
+}
+
+#[test]
+fn macro_transition_targets_by_hand() {
+    // Online critics say (1, 2, 0) for counts (1, 2, 3), the targets (0, ln 2, 0) (both
+    // replicas), and the temperature of the continuous policy is ~0, so each row's target
+    // is y = r + gamma^f (1 - term) V with V = alpha' ln sum_k exp(Qbar_k / alpha'),
+    // alpha' = 1: ln(1 + 2 + 1) = ln 4. The regression fits head f.
+    let (mut sac, batch) = setup(Repeat::Learned(3));
+    for r in 0..2 {
+        constant(&mut sac.critics[r], &[1.0, 2.0, 0.0]);
+        constant(&mut sac.targets[r], &[0.0, 2f32.ln(), 0.0]);
+    }
+    sac.log_alpha = -40.0;
+    sac.log_alpha_repeat = 0.0;
+    let stats = sac.gradients(&batch, &mut rng(9));
+    let mut want = 0.0;
+    for i in 0..batch.reward.len() {
+        let f = batch.frames[i];
+        let live = if batch.terminated[i] { 0.0 } else { 1.0 };
+        let y = batch.reward[i] + 0.9f32.powi(i32::from(f)) * live * 4f32.ln();
+        let q = [1.0, 2.0, 0.0][usize::from(f) - 1];
+        want += 2.0 * (q - y) * (q - y) / batch.reward.len() as f32;
+    }
+    assert!(
+        (stats.critic_loss - want).abs() < 1e-5,
+        "{} vs {want}",
+        stats.critic_loss
+    );
+    assert!(batch.frames.iter().any(|&f| f > 1) && batch.terminated.iter().any(|&t| !t));
+    // the count policy at (s, a~) is softmax(1, 2, 0): its entropy, and the actor's loss
+    // -ln(e + e^2 + 1) (the continuous policy's term is ~0)
+    let z = 1f32.exp() + 2f32.exp() + 1.0;
+    let p = [1f32.exp() / z, 2f32.exp() / z, 1.0 / z];
+    let h: f32 = p.iter().map(|p| -p * p.ln()).sum();
+    assert!((stats.repeat_entropy - h).abs() < 1e-5);
+    assert!((stats.repeat_alpha_grad - (h - 0.5)).abs() < 1e-5);
+    assert!(
+        (stats.actor_loss + z.ln()).abs() < 1e-4,
+        "the soft value over counts"
+    );
+    // SAC (one head) on the same rows: V = Qbar, one frame, the regression on head 0
+    let (mut sac, batch) = setup(Repeat::Never);
+    for r in 0..2 {
+        constant(&mut sac.critics[r], &[1.5]);
+        constant(&mut sac.targets[r], &[-0.5]);
+    }
+    sac.log_alpha = -40.0;
+    let stats = sac.gradients(&batch, &mut rng(9));
+    let want: f32 = (0..batch.reward.len())
+        .map(|i| {
+            let live = if batch.terminated[i] { 0.0 } else { 1.0 };
+            let err = 1.5 - (batch.reward[i] - 0.9 * live * 0.5);
+            2.0 * err * err / batch.reward.len() as f32
+        })
+        .sum();
+    assert!((stats.critic_loss - want).abs() < 1e-5);
+    assert_eq!((stats.repeat_entropy, stats.repeat_alpha_grad), (0.0, 0.0));
+}
+
 #[test]
 fn temperature_gradient_is_entropy_minus_target_and_an_update_moves_alpha_toward_it() {
-    let (mut sac, batch) = setup();
+    let (mut sac, batch) = setup(Repeat::Never);
     let stats = sac.gradients(&batch, &mut rng(3));
     assert!((stats.alpha_grad - (stats.entropy + 2.0)).abs() < 1e-6);
     let before = sac.log_alpha;
     let stats = sac.update(&batch, &mut rng(3));
     // entropy above target: alpha goes down, and vice versa
     assert_eq!(sac.log_alpha < before, stats.alpha_grad > 0.0);
+}
+
+#[test]
+fn the_count_temperature_follows_its_entropy_and_sac_leaves_it_alone() {
+    let (mut sac, batch) = setup(Repeat::Learned(3));
+    let before = sac.log_alpha_repeat;
+    let stats = sac.update(&batch, &mut rng(3));
+    assert!((stats.repeat_alpha_grad - (stats.repeat_entropy - 0.5)).abs() < 1e-6);
+    assert_eq!(sac.log_alpha_repeat < before, stats.repeat_alpha_grad > 0.0);
+    let (mut sac, batch) = setup(Repeat::Fixed(3));
+    let before = sac.log_alpha_repeat;
+    sac.update(&batch, &mut rng(3));
+    assert_eq!(sac.log_alpha_repeat, before);
 }

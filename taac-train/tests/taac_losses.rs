@@ -59,6 +59,7 @@ fn setup() -> (Taac, SegmentBatch) {
                 terminated: end && t % 12 == 11,
                 truncated: end && t % 12 == 5,
                 next_obs: &next,
+                frames: 1,
             },
         );
         prev = if end { vec![0.0, 0.0] } else { act };

@@ -28,10 +28,6 @@ fn every_method_runs_on_pendulum() {
             t.step().unwrap();
         }
         assert_eq!(t.frames, 400, "{name}");
-        assert_eq!(
-            t.updates, 300,
-            "{name}: one update per step after the initial collection"
-        );
         let eval = t.evaluate(2).unwrap();
         assert_eq!(eval.returns.len(), 2);
         assert!(
@@ -39,8 +35,32 @@ fn every_method_runs_on_pendulum() {
             "{name}: {eval:?}"
         );
         assert!((0.0..=1.0).contains(&eval.repeat_ratio));
-        if method.is_sac() {
-            assert_eq!(eval.repeat_ratio, 0.0, "SAC's greedy policy never repeats");
+        match method {
+            Method::SacNrep => {
+                // holds of 3 frames: 67 rows per 200-frame episode (the last one of 2
+                // frames); training starts after row 100, at frame 299, so the rows
+                // 101..=134 of the second episode each get their update
+                assert_eq!(t.updates, 34, "{name}: one update per stored row");
+                // decisions at frames 0, 3, ..., 198: 66 of the 199 frames after the
+                // first decide, the others repeat
+                assert!(
+                    (eval.repeat_ratio - 133.0 / 199.0).abs() < 1e-12,
+                    "{eval:?}"
+                );
+            }
+            Method::SacKrep => {
+                assert!((34..=300).contains(&t.updates), "{name}: {}", t.updates);
+                assert!(eval.repeat_ratio <= 133.0 / 199.0 + 1e-12, "{eval:?}");
+            }
+            _ => {
+                assert_eq!(
+                    t.updates, 300,
+                    "{name}: one update per step after the initial collection"
+                );
+                if method.is_sac() {
+                    assert_eq!(eval.repeat_ratio, 0.0, "SAC's greedy policy never repeats");
+                }
+            }
         }
         assert_eq!(
             t.recent_returns.len(),
@@ -109,4 +129,30 @@ fn an_exported_policy_decides_as_the_trainer_does() {
             );
         }
     }
+}
+
+#[test]
+fn held_actions_are_macro_transitions_and_cannot_be_exported_yet() {
+    let mut t = Trainer::new("Pendulum-v1", Method::SacNrep, tiny(), 4).unwrap();
+    while t.frames < 300 {
+        t.step().unwrap();
+    }
+    let rollout = t.take_rollout_repeat_ratio();
+    assert!(
+        (rollout - 2.0 / 3.0).abs() < 0.01,
+        "two of three frames held: {rollout}"
+    );
+    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
+    assert!(err.contains("several ticks"), "{err}");
+    assert!(taac_train::export::supported(&t.learner).is_err());
+    // SAC-Krep's counts: anywhere in 1..=3 frames, the rollout sampling them
+    let mut t = Trainer::new("Pendulum-v1", Method::SacKrep, tiny(), 4).unwrap();
+    while t.frames < 600 {
+        t.step().unwrap();
+    }
+    let rollout = t.take_rollout_repeat_ratio();
+    assert!(
+        (0.3..0.67).contains(&rollout),
+        "counts 1-3 about evenly at first: {rollout}"
+    );
 }
