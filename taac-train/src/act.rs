@@ -7,6 +7,7 @@
 //! SAC-Nrep then holds it for N frames, SAC-Krep for a count drawn from its critic's
 //! heads (their mode in evaluation).
 
+use crate::hybrid::{Hybrid, switch_distribution};
 use crate::nn::{Cache, Mlp, SquashedGaussian};
 use crate::repeat::{Repeat, choose_count};
 use crate::sac::Sac;
@@ -38,6 +39,9 @@ pub struct Choice {
     /// Frames to execute `action` for before deciding again (1 but for SAC-Nrep and
     /// SAC-Krep).
     pub hold: usize,
+    /// SAC-Hybrid's proposal `a_hat`, which its replay rows keep in place of the
+    /// executed action (its critic values `a_hat` whether or not it was taken).
+    pub proposal: Option<Vec<f32>>,
 }
 
 /// Single-row work space for acting.
@@ -62,6 +66,11 @@ impl Actor {
         Self::from_nets(None, &s.actor, &s.critics[0])
     }
 
+    /// Work space for a SAC-Hybrid learner's networks.
+    pub fn for_hybrid(h: &Hybrid) -> Self {
+        Self::from_nets(None, &h.actor, &h.critics[0])
+    }
+
     fn from_nets(proj: Option<&Mlp>, trunk: &Mlp, critic: &Mlp) -> Self {
         Self {
             proj_cache: proj.map(|p| p.cache(1)),
@@ -73,18 +82,18 @@ impl Actor {
         }
     }
 
-    /// Samples or takes the mode of the squashed Gaussian from `trunk` on `x` (1 row).
+    /// Samples or takes the mode of the `a`-dimensional squashed Gaussian from `trunk`
+    /// on the first `cols` columns of `x_actor` (its output stays in `trunk_cache`).
     fn propose(
         &mut self,
         trunk: &Mlp,
-        cols: usize,
+        (cols, a): (usize, usize),
         range: (f32, f32),
         mode: Mode,
         rng: &mut impl rand::Rng,
     ) -> Vec<f32> {
         let x = self.x_actor.as_ref().subcols(0, cols);
         let out = trunk.forward(x, &mut self.trunk_cache);
-        let a = out.ncols() / 2;
         (0..a)
             .map(|k| {
                 let eps = if mode == Mode::Greedy {
@@ -135,6 +144,7 @@ impl Actor {
                 switched,
                 values: None,
                 hold: 1,
+                proposal: None,
             };
         }
         for (j, v) in prev.iter().enumerate() {
@@ -148,7 +158,8 @@ impl Actor {
             self.x_actor[(0, d)] = obs[d];
             self.x_actor[(0, o + d)] = p[(0, d)];
         }
-        let a_hat = self.propose(&t.trunk, 2 * o, t.config.log_std_range, mode, rng);
+        let cols = (2 * o, prev.len());
+        let a_hat = self.propose(&t.trunk, cols, t.config.log_std_range, mode, rng);
         let q0 = self.value(&t.critics, obs, prev);
         let q1 = self.value(&t.critics, obs, &a_hat);
         let switched = match mode {
@@ -165,6 +176,7 @@ impl Actor {
             switched,
             values: Some((q0, q1)),
             hold: 1,
+            proposal: None,
         }
     }
 
@@ -179,7 +191,8 @@ impl Actor {
         } else {
             mode
         };
-        let action = self.propose(&s.actor, obs.len(), s.config.log_std_range, mode, rng);
+        let cols = (obs.len(), s.config.act_dim);
+        let action = self.propose(&s.actor, cols, s.config.log_std_range, mode, rng);
         let hold = match s.config.repeat {
             Repeat::Never => 1,
             Repeat::Fixed(n) => n,
@@ -193,6 +206,47 @@ impl Actor {
             switched: true,
             values: None,
             hold,
+            proposal: None,
+        }
+    }
+
+    /// SAC-Hybrid's decision: `a_hat` and the switch from the actor's two heads, the
+    /// switch sampled in rollout (and before training: the method collects with its own
+    /// policy, as SAC) and its mode in evaluation.
+    pub fn hybrid(
+        &mut self,
+        h: &Hybrid,
+        obs: &[f32],
+        prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice {
+        for (j, v) in obs.iter().chain(prev).enumerate() {
+            self.x_actor[(0, j)] = *v;
+        }
+        let mode = if mode == Mode::Uniform {
+            Mode::Sample
+        } else {
+            mode
+        };
+        let (o, a) = (obs.len(), prev.len());
+        let proposal = self.propose(&h.actor, (o + a, a), h.config.log_std_range, mode, rng);
+        let out = self.trunk_cache.output();
+        let (p, _) = switch_distribution(out[(0, 2 * a)], out[(0, 2 * a + 1)]);
+        let switched = match mode {
+            Mode::Greedy => p[1] > p[0],
+            _ => rng.random::<f32>() < p[1],
+        };
+        Choice {
+            action: if switched {
+                proposal.clone()
+            } else {
+                prev.to_vec()
+            },
+            switched,
+            values: None,
+            hold: 1,
+            proposal: Some(proposal),
         }
     }
 }

@@ -20,17 +20,20 @@ pub enum Method {
     SacNrep,
     /// SAC with a learned repeat count in 1..=N ([`crate::repeat`]).
     SacKrep,
+    /// SAC with an independent, learned switch head ([`crate::hybrid`]).
+    SacHybrid,
 }
 
 impl Method {
-    /// Every method, as named on the command line.
-    pub const ALL: [(&'static str, Method); 7] = [
+    /// Every method, as named on the command line, in the paper's order of results.
+    pub const ALL: [(&'static str, Method); 8] = [
         ("taac", Method::Taac),
         ("taac-1td", Method::Taac1td),
         ("taac-ntd", Method::TaacNtd),
         ("sac-nrep", Method::SacNrep),
         ("sac-krep", Method::SacKrep),
         ("sac-ez", Method::SacEz),
+        ("sac-hybrid", Method::SacHybrid),
         ("sac", Method::Sac),
     ];
 

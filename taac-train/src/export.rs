@@ -8,7 +8,7 @@
 //! given zero weights (its outputs are exactly SAC's) and the critics ride along for
 //! the telemetry of `q_repeat` and `q_switch`.
 
-use crate::act::{Actor, Mode};
+use crate::act::Mode;
 use crate::nn::{Linear, Mlp};
 use crate::repeat::Repeat;
 use crate::run::Learner;
@@ -164,6 +164,9 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     model(&common, spec, actor, &s.critics)
 }
 
+const LEARNED_SWITCH: &str = "this policy's switch is a learned head of its actor (sac-hybrid), \
+     not the critic comparison the policy format decides by; evaluate it with `taac-train eval`";
+
 const HOLDS: &str = "this policy holds each action for several ticks (sac-nrep, sac-krep), \
      which the policy format cannot express yet; evaluate it with `taac-train eval`";
 
@@ -174,6 +177,7 @@ const HOLDS: &str = "this policy holds each action for several ticks (sac-nrep, 
 pub fn supported(learner: &Learner) -> Result<(), &'static str> {
     match learner {
         Learner::Sac(s) if s.config.repeat != Repeat::Never => Err(HOLDS),
+        Learner::Hybrid(_) => Err(LEARNED_SWITCH),
         _ => Ok(()),
     }
 }
@@ -186,6 +190,7 @@ pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, Strin
     match learner {
         Learner::Taac(t) => taac_model(t, spec),
         Learner::Sac(s) => sac_model(s, spec),
+        Learner::Hybrid(_) => Err(LEARNED_SWITCH.into()),
     }
 }
 
@@ -245,10 +250,7 @@ fn compare(
     let spec = env.spec().clone();
     let mut decider =
         Decider::<64, 16, 1024>::from_bytes(bytes, seed).map_err(|e| e.to_string())?;
-    let mut actor = match learner {
-        Learner::Taac(t) => Actor::for_taac(t),
-        Learner::Sac(s) => Actor::for_sac(s),
-    };
+    let mut actor = learner.actor();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut parity = Parity {
         decisions: 0,
@@ -264,10 +266,7 @@ fn compare(
         decider.reset();
         let mut prev = vec![0.0; a];
         loop {
-            let ours = match learner {
-                Learner::Taac(t) => actor.taac(t, &obs, &prev, Mode::Greedy, &mut rng),
-                Learner::Sac(s) => actor.sac(s, &obs, Mode::Greedy, &mut rng),
-            };
+            let ours = learner.choose(&mut actor, &obs, &prev, Mode::Greedy, &mut rng);
             let theirs = decider
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;

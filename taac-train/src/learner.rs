@@ -83,13 +83,20 @@ pub fn row_log_prob(samples: &[SquashedGaussian], row: usize, act_dim: usize) ->
         .sum()
 }
 
-/// An actor body: `inputs -> hidden -> (mu, raw log-std)` for `act_dim` actions, the
-/// trunk Xavier-uniform and the heads variance-scaling with gain 0.3 (TAAC.md section 2).
-pub fn actor_net(inputs: usize, hidden: &[usize], act_dim: usize, rng: &mut impl rand::Rng) -> Mlp {
+/// An actor body: `inputs -> hidden -> (mu, raw log-std)` for `act_dim` actions and
+/// `extra` further outputs (SAC-Hybrid's switch logits), the trunk Xavier-uniform and the
+/// heads variance-scaling with gain 0.3 (TAAC.md section 2).
+pub fn actor_net(
+    inputs: usize,
+    hidden: &[usize],
+    act_dim: usize,
+    extra: usize,
+    rng: &mut impl rand::Rng,
+) -> Mlp {
     Mlp::new(
         inputs,
         hidden,
-        2 * act_dim,
+        2 * act_dim + extra,
         Init::XavierUniform,
         Init::VarianceScaling { gain: 0.3 },
         rng,

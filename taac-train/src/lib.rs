@@ -9,6 +9,7 @@ pub mod config;
 pub mod entropy;
 pub mod export;
 pub mod ez;
+pub mod hybrid;
 pub mod learner;
 pub mod metrics;
 pub mod nn;

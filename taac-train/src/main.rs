@@ -39,8 +39,9 @@ enum Command {
         /// Plant name (see `firmware-sim plants`), e.g. MountainCarContinuous-v0.
         #[arg(long, required_unless_present = "resume")]
         plant: Option<String>,
-        /// taac, taac-1td, taac-ntd, sac-nrep, sac-krep, sac-ez or sac (sac-nrep and
-        /// sac-krep hold actions for N = mini_batch_length - 1 frames or up to N).
+        /// taac, taac-1td, taac-ntd, sac-nrep, sac-krep, sac-ez, sac-hybrid or sac
+        /// (sac-nrep and sac-krep hold actions for N = mini_batch_length - 1 frames or up
+        /// to N).
         #[arg(long, default_value = "taac")]
         method: String,
         /// Seed of everything random in the run.

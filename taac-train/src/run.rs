@@ -12,6 +12,7 @@ use crate::act::{Actor, Choice, Mode};
 use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::ez::{self, Explorer};
+use crate::hybrid::{Hybrid, HybridConfig, HybridState};
 use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
@@ -25,8 +26,51 @@ type Rng = rand_xoshiro::Xoshiro256PlusPlus;
 pub enum Learner {
     /// TAAC and its target variants.
     Taac(Box<Taac>),
-    /// SAC.
+    /// SAC, SAC-EZ, SAC-Nrep and SAC-Krep.
     Sac(Box<Sac>),
+    /// SAC-Hybrid.
+    Hybrid(Box<Hybrid>),
+}
+
+impl Learner {
+    /// Single-row work space for acting with this learner's networks.
+    pub fn actor(&self) -> Actor {
+        match self {
+            Learner::Taac(t) => Actor::for_taac(t),
+            Learner::Sac(s) => Actor::for_sac(s),
+            Learner::Hybrid(h) => Actor::for_hybrid(h),
+        }
+    }
+
+    /// One decision at `obs` after `prev`, by `mode`.
+    pub fn choose(
+        &self,
+        actor: &mut Actor,
+        obs: &[f32],
+        prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice {
+        match self {
+            Learner::Taac(t) => actor.taac(t, obs, prev, mode, rng),
+            Learner::Sac(s) => actor.sac(s, obs, mode, rng),
+            Learner::Hybrid(h) => actor.hybrid(h, obs, prev, mode, rng),
+        }
+    }
+
+    fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) {
+        match self {
+            Learner::Taac(t) => {
+                t.update(batch, rng);
+            }
+            Learner::Sac(s) => {
+                s.update(batch, rng);
+            }
+            Learner::Hybrid(h) => {
+                h.update(batch, rng);
+            }
+        }
+    }
 }
 
 /// A learner's checkpointed state.
@@ -34,8 +78,10 @@ pub enum Learner {
 pub enum LearnerState {
     /// TAAC.
     Taac(Box<TaacState>),
-    /// SAC.
+    /// SAC and its repeating variants.
     Sac(Box<SacState>),
+    /// SAC-Hybrid.
+    Hybrid(Box<HybridState>),
 }
 
 /// Everything a run needs to resume (besides its configuration, in `config.json`).
@@ -87,7 +133,10 @@ struct Stream {
 struct Hold {
     obs: Vec<f32>,
     prev: Vec<f32>,
+    /// What is executed.
     action: Vec<f32>,
+    /// What the row keeps: the executed action, or SAC-Hybrid's proposal.
+    stored: Vec<f32>,
     switched: bool,
     /// Frames still to execute.
     left: usize,
@@ -102,6 +151,7 @@ impl Hold {
         Self {
             obs,
             prev,
+            stored: choice.proposal.unwrap_or_else(|| choice.action.clone()),
             action: choice.action,
             switched: choice.switched,
             left: choice.hold.clamp(1, usize::from(u16::MAX)),
@@ -176,6 +226,22 @@ impl Trainer {
             0.0
         };
         let learner = match method {
+            Method::SacHybrid => Learner::Hybrid(Box::new(Hybrid::new(
+                HybridConfig {
+                    obs_dim: o,
+                    act_dim: a,
+                    hidden: hyper.hidden.clone(),
+                    batch: hyper.mini_batch_size,
+                    lr: hyper.lr,
+                    gamma: hyper.gamma,
+                    tau: hyper.tau,
+                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
+                    target_entropy,
+                    target_switch_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
+                    reward_clip,
+                },
+                &mut rng,
+            ))),
             m if m.is_sac() => Learner::Sac(Box::new(Sac::new(
                 SacConfig {
                     obs_dim: o,
@@ -217,10 +283,7 @@ impl Trainer {
                 &mut rng,
             ))),
         };
-        let actor = match &learner {
-            Learner::Taac(t) => Actor::for_taac(t),
-            Learner::Sac(s) => Actor::for_sac(s),
-        };
+        let actor = learner.actor();
         let envs = firmware_sim::make_many(plant, hyper.num_envs).map_err(|e| e.to_string())?;
         let mut streams = Vec::with_capacity(hyper.num_envs);
         for (e, mut env) in envs.into_iter().enumerate() {
@@ -259,10 +322,8 @@ impl Trainer {
     }
 
     fn choose(&mut self, obs: &[f32], prev: &[f32], mode: Mode) -> Choice {
-        match &self.learner {
-            Learner::Taac(t) => self.actor.taac(t, obs, prev, mode, &mut self.rng),
-            Learner::Sac(s) => self.actor.sac(s, obs, mode, &mut self.rng),
-        }
+        self.learner
+            .choose(&mut self.actor, obs, prev, mode, &mut self.rng)
     }
 
     /// SAC-EZ: replaces the policy's `choice` on stream `e` by an exploratory option's
@@ -326,7 +387,7 @@ impl Trainer {
                     &Transition {
                         obs: &h.obs,
                         prev_action: &h.prev,
-                        action: &h.action,
+                        action: &h.stored,
                         switched: h.switched,
                         reward: h.reward as f32,
                         terminated: step.terminated,
@@ -364,14 +425,7 @@ impl Trainer {
                 if !self.replay.sample(&mut self.batch, &mut self.rng) {
                     break;
                 }
-                match &mut self.learner {
-                    Learner::Taac(t) => {
-                        t.update(&self.batch, &mut self.rng);
-                    }
-                    Learner::Sac(s) => {
-                        s.update(&self.batch, &mut self.rng);
-                    }
-                }
+                self.learner.update(&self.batch, &mut self.rng);
                 self.updates += 1;
             }
         }
@@ -392,6 +446,7 @@ impl Trainer {
             learner: match &self.learner {
                 Learner::Taac(t) => LearnerState::Taac(Box::new(t.state())),
                 Learner::Sac(s) => LearnerState::Sac(Box::new(s.state())),
+                Learner::Hybrid(h) => LearnerState::Hybrid(Box::new(h.state())),
             },
         }
     }
@@ -405,6 +460,7 @@ impl Trainer {
         match (&mut self.learner, s.learner) {
             (Learner::Taac(t), LearnerState::Taac(state)) => t.restore(*state)?,
             (Learner::Sac(l), LearnerState::Sac(state)) => l.restore(*state)?,
+            (Learner::Hybrid(l), LearnerState::Hybrid(state)) => l.restore(*state)?,
             _ => return Err("the checkpoint is of another method".into()),
         }
         if s.episodes.len() != self.streams.len() {

@@ -166,7 +166,7 @@ impl Sac {
             config.batch,
         );
         let k = config.repeat.heads();
-        let actor = actor_net(o, &h, a, rng);
+        let actor = actor_net(o, &h, a, 0, rng);
         let critics = critic_pair(o + a, &h, k, rng);
         let targets = critics.clone();
         let replica = || ReplicaBuffers {

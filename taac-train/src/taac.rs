@@ -237,7 +237,7 @@ impl Taac {
         let (o, a, h) = (config.obs_dim, config.act_dim, config.hidden.clone());
         let rows = config.segments * config.length;
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
-        let trunk = actor_net(2 * o, &h, a, rng);
+        let trunk = actor_net(2 * o, &h, a, 0, rng);
         let critics = critic_pair(o + a, &h, 1, rng);
         let targets = critics.clone();
         let replica = || EvalReplica {

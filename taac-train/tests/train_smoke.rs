@@ -156,3 +156,17 @@ fn held_actions_are_macro_transitions_and_cannot_be_exported_yet() {
         "counts 1-3 about evenly at first: {rollout}"
     );
 }
+
+#[test]
+fn the_hybrid_switch_starts_near_a_coin_toss_and_cannot_be_exported() {
+    let mut t = Trainer::new("Pendulum-v1", Method::SacHybrid, tiny(), 5).unwrap();
+    while t.frames < 200 {
+        t.step().unwrap();
+    }
+    // logits near 0 at initialisation: about half the rollout steps repeat
+    let rollout = t.take_rollout_repeat_ratio();
+    assert!((0.35..0.65).contains(&rollout), "{rollout}");
+    assert!(matches!(t.learner, Learner::Hybrid(_)));
+    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
+    assert!(err.contains("learned head"), "{err}");
+}

@@ -1,0 +1,454 @@
+//! SAC-Hybrid (TAAC.md section 11, decision 9): the factored policy
+//! `pi(a_hat | s, a_prev) pi_b(b | s, a_prev)`, whose switch does not see `a_hat` and is
+//! learned by gradient, not in closed form; TAAC's contrast.
+//!
+//! - The actor takes `[s, a_prev]` and outputs `(mu, raw log-std)` for `a_hat` and two
+//!   switch logits (an extra head; App. I.3: no extra networks).
+//! - The critic `Q(s, a_prev, a_hat)` has two heads, `b = 0` (repeat `a_prev`) and
+//!   `b = 1` (act `a_hat`); two replicas, min, Polyak targets, as SAC.
+//! - Target: `y = r + gamma (1 - term) V(s', a)`, `a` the executed action, with the exact
+//!   expectation over `b'`: `V = sum_b' p_b' (min_i Qbar_i[b'] - alpha' ln p_b')
+//!   - alpha'' ln pi(a_hat' | s', a)` (soft, masked at terminals: decision 2).
+//! - Actor loss: `alpha'' ln pi(a~) + sum_b p_b (alpha' ln p_b - min_i Q_i(s, a_prev, a~)[b])`,
+//!   reparameterised in `a~` and exact in `p`, so its logits get
+//!   `dL/dl_j = p_j (g_j - sum_b p_b g_b)`, `g_b = alpha' ln p_b - Q_b`.
+//! - Temperatures: `alpha''` toward Eq. 14's entropy, `alpha'` toward Eq. 15's (K = 2).
+//!
+//! Replay rows of this method hold the proposal `a_hat` in `action` (the critic's input;
+//! the executed action is `a_hat` if `switched`, else `prev_action`).
+
+use crate::learner::{
+    Actions, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_rows,
+};
+use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
+use crate::normalizer::RewardNormalizer;
+use crate::replay::SegmentBatch;
+use faer::{Accum, Mat, MatRef};
+use rand_distr::{Distribution, StandardNormal};
+
+/// SAC-Hybrid's hyperparameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HybridConfig {
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// Hidden widths, for actor and critics.
+    pub hidden: Vec<usize>,
+    /// Mini-batch rows.
+    pub batch: usize,
+    /// Adam learning rate, for networks and temperatures alike.
+    pub lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Polyak rate of the target critics.
+    pub tau: f32,
+    /// Log-std clip of the actor.
+    pub log_std_range: (f32, f32),
+    /// Target entropy of the action policy (Eq. 14).
+    pub target_entropy: f32,
+    /// Target entropy of the switch (Eq. 15, K = 2).
+    pub target_switch_entropy: f32,
+    /// Reward normalisation clip, or `None` for raw rewards.
+    pub reward_clip: Option<f64>,
+}
+
+/// What one update measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HybridStats {
+    /// Mean over the batch of the summed squared TD errors of both critics.
+    pub critic_loss: f32,
+    /// Mean actor loss (the policy's and the switch's parts).
+    pub actor_loss: f32,
+    /// Mean `-ln pi(a~)`.
+    pub entropy: f32,
+    /// Mean entropy of the switch.
+    pub switch_entropy: f32,
+    /// Gradients of the temperature loss with respect to `ln alpha''` and `ln alpha'`.
+    pub alpha_grads: [f32; 2],
+}
+
+/// What of a [`Hybrid`] learner a checkpoint keeps.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct HybridState {
+    actor: Mlp,
+    critics: [Mlp; 2],
+    targets: [Mlp; 2],
+    log_alpha: [f32; 2],
+    normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+}
+
+/// The SAC-Hybrid learner.
+#[derive(Clone)]
+pub struct Hybrid {
+    /// Configuration.
+    pub config: HybridConfig,
+    /// Actor: `[s, a_prev] -> (mu, raw log-std, switch logits)`.
+    pub actor: Mlp,
+    /// The two critic replicas `Q_i(s, a_prev, a_hat) -> (Q[b = 0], Q[b = 1])`.
+    pub critics: [Mlp; 2],
+    /// Their Polyak targets.
+    pub targets: [Mlp; 2],
+    /// `(ln alpha'', ln alpha')`: the action policy's and the switch's temperatures.
+    pub log_alpha: [f32; 2],
+    /// The reward normaliser.
+    pub normalizer: Option<RewardNormalizer>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Adam,
+    buf: Buffers,
+    replica: [Replica; 2],
+}
+
+#[derive(Clone)]
+struct Buffers {
+    actor_cache: Cache,
+    next_cache: Cache,
+    /// `[s, a_prev]` and `[s', a]`.
+    x_actor: Mat<f32>,
+    x_next: Mat<f32>,
+    /// `[s, a_prev, a_hat]` stored, `[s', a, a_hat']`, `[s, a_prev, a~]`.
+    xq: Mat<f32>,
+    xq_next: Mat<f32>,
+    xq_probe: Mat<f32>,
+    samples: Vec<SquashedGaussian>,
+    next_samples: Vec<SquashedGaussian>,
+    /// Switch probabilities at `(s, a_prev)` and `(s', a)`, `B x 2` row-major.
+    probs: Vec<f32>,
+    next_probs: Vec<f32>,
+    y: Vec<f32>,
+    rewards: Vec<f32>,
+    d_actor: Mat<f32>,
+    noise: [Vec<f32>; 2],
+}
+
+#[derive(Clone)]
+struct Replica {
+    critic_cache: Cache,
+    probe_cache: Cache,
+    target_cache: Cache,
+    target_q: Vec<f32>,
+    probe_q: Vec<f32>,
+    dq: Mat<f32>,
+    dq_probe: Mat<f32>,
+    dx_probe: Mat<f32>,
+    loss: f32,
+}
+
+/// `softmax(l0, l1)` and its logarithms.
+pub fn switch_distribution(l0: f32, l1: f32) -> ([f32; 2], [f32; 2]) {
+    let top = l0.max(l1);
+    let lse = top + ((l0 - top).exp() + (l1 - top).exp()).ln();
+    let log_p = [l0 - lse, l1 - lse];
+    ([log_p[0].exp(), log_p[1].exp()], log_p)
+}
+
+impl Hybrid {
+    /// A learner with freshly initialised networks.
+    pub fn new(config: HybridConfig, rng: &mut impl rand::Rng) -> Self {
+        let (o, a, b) = (config.obs_dim, config.act_dim, config.batch);
+        let actor = crate::learner::actor_net(o + a, &config.hidden, a, 2, rng);
+        let critics = critic_pair(o + 2 * a, &config.hidden, 2, rng);
+        let targets = critics.clone();
+        let replica = || Replica {
+            critic_cache: critics[0].cache(b),
+            probe_cache: critics[0].cache(b),
+            target_cache: critics[0].cache(b),
+            target_q: vec![0.0; 2 * b],
+            probe_q: vec![0.0; 2 * b],
+            dq: Mat::zeros(b, 2),
+            dq_probe: Mat::zeros(b, 2),
+            dx_probe: Mat::zeros(b, o + 2 * a),
+            loss: 0.0,
+        };
+        let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
+        let buf = Buffers {
+            actor_cache: actor.cache(b),
+            next_cache: actor.cache(b),
+            x_actor: Mat::zeros(b, o + a),
+            x_next: Mat::zeros(b, o + a),
+            xq: Mat::zeros(b, o + 2 * a),
+            xq_next: Mat::zeros(b, o + 2 * a),
+            xq_probe: Mat::zeros(b, o + 2 * a),
+            samples: vec![unset; b * a],
+            next_samples: vec![unset; b * a],
+            probs: vec![0.0; 2 * b],
+            next_probs: vec![0.0; 2 * b],
+            y: vec![0.0; b],
+            rewards: vec![0.0; b],
+            d_actor: Mat::zeros(b, 2 * a + 2),
+            noise: [vec![0.0; b * a], vec![0.0; b * a]],
+        };
+        Self {
+            actor_opt: Adam::for_mlps(config.lr, [&actor]),
+            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
+            alpha_opt: Adam::new(config.lr, [2]),
+            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            replica: [replica(), replica()],
+            config,
+            actor,
+            critics,
+            targets,
+            log_alpha: [0.0; 2],
+            buf,
+        }
+    }
+
+    /// The learned state, for a checkpoint.
+    pub fn state(&self) -> HybridState {
+        HybridState {
+            actor: self.actor.clone(),
+            critics: self.critics.clone(),
+            targets: self.targets.clone(),
+            log_alpha: self.log_alpha,
+            normalizer: self.normalizer.clone(),
+            actor_opt: self.actor_opt.clone(),
+            critic_opt: self.critic_opt.clone(),
+            alpha_opt: self.alpha_opt.clone(),
+        }
+    }
+
+    /// Restores a checkpoint's state.
+    ///
+    /// # Errors
+    /// Networks of other shapes than this learner's.
+    pub fn restore(&mut self, s: HybridState) -> Result<(), String> {
+        if !(s.actor.same_shape(&self.actor)
+            && critics_fit(&s.critics, &s.targets, &self.critics[0]))
+        {
+            return Err("the checkpoint's networks have other shapes than this run's".into());
+        }
+        self.actor = s.actor;
+        self.critics = s.critics;
+        self.targets = s.targets;
+        self.log_alpha = s.log_alpha;
+        self.normalizer = s.normalizer;
+        self.actor_opt = s.actor_opt;
+        self.critic_opt = s.critic_opt;
+        self.alpha_opt = s.alpha_opt;
+        Ok(())
+    }
+
+    /// One gradient step on `batch` (segments of length 1).
+    pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
+        let stats = self.gradients(batch, rng);
+        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.actor_opt.step_mlps([&mut self.actor]);
+        let mut la = self.log_alpha;
+        self.alpha_opt
+            .step_slices(&mut [&mut la], &[&stats.alpha_grads]);
+        self.log_alpha = la;
+        polyak(&mut self.targets, &self.critics, self.config.tau);
+        stats
+    }
+
+    /// The losses of `batch` and their gradients, left in the networks' gradient
+    /// buffers; nothing is stepped.
+    ///
+    /// # Panics
+    /// If the batch's shape differs from the configuration.
+    pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
+        let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
+        assert_eq!(batch.segments * batch.length, n, "batch rows");
+        let (gamma, range) = (self.config.gamma, self.config.log_std_range);
+        let [alpha, alpha_b] = self.log_alpha.map(f32::exp);
+        let b = &mut self.buf;
+
+        b.rewards.copy_from_slice(&batch.reward);
+        if let Some(norm) = &mut self.normalizer {
+            norm.update(&batch.reward);
+            for r in &mut b.rewards {
+                *r = norm.normalize(*r);
+            }
+        }
+
+        // actor inputs: [s, a_prev] and [s', a] with a the executed action
+        for i in 0..n {
+            for d in 0..o {
+                b.x_actor[(i, d)] = batch.obs[(i, d)];
+                b.x_next[(i, d)] = batch.next_obs[(i, d)];
+            }
+            for k in 0..a {
+                let prev = batch.prev_action[(i, k)];
+                b.x_actor[(i, o + k)] = prev;
+                b.x_next[(i, o + k)] = if batch.switched[i] {
+                    batch.action[(i, k)]
+                } else {
+                    prev
+                };
+            }
+        }
+        for v in b.noise.iter_mut().flatten() {
+            *v = StandardNormal.sample(rng);
+        }
+        let actor = &self.actor;
+        std::thread::scope(|scope| {
+            let (cache, x, samples, probs, noise) = (
+                &mut b.next_cache,
+                &b.x_next,
+                &mut b.next_samples,
+                &mut b.next_probs,
+                &b.noise[0],
+            );
+            scope.spawn(move || {
+                let out = actor.forward(x.as_ref(), cache);
+                sample_rows(out.subcols(0, 2 * a), range, samples, noise);
+                switch_rows(out, a, probs);
+            });
+            let out = actor.forward(b.x_actor.as_ref(), &mut b.actor_cache);
+            sample_rows(out.subcols(0, 2 * a), range, &mut b.samples, &b.noise[1]);
+            switch_rows(out, a, &mut b.probs);
+        });
+        // critic inputs [x_actor or x_next, a_hat]
+        concat(
+            &mut b.xq,
+            b.x_actor.as_ref(),
+            Actions::Given(batch.action.as_ref()),
+        );
+        concat(
+            &mut b.xq_next,
+            b.x_next.as_ref(),
+            Actions::Sampled(&b.next_samples),
+        );
+        concat(
+            &mut b.xq_probe,
+            b.x_actor.as_ref(),
+            Actions::Sampled(&b.samples),
+        );
+
+        let (xq, xq_next, xq_probe) = (&b.xq, &b.xq_next, &b.xq_probe);
+        both(
+            &mut self.critics,
+            &mut self.targets,
+            &mut self.replica,
+            |critic, target, r| {
+                let t = target.forward(xq_next.as_ref(), &mut r.target_cache);
+                pairs(t, &mut r.target_q);
+                let p = critic.forward(xq_probe.as_ref(), &mut r.probe_cache);
+                pairs(p, &mut r.probe_q);
+                critic.forward(xq.as_ref(), &mut r.critic_cache);
+            },
+        );
+
+        let [r0, r1] = &mut self.replica;
+        let (mut actor_loss, mut entropy, mut switch_entropy) = (0.0, 0.0, 0.0);
+        let inv = 1.0 / n as f32;
+        for i in 0..n {
+            // the target: exact over b', one sample of a_hat'
+            let live = if batch.terminated[i] { 0.0 } else { 1.0 };
+            let mut value = -alpha * row_log_prob(&b.next_samples, i, a);
+            for s in 0..2 {
+                let p = b.next_probs[2 * i + s];
+                let q = r0.target_q[2 * i + s].min(r1.target_q[2 * i + s]);
+                value += p * (q - alpha_b * p.max(f32::MIN_POSITIVE).ln());
+            }
+            b.y[i] = b.rewards[i] + gamma * live * value;
+
+            // the actor's loss and its gradients in Q (per replica) and in the logits
+            let log_pi = row_log_prob(&b.samples, i, a);
+            let (p, log_p) = (
+                [b.probs[2 * i], b.probs[2 * i + 1]],
+                [0, 1].map(|s| b.probs[2 * i + s].max(f32::MIN_POSITIVE).ln()),
+            );
+            let mut g = [0.0; 2];
+            for s in 0..2 {
+                let (qa, qb) = (r0.probe_q[2 * i + s], r1.probe_q[2 * i + s]);
+                g[s] = alpha_b * log_p[s] - qa.min(qb);
+                let second = qb < qa;
+                r0.dq_probe[(i, s)] = if second { 0.0 } else { -p[s] * inv };
+                r1.dq_probe[(i, s)] = if second { -p[s] * inv } else { 0.0 };
+            }
+            let mean = p[0] * g[0] + p[1] * g[1];
+            actor_loss += (alpha * log_pi + mean) * inv;
+            entropy -= log_pi * inv;
+            switch_entropy -= (p[0] * log_p[0] + p[1] * log_p[1]) * inv;
+            for s in 0..2 {
+                b.d_actor[(i, 2 * a + s)] = p[s] * (g[s] - mean) * inv;
+            }
+        }
+
+        let (y, switched) = (&b.y, &batch.switched);
+        both(
+            &mut self.critics,
+            &mut self.targets,
+            &mut self.replica,
+            |critic, _, r| {
+                let q = r.critic_cache.output();
+                let mut loss = 0.0;
+                for (i, &y) in y.iter().enumerate() {
+                    let head = usize::from(switched[i]);
+                    let err = q[(i, head)] - y;
+                    loss += err * err * inv;
+                    r.dq[(i, head)] = 2.0 * err * inv;
+                    r.dq[(i, 1 - head)] = 0.0;
+                }
+                r.loss = loss;
+                critic.backward(
+                    xq.as_ref(),
+                    &mut r.critic_cache,
+                    r.dq.as_ref(),
+                    None,
+                    Grads::Params(Accum::Replace),
+                );
+                critic.backward(
+                    xq_probe.as_ref(),
+                    &mut r.probe_cache,
+                    r.dq_probe.as_ref(),
+                    Some(r.dx_probe.as_mut()),
+                    Grads::InputOnly,
+                );
+            },
+        );
+        let critic_loss = self.replica[0].loss + self.replica[1].loss;
+
+        // the action head through the squashed Gaussian (a~ is the probe's last columns)
+        let [r0, r1] = &self.replica;
+        for i in 0..n {
+            for k in 0..a {
+                let col = o + a + k;
+                let g_action = r0.dx_probe[(i, col)] + r1.dx_probe[(i, col)];
+                let (d_mu, d_ls) = b.samples[i * a + k].backward(g_action, alpha * inv);
+                b.d_actor[(i, k)] = d_mu;
+                b.d_actor[(i, a + k)] = d_ls;
+            }
+        }
+        self.actor.backward(
+            b.x_actor.as_ref(),
+            &mut b.actor_cache,
+            b.d_actor.as_ref(),
+            None,
+            Grads::Params(Accum::Replace),
+        );
+
+        let targets = [
+            self.config.target_entropy,
+            self.config.target_switch_entropy,
+        ];
+        HybridStats {
+            critic_loss,
+            actor_loss,
+            entropy,
+            switch_entropy,
+            alpha_grads: [entropy - targets[0], switch_entropy - targets[1]],
+        }
+    }
+}
+
+/// The switch probabilities from the logits in columns `2A, 2A + 1` of each row.
+fn switch_rows(out: MatRef<'_, f32>, a: usize, probs: &mut [f32]) {
+    for i in 0..out.nrows() {
+        let (p, _) = switch_distribution(out[(i, 2 * a)], out[(i, 2 * a + 1)]);
+        probs[2 * i..2 * i + 2].copy_from_slice(&p);
+    }
+}
+
+/// A `B x 2` output, row-major.
+fn pairs(m: MatRef<'_, f32>, out: &mut [f32]) {
+    for i in 0..m.nrows() {
+        out[2 * i] = m[(i, 0)];
+        out[2 * i + 1] = m[(i, 1)];
+    }
+}
