@@ -448,9 +448,14 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
     let frames_at_start = trainer.frames;
     let interval = hyper.eval_interval as u64;
     let mut next_eval = (trainer.frames / interval + 1) * interval;
+    let mut collecting = trainer.collecting();
     while trainer.frames < frames {
         if let Err(err) = trainer.step() {
             return stopped(out, trainer.frames, &err);
+        }
+        if collecting && !trainer.collecting() {
+            collecting = false;
+            bar.suspend(|| println!("{}", warmup_line(&trainer)));
         }
         bar.set_position(trainer.frames);
         if trainer.frames >= next_eval || trainer.frames >= frames {
@@ -506,6 +511,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         repeat_ratio: eval.repeat_ratio,
         seconds,
         frames_per_second: (trainer.frames - frames_at_start) as f64 / seconds.max(1e-9),
+        warmup: trainer.warmup(),
     };
     if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
         return bad_input(e);
@@ -515,6 +521,25 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         return ExitCode::SUCCESS;
     }
     export_file(&trainer.learner, plant, seed, &out.join("policy.taac"))
+}
+
+/// What the initial collection found: the episodes that met the plant's success
+/// criterion, and a warning when none did (then the learner starts without ever having
+/// seen the goal; on MountainCar that is when TAAC fails, README "Learning results").
+fn warmup_line(trainer: &Trainer) -> String {
+    let (episodes, successes) = trainer.warmup();
+    let criterion = trainer.spec().success;
+    let mut line = format!(
+        "initial collection done at frame {}: {successes} of {episodes} episodes met the success criterion ({criterion})",
+        trainer.frames
+    );
+    if successes == 0 && episodes > 0 && criterion != firmware_sim::Success::Unspecified {
+        line.push_str(
+            "; none did: learning starts without a success in its replay and must find one \
+             by exploring",
+        );
+    }
+    line
 }
 
 fn main() -> ExitCode {

@@ -95,6 +95,8 @@ pub struct TrainerState {
     /// Rows stored since the last training iteration (absent in older checkpoints).
     #[serde(default)]
     pending: usize,
+    #[serde(default)]
+    warmup: (u64, u64),
     rng: Rng,
     replay: Replay,
     learner: LearnerState,
@@ -195,6 +197,8 @@ pub struct Trainer {
     rollout_repeats: (u64, u64),
     /// Rows stored since the last training iteration.
     pending: usize,
+    /// Episodes finished during the initial collection, and how many succeeded.
+    warmup: (u64, u64),
 }
 
 impl Trainer {
@@ -318,6 +322,7 @@ impl Trainer {
             updates: 0,
             rollout_repeats: (0, 0),
             pending: 0,
+            warmup: (0, 0),
         })
     }
 
@@ -348,7 +353,7 @@ impl Trainer {
     /// An environment that failed (only a bridged one can). The run in memory is then
     /// part-way through a step: resume it from its last checkpoint.
     pub fn step(&mut self) -> Result<(), EnvError> {
-        let collecting = self.replay.len() < self.hyper.initial_collect_steps;
+        let collecting = self.collecting();
         let mode = if collecting {
             Mode::Uniform
         } else {
@@ -399,6 +404,11 @@ impl Trainer {
                 self.pending += 1;
             }
             if ended {
+                if collecting {
+                    self.warmup.0 += 1;
+                    let success = self.eval_env.spec().success;
+                    self.warmup.1 += u64::from(success.judge(step.terminated, s.episode_return));
+                }
                 s.episodes += 1;
                 self.recent_returns.push(s.episode_return);
                 if self.recent_returns.len() > 10 {
@@ -441,6 +451,7 @@ impl Trainer {
             rollout_repeats: self.rollout_repeats,
             episodes: self.streams.iter().map(|s| s.episodes).collect(),
             pending: self.pending,
+            warmup: self.warmup,
             rng: self.rng.clone(),
             replay: self.replay.clone(),
             learner: match &self.learner {
@@ -478,6 +489,7 @@ impl Trainer {
         self.recent_returns = s.recent_returns;
         self.rollout_repeats = s.rollout_repeats;
         self.pending = s.pending;
+        self.warmup = s.warmup;
         self.rng = s.rng;
         self.replay = s.replay;
         for (e, (stream, episodes)) in self.streams.iter_mut().zip(s.episodes).enumerate() {
@@ -492,6 +504,22 @@ impl Trainer {
                 .map_err(|err| err.to_string())?;
         }
         Ok(())
+    }
+
+    /// True while the initial collection runs (no updates yet).
+    pub fn collecting(&self) -> bool {
+        self.replay.len() < self.hyper.initial_collect_steps
+    }
+
+    /// Episodes finished during the initial collection, and how many of them met the
+    /// plant's success criterion ([`firmware_sim::Success`]).
+    pub fn warmup(&self) -> (u64, u64) {
+        self.warmup
+    }
+
+    /// The plant's specification.
+    pub fn spec(&self) -> &firmware_sim::Spec {
+        self.eval_env.spec()
     }
 
     /// The plant's observation dimension.

@@ -56,6 +56,10 @@ pub struct Summary {
     pub seconds: f64,
     /// Environment frames per wall-clock second, updates included.
     pub frames_per_second: f64,
+    /// Episodes finished during the initial collection, and how many of them met the
+    /// plant's success criterion (absent in runs of before).
+    #[serde(default)]
+    pub warmup: (u64, u64),
 }
 
 /// `config.json` of the run in `dir`.

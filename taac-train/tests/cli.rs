@@ -87,6 +87,14 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     let run = dir.join("run");
     let text = ok(&train(&run, "taac", "300"));
     assert!(text.contains("exported"), "{text}");
+    // 100 frames of collection finish no 200-frame Pendulum episode: nothing to warn of
+    assert!(
+        text.contains(
+            "initial collection done at frame 100: 0 of 0 episodes met the success \
+             criterion (return >= -200)\n"
+        ),
+        "{text}"
+    );
     for file in [
         "config.json",
         "metrics.csv",
