@@ -18,7 +18,8 @@
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
 use crate::learner::{
-    Actions, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_rows,
+    Actions, CriticInputs, Replica, concat, critic_backward, critic_forward, critic_pair,
+    critics_fit, polyak, row_log_prob, sample_rows,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -111,9 +112,7 @@ struct Buffers {
     x_actor: Mat<f32>,
     x_next: Mat<f32>,
     /// `[s, a_prev, a_hat]` stored, `[s', a, a_hat']`, `[s, a_prev, a~]`.
-    xq: Mat<f32>,
-    xq_next: Mat<f32>,
-    xq_probe: Mat<f32>,
+    x: CriticInputs,
     samples: Vec<SquashedGaussian>,
     next_samples: Vec<SquashedGaussian>,
     /// Switch probabilities at `(s, a_prev)` and `(s', a)`, `B x 2` row-major.
@@ -123,19 +122,6 @@ struct Buffers {
     rewards: Vec<f32>,
     d_actor: Mat<f32>,
     noise: [Vec<f32>; 2],
-}
-
-#[derive(Clone)]
-struct Replica {
-    critic_cache: Cache,
-    probe_cache: Cache,
-    target_cache: Cache,
-    target_q: Vec<f32>,
-    probe_q: Vec<f32>,
-    dq: Mat<f32>,
-    dq_probe: Mat<f32>,
-    dx_probe: Mat<f32>,
-    loss: f32,
 }
 
 /// `softmax(l0, l1)` and its logarithms.
@@ -153,26 +139,13 @@ impl Hybrid {
         let actor = crate::learner::actor_net(o + a, &config.hidden, a, 2, rng);
         let critics = critic_pair(o + 2 * a, &config.hidden, 2, rng);
         let targets = critics.clone();
-        let replica = || Replica {
-            critic_cache: critics[0].cache(b),
-            probe_cache: critics[0].cache(b),
-            target_cache: critics[0].cache(b),
-            target_q: vec![0.0; 2 * b],
-            probe_q: vec![0.0; 2 * b],
-            dq: Mat::zeros(b, 2),
-            dq_probe: Mat::zeros(b, 2),
-            dx_probe: Mat::zeros(b, o + 2 * a),
-            loss: 0.0,
-        };
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
             actor_cache: actor.cache(b),
             next_cache: actor.cache(b),
             x_actor: Mat::zeros(b, o + a),
             x_next: Mat::zeros(b, o + a),
-            xq: Mat::zeros(b, o + 2 * a),
-            xq_next: Mat::zeros(b, o + 2 * a),
-            xq_probe: Mat::zeros(b, o + 2 * a),
+            x: CriticInputs::new(b, o + 2 * a),
             samples: vec![unset; b * a],
             next_samples: vec![unset; b * a],
             probs: vec![0.0; 2 * b],
@@ -187,7 +160,7 @@ impl Hybrid {
             critic_opt: Adam::for_mlps(config.lr, critics.iter()),
             alpha_opt: Adam::new(config.lr, [2]),
             normalizer: config.reward_clip.map(RewardNormalizer::new),
-            replica: [replica(), replica()],
+            replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
             config,
             actor,
             critics,
@@ -303,34 +276,27 @@ impl Hybrid {
             switch_rows(out, a, &mut b.probs);
         });
         // critic inputs [x_actor or x_next, a_hat]
+        let x = &mut b.x;
         concat(
-            &mut b.xq,
+            &mut x.fit,
             b.x_actor.as_ref(),
             Actions::Given(batch.action.as_ref()),
         );
         concat(
-            &mut b.xq_next,
+            &mut x.next,
             b.x_next.as_ref(),
             Actions::Sampled(&b.next_samples),
         );
         concat(
-            &mut b.xq_probe,
+            &mut x.probe,
             b.x_actor.as_ref(),
             Actions::Sampled(&b.samples),
         );
-
-        let (xq, xq_next, xq_probe) = (&b.xq, &b.xq_next, &b.xq_probe);
-        both(
+        critic_forward(
             &mut self.critics,
             &mut self.targets,
             &mut self.replica,
-            |critic, target, r| {
-                let t = target.forward(xq_next.as_ref(), &mut r.target_cache);
-                pairs(t, &mut r.target_q);
-                let p = critic.forward(xq_probe.as_ref(), &mut r.probe_cache);
-                pairs(p, &mut r.probe_q);
-                critic.forward(xq.as_ref(), &mut r.critic_cache);
-            },
+            &b.x,
         );
 
         let [r0, r1] = &mut self.replica;
@@ -370,39 +336,16 @@ impl Hybrid {
             }
         }
 
-        let (y, switched) = (&b.y, &batch.switched);
-        both(
+        // the regression fits the head of the stored switch
+        let switched = &batch.switched;
+        let critic_loss = critic_backward(
             &mut self.critics,
             &mut self.targets,
             &mut self.replica,
-            |critic, _, r| {
-                let q = r.critic_cache.output();
-                let mut loss = 0.0;
-                for (i, &y) in y.iter().enumerate() {
-                    let head = usize::from(switched[i]);
-                    let err = q[(i, head)] - y;
-                    loss += err * err * inv;
-                    r.dq[(i, head)] = 2.0 * err * inv;
-                    r.dq[(i, 1 - head)] = 0.0;
-                }
-                r.loss = loss;
-                critic.backward(
-                    xq.as_ref(),
-                    &mut r.critic_cache,
-                    r.dq.as_ref(),
-                    None,
-                    Grads::Params(Accum::Replace),
-                );
-                critic.backward(
-                    xq_probe.as_ref(),
-                    &mut r.probe_cache,
-                    r.dq_probe.as_ref(),
-                    Some(r.dx_probe.as_mut()),
-                    Grads::InputOnly,
-                );
-            },
+            &b.x,
+            &b.y,
+            |i| usize::from(switched[i]),
         );
-        let critic_loss = self.replica[0].loss + self.replica[1].loss;
 
         // the action head through the squashed Gaussian (a~ is the probe's last columns)
         let [r0, r1] = &self.replica;
@@ -442,13 +385,5 @@ fn switch_rows(out: MatRef<'_, f32>, a: usize, probs: &mut [f32]) {
     for i in 0..out.nrows() {
         let (p, _) = switch_distribution(out[(i, 2 * a)], out[(i, 2 * a + 1)]);
         probs[2 * i..2 * i + 2].copy_from_slice(&p);
-    }
-}
-
-/// A `B x 2` output, row-major.
-fn pairs(m: MatRef<'_, f32>, out: &mut [f32]) {
-    for i in 0..m.nrows() {
-        out[2 * i] = m[(i, 0)];
-        out[2 * i + 1] = m[(i, 1)];
     }
 }

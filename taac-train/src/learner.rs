@@ -2,8 +2,8 @@
 //! the two cores, sampling the actor's squashed Gaussian for a batch, and building the
 //! critic's `[s, a]` input.
 
-use crate::nn::{Cache, Init, Mlp, SquashedGaussian};
-use faer::{Mat, MatRef};
+use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
+use faer::{Accum, Mat, MatRef};
 
 /// Runs `f` on both critic replicas (network, target, work space) at once, the second
 /// on another thread: the replicas are independent until their values meet in a min.
@@ -139,4 +139,137 @@ pub fn polyak(targets: &mut [Mlp; 2], critics: &[Mlp; 2], tau: f32) {
 /// True when a checkpoint's critics and targets all have the shape of `critic`.
 pub fn critics_fit(critics: &[Mlp; 2], targets: &[Mlp; 2], critic: &Mlp) -> bool {
     critics.iter().chain(targets).all(|c| c.same_shape(critic))
+}
+
+/// Work space of one critic replica in a SAC-family update, so that the two replicas run
+/// on separate cores: their target, probe and regression passes and gradients.
+#[derive(Clone)]
+pub struct Replica {
+    critic_cache: Cache,
+    probe_cache: Cache,
+    target_cache: Cache,
+    /// `Qbar_i` at the target input and `Q_i` at the probe input, row-major
+    /// `rows x heads`.
+    pub target_q: Vec<f32>,
+    /// See `target_q`.
+    pub probe_q: Vec<f32>,
+    /// `dL/dQ_i` of the regression, `rows x heads` (set by [`critic_backward`]).
+    dq: Mat<f32>,
+    /// `dL/dQ_i` of the actor's loss at the probe, `rows x heads` (the caller's).
+    pub dq_probe: Mat<f32>,
+    /// `dL/d(probe input)` (set by [`critic_backward`]).
+    pub dx_probe: Mat<f32>,
+    /// This replica's regression loss.
+    pub loss: f32,
+}
+
+impl Replica {
+    /// Work space for `rows` rows of `critic`.
+    pub fn new(critic: &Mlp, rows: usize) -> Self {
+        let heads = critic.outputs();
+        Self {
+            critic_cache: critic.cache(rows),
+            probe_cache: critic.cache(rows),
+            target_cache: critic.cache(rows),
+            target_q: vec![0.0; rows * heads],
+            probe_q: vec![0.0; rows * heads],
+            dq: Mat::zeros(rows, heads),
+            dq_probe: Mat::zeros(rows, heads),
+            dx_probe: Mat::zeros(rows, critic.inputs()),
+            loss: 0.0,
+        }
+    }
+}
+
+/// A SAC-family update's three critic inputs: the stored `[s, a]` that is regressed, the
+/// target's input at the next state, and the actor's probe `[s, a~]`.
+#[derive(Clone)]
+pub struct CriticInputs {
+    /// Regressed onto the targets.
+    pub fit: Mat<f32>,
+    /// Where the target critics are evaluated.
+    pub next: Mat<f32>,
+    /// Where the actor's loss reads the online critics.
+    pub probe: Mat<f32>,
+}
+
+impl CriticInputs {
+    /// Zeroed inputs of `rows x cols`.
+    pub fn new(rows: usize, cols: usize) -> Self {
+        Self {
+            fit: Mat::zeros(rows, cols),
+            next: Mat::zeros(rows, cols),
+            probe: Mat::zeros(rows, cols),
+        }
+    }
+}
+
+/// Phase 1 of a SAC-family update, each replica on its own core: the target critic at
+/// `x.next`, the online critic at `x.probe` (both kept row-major in the replica) and the
+/// regression's forward pass at `x.fit`.
+pub fn critic_forward(
+    critics: &mut [Mlp; 2],
+    targets: &mut [Mlp; 2],
+    replicas: &mut [Replica; 2],
+    x: &CriticInputs,
+) {
+    both(critics, targets, replicas, |critic, target, r| {
+        let t = target.forward(x.next.as_ref(), &mut r.target_cache);
+        row_major(t, &mut r.target_q);
+        let p = critic.forward(x.probe.as_ref(), &mut r.probe_cache);
+        row_major(p, &mut r.probe_q);
+        critic.forward(x.fit.as_ref(), &mut r.critic_cache);
+    });
+}
+
+/// Phase 2: the mean squared error of head `head(i)` of row `i` against `y[i]` into the
+/// critics' parameter gradients (each replica's loss in `Replica::loss`), and the probe's
+/// `dq_probe` back to its input (`Replica::dx_probe`). Returns the summed loss.
+pub fn critic_backward(
+    critics: &mut [Mlp; 2],
+    targets: &mut [Mlp; 2],
+    replicas: &mut [Replica; 2],
+    x: &CriticInputs,
+    y: &[f32],
+    head: impl Fn(usize) -> usize + Sync,
+) -> f32 {
+    let inv = 1.0 / y.len() as f32;
+    both(critics, targets, replicas, |critic, _, r| {
+        let q = r.critic_cache.output();
+        let mut loss = 0.0;
+        for (i, &y) in y.iter().enumerate() {
+            let h = head(i);
+            let err = q[(i, h)] - y;
+            loss += err * err * inv;
+            for k in 0..q.ncols() {
+                r.dq[(i, k)] = if k == h { 2.0 * err * inv } else { 0.0 };
+            }
+        }
+        r.loss = loss;
+        critic.backward(
+            x.fit.as_ref(),
+            &mut r.critic_cache,
+            r.dq.as_ref(),
+            None,
+            Grads::Params(Accum::Replace),
+        );
+        critic.backward(
+            x.probe.as_ref(),
+            &mut r.probe_cache,
+            r.dq_probe.as_ref(),
+            Some(r.dx_probe.as_mut()),
+            Grads::InputOnly,
+        );
+    });
+    replicas[0].loss + replicas[1].loss
+}
+
+/// Copies a `rows x heads` network output into a row-major slice.
+fn row_major(m: MatRef<'_, f32>, out: &mut [f32]) {
+    let k = m.ncols();
+    for i in 0..m.nrows() {
+        for j in 0..k {
+            out[i * k + j] = m[(i, j)];
+        }
+    }
 }

@@ -17,7 +17,8 @@
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
 use crate::learner::{
-    Actions, actor_net, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
+    Actions, CriticInputs, Replica, actor_net, concat, critic_backward, critic_forward,
+    critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -116,7 +117,7 @@ pub struct Sac {
     alpha_opt: Adam,
     repeat_alpha_opt: Adam,
     buf: Buffers,
-    replica: [ReplicaBuffers; 2],
+    replica: [Replica; 2],
 }
 
 /// Preallocated work space of the actor and the shared inputs.
@@ -126,9 +127,7 @@ struct Buffers {
     next_cache: Cache,
     actor_cache: Cache,
     /// `[s, a]`, `[s', a']`, `[s, a~]`.
-    xq: Mat<f32>,
-    xq_next: Mat<f32>,
-    xq_probe: Mat<f32>,
+    x: CriticInputs,
     y: Vec<f32>,
     d_actor: Mat<f32>,
     next_samples: Vec<SquashedGaussian>,
@@ -138,22 +137,6 @@ struct Buffers {
     probs: Vec<f32>,
     /// Standard normal draws for the two actor samples.
     noise: [Vec<f32>; 2],
-}
-
-/// Work space of one critic replica, so that the two run on separate cores.
-#[derive(Clone)]
-struct ReplicaBuffers {
-    critic_cache: Cache,
-    probe_cache: Cache,
-    target_cache: Cache,
-    /// `Qbar_i(s', a')`, `Q_i(s, a~)`, row-major `B x heads`.
-    target_q: Vec<f32>,
-    probe_q: Vec<f32>,
-    /// `dL/dQ_i` of the regression and of the actor loss, and `dL/d[s, a~]`.
-    dq: Mat<f32>,
-    dq_probe: Mat<f32>,
-    dx_probe: Mat<f32>,
-    loss: f32,
 }
 
 impl Sac {
@@ -169,24 +152,11 @@ impl Sac {
         let actor = actor_net(o, &h, a, 0, rng);
         let critics = critic_pair(o + a, &h, k, rng);
         let targets = critics.clone();
-        let replica = || ReplicaBuffers {
-            critic_cache: critics[0].cache(b),
-            probe_cache: critics[0].cache(b),
-            target_cache: critics[0].cache(b),
-            target_q: vec![0.0; b * k],
-            probe_q: vec![0.0; b * k],
-            dq: Mat::zeros(b, k),
-            dq_probe: Mat::zeros(b, k),
-            dx_probe: Mat::zeros(b, o + a),
-            loss: 0.0,
-        };
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
             next_cache: actor.cache(b),
             actor_cache: actor.cache(b),
-            xq: Mat::zeros(b, o + a),
-            xq_next: Mat::zeros(b, o + a),
-            xq_probe: Mat::zeros(b, o + a),
+            x: CriticInputs::new(b, o + a),
             y: vec![0.0; b],
             d_actor: Mat::zeros(b, 2 * a),
             next_samples: vec![unset; b * a],
@@ -201,7 +171,7 @@ impl Sac {
             alpha_opt: Adam::new(config.lr, [1]),
             repeat_alpha_opt: Adam::new(config.lr, [1]),
             normalizer: config.reward_clip.map(RewardNormalizer::new),
-            replica: [replica(), replica()],
+            replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
             config,
             actor,
             critics,
@@ -327,36 +297,30 @@ impl Sac {
                 &noise[1],
             );
         });
+        let x = &mut b.x;
         concat(
-            &mut b.xq_next,
+            &mut x.next,
             batch.next_obs.as_ref(),
             Actions::Sampled(&b.next_samples),
         );
         concat(
-            &mut b.xq,
+            &mut x.fit,
             batch.obs.as_ref(),
             Actions::Given(batch.action.as_ref()),
         );
         concat(
-            &mut b.xq_probe,
+            &mut x.probe,
             batch.obs.as_ref(),
             Actions::Sampled(&b.samples),
         );
 
         // phase 1, per replica: target on (s', a'), the actor's probe on (s, a~), and the
         // regression forward on (s, a)
-        let (xq, xq_next, xq_probe) = (&b.xq, &b.xq_next, &b.xq_probe);
-        both(
+        critic_forward(
             &mut self.critics,
             &mut self.targets,
             &mut self.replica,
-            |critic, target, r| {
-                let t = target.forward(xq_next.as_ref(), &mut r.target_cache);
-                row_major(t, &mut r.target_q);
-                let p = critic.forward(xq_probe.as_ref(), &mut r.probe_cache);
-                row_major(p, &mut r.probe_q);
-                critic.forward(xq.as_ref(), &mut r.critic_cache);
-            },
+            &b.x,
         );
 
         // soft target y = r + gamma^f (1 - term) (V(s', a') - alpha log pi(a'|s')), V the
@@ -392,45 +356,18 @@ impl Sac {
             }
         }
 
-        // phase 2, per replica: regression backward (parameters), probe backward (input)
-        let (y, frames) = (&b.y, &batch.frames);
-        both(
+        // phase 2, per replica: regression backward (parameters) on the head of the
+        // stored count (a hold cut short by the episode's end had the outcome of the
+        // shorter count), probe backward (input)
+        let frames = &batch.frames;
+        let critic_loss = critic_backward(
             &mut self.critics,
             &mut self.targets,
             &mut self.replica,
-            |critic, _, r| {
-                let q = r.critic_cache.output();
-                let mut loss = 0.0;
-                for (i, &y) in y.iter().enumerate() {
-                    // the head of the stored count (a hold cut short by the episode's end
-                    // had the outcome of the shorter count)
-                    let head = usize::from(frames[i]).clamp(1, heads) - 1;
-                    let err = q[(i, head)] - y;
-                    loss += err * err / n as f32;
-                    for k in 0..heads {
-                        r.dq[(i, k)] = if k == head { 2.0 * err / n as f32 } else { 0.0 };
-                    }
-                }
-                r.loss = loss;
-                let cache = &mut r.critic_cache;
-                critic.backward(
-                    xq.as_ref(),
-                    cache,
-                    r.dq.as_ref(),
-                    None,
-                    Grads::Params(Accum::Replace),
-                );
-                let dx = Some(r.dx_probe.as_mut());
-                critic.backward(
-                    xq_probe.as_ref(),
-                    &mut r.probe_cache,
-                    r.dq_probe.as_ref(),
-                    dx,
-                    Grads::InputOnly,
-                );
-            },
+            &b.x,
+            &b.y,
+            |i| usize::from(frames[i]).clamp(1, heads) - 1,
         );
-        let critic_loss = self.replica[0].loss + self.replica[1].loss;
 
         // the actor through the squashed Gaussian
         let [r0, r1] = &self.replica;
@@ -489,15 +426,5 @@ impl Sac {
             + bwd_input(critic) * 2.0
             + bwd_params(&self.actor);
         2.0 * macs
-    }
-}
-
-/// Copies a `B x heads` network output into a row-major slice.
-fn row_major(m: faer::MatRef<'_, f32>, out: &mut [f32]) {
-    let k = m.ncols();
-    for i in 0..m.nrows() {
-        for j in 0..k {
-            out[i * k + j] = m[(i, j)];
-        }
     }
 }
