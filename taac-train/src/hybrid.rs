@@ -18,8 +18,8 @@
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
 use crate::learner::{
-    Actions, CriticInputs, Replica, concat, critic_backward, critic_forward, critic_pair,
-    critics_fit, polyak, row_log_prob, sample_rows,
+    CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit, polyak,
+    row_log_prob, sample_rows,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -276,21 +276,11 @@ impl Hybrid {
             switch_rows(out, a, &mut b.probs);
         });
         // critic inputs [x_actor or x_next, a_hat]
-        let x = &mut b.x;
-        concat(
-            &mut x.fit,
-            b.x_actor.as_ref(),
-            Actions::Given(batch.action.as_ref()),
-        );
-        concat(
-            &mut x.next,
-            b.x_next.as_ref(),
-            Actions::Sampled(&b.next_samples),
-        );
-        concat(
-            &mut x.probe,
-            b.x_actor.as_ref(),
-            Actions::Sampled(&b.samples),
+        b.x.fill(
+            (b.x_actor.as_ref(), b.x_next.as_ref()),
+            batch.action.as_ref(),
+            &b.next_samples,
+            &b.samples,
         );
         critic_forward(
             &mut self.critics,

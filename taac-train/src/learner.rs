@@ -202,6 +202,19 @@ impl CriticInputs {
             probe: Mat::zeros(rows, cols),
         }
     }
+
+    /// `fit = [here, stored]`, `next = [there, next_samples]`, `probe = [here, samples]`.
+    pub fn fill(
+        &mut self,
+        (here, there): (MatRef<'_, f32>, MatRef<'_, f32>),
+        stored: MatRef<'_, f32>,
+        next_samples: &[SquashedGaussian],
+        samples: &[SquashedGaussian],
+    ) {
+        concat(&mut self.fit, here, Actions::Given(stored));
+        concat(&mut self.next, there, Actions::Sampled(next_samples));
+        concat(&mut self.probe, here, Actions::Sampled(samples));
+    }
 }
 
 /// Phase 1 of a SAC-family update, each replica on its own core: the target critic at

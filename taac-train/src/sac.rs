@@ -17,8 +17,8 @@
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
 use crate::learner::{
-    Actions, CriticInputs, Replica, actor_net, concat, critic_backward, critic_forward,
-    critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
+    CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair, critics_fit,
+    polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -297,25 +297,12 @@ impl Sac {
                 &noise[1],
             );
         });
-        let x = &mut b.x;
-        concat(
-            &mut x.next,
-            batch.next_obs.as_ref(),
-            Actions::Sampled(&b.next_samples),
+        b.x.fill(
+            (batch.obs.as_ref(), batch.next_obs.as_ref()),
+            batch.action.as_ref(),
+            &b.next_samples,
+            &b.samples,
         );
-        concat(
-            &mut x.fit,
-            batch.obs.as_ref(),
-            Actions::Given(batch.action.as_ref()),
-        );
-        concat(
-            &mut x.probe,
-            batch.obs.as_ref(),
-            Actions::Sampled(&b.samples),
-        );
-
-        // phase 1, per replica: target on (s', a'), the actor's probe on (s, a~), and the
-        // regression forward on (s, a)
         critic_forward(
             &mut self.critics,
             &mut self.targets,
