@@ -11,7 +11,15 @@ $T sweep --methods taac,sac --plants MountainCarContinuous-v0 --seeds 0,1,2 \
   --frames 100000 --out runs/results
 $T sweep --methods taac,sac --plants Pendulum-v1 --seeds 0,1,2 --frames 20000 \
   --set lr=1e-3 --set initial_collect_steps=1000 --out runs/results
+# issue 8: the real SimpleControl tasks through the bridge (needs scripts/setup-gym.sh)
+$T sweep --methods taac,sac --plants gym:LunarLanderContinuous-v3,gym:InvertedDoublePendulum-v5 \
+  --seeds 0,1,2 --frames 100000 --out runs/results
 $T report runs/results --out docs/results
+# issue 7: the paper's eight methods on three built-in tasks (about 25 CPU-hours here)
+$T sweep --methods taac,taac-1td,taac-ntd,sac-nrep,sac-krep,sac-ez,sac-hybrid,sac \
+  --plants MountainCarContinuous-v0,Pendulum-v1,cartpole-swingup --seeds 0,1,2 \
+  --frames 100000 --out runs/comparison
+$T report runs/comparison --out docs/comparison
 policy=runs/results/MountainCarContinuous-v0/taac-s0/policy.taac
 mcc=MountainCarContinuous-v0
 run() { echo "## firmware-sim run $*"; $F run --policy "$policy" --plant $mcc --episodes 10 "$@"; }
