@@ -14,6 +14,7 @@ pub mod learner;
 pub mod metrics;
 pub mod nn;
 pub mod normalizer;
+pub mod paper;
 pub mod repeat;
 pub mod replay;
 pub mod report;

@@ -329,6 +329,59 @@ pub fn n_scores(tasks: &[&Task]) -> Vec<(String, f64)> {
     common_means(tasks, methods, score)
 }
 
+/// The report's comparison with the paper: each method's mean n-score over all tasks
+/// here and its rank, beside the paper's over its 14 tasks; TAAC's repeat ratio per task
+/// beside the paper's.
+fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
+    let ours = n_scores(all);
+    if ours.is_empty() {
+        return;
+    }
+    let mut ranked: Vec<&(String, f64)> = ours.iter().collect();
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let rank = |m: &str| ranked.iter().position(|(n, _)| n == m).map_or(0, |p| p + 1);
+    let paper_rank = |m: &str| {
+        crate::paper::N_SCORES
+            .iter()
+            .position(|(n, _)| *n == m)
+            .map(|p| (p + 1).to_string())
+    };
+    md.push_str(
+        "\n## Beside the paper\n\nThe paper's final n-scores are over its 14 tasks (read off \
+         its curves, TAAC.md section 14), ours over the tasks here, so only the order \
+         compares.\n\n| method | n-score here | rank here | paper's n-score | paper's rank |\n\
+         |---|---|---|---|---|\n",
+    );
+    for (method, score) in &ours {
+        let paper = crate::paper::n_score(method);
+        let _ = writeln!(
+            md,
+            "| {method} | {score:.2} | {} | {} | {} |",
+            rank(method),
+            paper.map_or_else(|| "-".into(), |s| format!("{s:.2}")),
+            paper_rank(method).unwrap_or_else(|| "-".into())
+        );
+    }
+    let repeats: Vec<String> = tasks
+        .iter()
+        .filter_map(|t| {
+            let line = t.lines.iter().find(|l| l.method == "taac")?;
+            let paper = crate::paper::repeat_ratio(&t.plant)
+                .map_or_else(|| "-".into(), |r| format!("{r:.2}"));
+            Some(format!(
+                "| {} | {:.2} | {paper} |",
+                t.plant, line.repeat_ratio
+            ))
+        })
+        .collect();
+    if !repeats.is_empty() {
+        md.push_str("\n| task | TAAC repeat ratio here | paper's |\n|---|---|---|\n");
+        for r in repeats {
+            let _ = writeln!(md, "{r}");
+        }
+    }
+}
+
 fn file_name(plant: &str) -> String {
     format!("{}.png", plant.replace(':', "_"))
 }
@@ -414,6 +467,7 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
             .collect();
         let _ = writeln!(md, "| {name} | {} | {} |", group.len(), scores.join(", "));
     }
+    beside_the_paper(&mut md, tasks, &all);
     md.push_str("\n## Learning curves\n\n");
     for task in tasks {
         let series = task
@@ -551,6 +605,9 @@ mod tests {
             md.contains("| A | taac | 0, 1 | 100 | 15.0 ± 7.1 | 1.00 | 0.50 | -, 100 | - |"),
             "{md}"
         );
+        assert!(md.contains("| taac | 0.81 | 1 | 0.96 | 1 |"), "{md}");
+        assert!(md.contains("| sac | 0.67 | 2 | 0.67 | 7 |"), "{md}");
+        assert!(md.contains("| A | 0.50 | - |"), "{md}");
         assert_eq!(a.lines[0].first_frames, [None, Some(100)]);
         assert_eq!(tasks[1].lines[0].first_frames, [None]);
         assert!(out.join("A.png").is_file() && out.join("n-score.png").is_file());
