@@ -524,8 +524,9 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
 }
 
 /// What the initial collection found: the episodes that met the plant's success
-/// criterion, and a warning when none did (then the learner starts without ever having
-/// seen the goal; on MountainCar that is when TAAC fails, README "Learning results").
+/// criterion, and on a goal task a warning when none did (then the learner starts without
+/// ever having seen the goal; on MountainCar that is when TAAC fails, README "Learning
+/// results").
 fn warmup_line(trainer: &Trainer) -> String {
     let (episodes, successes) = trainer.warmup();
     let criterion = trainer.spec().success;
@@ -533,7 +534,9 @@ fn warmup_line(trainer: &Trainer) -> String {
         "initial collection done at frame {}: {successes} of {episodes} episodes met the success criterion ({criterion})",
         trainer.frames
     );
-    if successes == 0 && episodes > 0 && criterion != firmware_sim::Success::Unspecified {
+    // only where the criterion is the sparse goal itself: no random episode is expected
+    // to score a solved return, but on a goal task the replay then holds no goal at all
+    if successes == 0 && episodes > 0 && criterion == firmware_sim::Success::ReachedGoal {
         line.push_str(
             "; none did: learning starts without a success in its replay and must find one \
              by exploring",
