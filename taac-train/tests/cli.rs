@@ -51,6 +51,47 @@ fn every_subcommand_has_help() {
 }
 
 #[test]
+fn what_the_warm_up_found_is_reported() {
+    let dir = scratch("warmup");
+    // one random episode of MountainCar each: seed 0's reaches the flag, seed 1's not
+    for (seed, said) in [
+        (
+            "0",
+            "0: 1 of 1 episodes met the success criterion (reached the goal)\n",
+        ),
+        (
+            "1",
+            "1: 0 of 1 episodes met the success criterion (reached the goal); none did: \
+             learning starts without a success in its replay",
+        ),
+    ] {
+        let run = dir.join(seed);
+        let mut args = vec![
+            "train",
+            "--plant",
+            "MountainCarContinuous-v0",
+            "--seed",
+            seed,
+            "--frames",
+            "1000",
+            "--out",
+            run.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&TOY);
+        args.extend_from_slice(&["--set", "initial_collect_steps=999"]);
+        let text = ok(&taac_train(&args));
+        let line = format!("initial collection done at frame 999: {said}");
+        assert!(text.contains(&line), "seed {seed}: {text}");
+        let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+        let counts = if seed == "0" { "[1,1]" } else { "[1,0]" };
+        assert!(
+            summary.contains(&format!("\"warmup\":{counts}")),
+            "{summary}"
+        );
+    }
+}
+
+#[test]
 fn a_run_that_holds_actions_trains_and_evaluates_but_does_not_export() {
     let dir = scratch("nrep");
     let run = dir.join("run");
