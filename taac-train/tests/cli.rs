@@ -57,11 +57,11 @@ fn what_the_warm_up_found_is_reported() {
     for (seed, said) in [
         (
             "0",
-            "0: 1 of 1 episodes met the success criterion (reached the goal)\n",
+            "1 of 1 episodes met the success criterion (reached the goal)\n",
         ),
         (
             "1",
-            "1: 0 of 1 episodes met the success criterion (reached the goal); none did: \
+            "0 of 1 episodes met the success criterion (reached the goal); none did: \
              learning starts without a success in its replay",
         ),
     ] {
