@@ -10,7 +10,7 @@ use core::panic::PanicInfo;
 use taac_infer::{Decider, Mode};
 
 /// The golden file of the format tests, placed in flash (`.rodata`) as firmware would.
-static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v2.taac");
+static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v3.taac");
 
 unsafe extern "C" {
     /// Defined nowhere. The panic handler calls it, so the binary links only if the

@@ -1,4 +1,5 @@
-//! Writes the fuzzers' seed corpora: the tiny golden model and a few random shapes, whole
+//! Writes the fuzzers' seed corpora: the tiny golden model and a few random shapes (one per
+//! switching rule), whole
 //! for `decode_then_decide` and without the trailing CRC for `resealed_payload`.
 //!
 //! `cargo run -p taac-infer --example fuzz_seeds` (from the workspace root).
@@ -8,7 +9,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use taac_infer::format::Activation;
+use taac_infer::format::{Activation, Switching};
 
 fn main() -> std::io::Result<()> {
     let mut models = vec![("tiny".to_string(), common::tiny())];
@@ -30,7 +31,10 @@ fn main() -> std::io::Result<()> {
                 Activation::Relu
             },
         };
-        models.push((format!("random{i}"), common::random(&shape, i as u64)));
+        let mut m = common::random(&shape, i as u64);
+        // every switching rule among the seeds (the tiny model has the critic's)
+        m.switching = [Switching::Always, Switching::Hold(3), Switching::Critic][i];
+        models.push((format!("random{i}"), m));
     }
     for (name, m) in &models {
         let bytes = common::bytes(m);

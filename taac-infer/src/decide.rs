@@ -65,6 +65,8 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
 pub struct Decider<'a, const OBS: usize, const ACT: usize, const HID: usize> {
     policy: Policy<'a>,
     prev: [f32; ACT],
+    /// Ticks the last action is still held for ([`Switching::Hold`]).
+    held: u8,
     rng: Rng,
     scratch: Scratch<OBS, ACT, HID>,
 }
@@ -85,6 +87,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         Ok(Self {
             policy,
             prev: [0.0; ACT],
+            held: 0,
             rng: Rng::new(seed),
             scratch: Scratch {
                 obs: [0.0; OBS],
@@ -110,9 +113,11 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         &self.policy
     }
 
-    /// Starts a new episode: `a_prev` becomes the zero vector. The generator runs on.
+    /// Starts a new episode: `a_prev` becomes the zero vector and a hold ends. The
+    /// generator runs on.
     pub fn reset(&mut self) {
         self.prev = [0.0; ACT];
+        self.held = 0;
     }
 
     /// Restarts the generator's stream from `seed`.
@@ -123,6 +128,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     /// Overrides the previous action (network units `[-1, 1]`), for when the action that
     /// was really applied differs from the last decision: a fallback, an actuator that
     /// saturated, or a host keeping the decider in step with another implementation.
+    /// A hold in progress goes on (holding the new action).
     ///
     /// # Errors
     /// A wrong length, or a value that is not finite or outside `[-1, 1]`; the state is
@@ -174,6 +180,11 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 index: index as u16,
             });
         }
+        if self.held > 0 {
+            // a held tick: the last action again, no network run
+            self.held -= 1;
+            return Ok(self.decision(prefix(&self.prev, n_act), f32::NAN, f32::NAN, false));
+        }
         let sc = &mut self.scratch;
         let s = prefix_mut(&mut sc.obs, n_obs);
         normalise(m, obs, s);
@@ -222,7 +233,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             return Err(DecideError::NumericOverflow);
         }
         let switched = match (m.switching, mode) {
-            (Switching::Always, _) => true,
+            (Switching::Always | Switching::Hold(_), _) => true,
             (Switching::Critic, Mode::Greedy) => q1 > q0,
             (Switching::Critic, Mode::Sampled) => {
                 let mut advantage = q1 - q0;
@@ -233,15 +244,31 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             }
         };
 
+        let chosen = if switched { &*proposal } else { prev };
+        let mut net = [0.0; ACT];
+        for (d, &c) in net.iter_mut().zip(chosen) {
+            *d = c;
+        }
+        let decision = self.decision(&net, q0, q1, switched);
+        self.prev = decision.net_action;
+        if let Switching::Hold(n) = m.switching {
+            self.held = n.saturating_sub(1);
+        }
+        self.rng = rng;
+        Ok(decision)
+    }
+
+    /// The decision to act on `chosen` (network units), scaled to the file's bounds.
+    fn decision(&self, chosen: &[f32], q0: f32, q1: f32, switched: bool) -> Decision<ACT> {
+        let m = self.policy.model();
         let mut decision = Decision {
             action: [0.0; ACT],
             net_action: [0.0; ACT],
-            len: n_act.min(ACT),
+            len: usize::from(m.act_dim).min(ACT),
             q_repeat: q0,
             q_switch: q1,
             switched,
         };
-        let chosen = if switched { &*proposal } else { prev };
         for (d, &c) in decision.net_action.iter_mut().zip(chosen) {
             *d = c;
         }
@@ -249,9 +276,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         for ((out, &a), (lo, hi)) in decision.action.iter_mut().zip(chosen).zip(bounds) {
             *out = (lo + (a + 1.0) * 0.5 * (hi - lo)).max(lo).min(hi);
         }
-        self.prev = decision.net_action;
-        self.rng = rng;
-        Ok(decision)
+        decision
     }
 }
 

@@ -94,6 +94,8 @@ pub enum Field {
     SwitchAlpha,
     /// `log_std_min > log_std_max`.
     LogStdRange,
+    /// A hold of zero ticks ([`crate::format::Switching::Hold`]).
+    HoldTicks,
 }
 
 /// Why a policy file could not be loaded (or written).
@@ -260,6 +262,7 @@ impl fmt::Display for Field {
             Field::ActionBounds(i) => write!(f, "action bound low[{i}] >= high[{i}]"),
             Field::SwitchAlpha => f.write_str("switch temperature alpha' is not positive"),
             Field::LogStdRange => f.write_str("log_std_min > log_std_max"),
+            Field::HoldTicks => f.write_str("a hold of zero ticks"),
         }
     }
 }
@@ -273,7 +276,8 @@ impl fmt::Display for FormatError {
             }
             FormatError::UnsupportedVersion { found } => write!(
                 f,
-                "unsupported policy format version {found} (this build reads version {})",
+                "unsupported policy format version {found} (this build reads versions {} to {})",
+                crate::format::OLDEST_READABLE_VERSION,
                 crate::format::FORMAT_VERSION
             ),
             FormatError::Checksum { stored, computed } => write!(

@@ -77,6 +77,57 @@ fn the_always_rule_acts_where_the_critic_would_repeat() {
 }
 
 #[test]
+fn the_hold_rule_decides_once_per_hold_and_repeats_in_between() {
+    let mut m = common::tiny();
+    m.switching = taac_infer::format::Switching::Hold(3);
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    // tick 0 decides (as the first test: a_hat = tanh(1.25), acted on)
+    let first = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    assert!(first.switched);
+    close(first.net_action()[0], TANH_1_25);
+    // ticks 1 and 2 hold it whatever they read, without running the networks
+    for obs in [[1.0, -2.0], [-7.0, 4.0]] {
+        let held = d.decide(&obs, Mode::Sampled).unwrap();
+        assert!(!held.switched);
+        assert_eq!(held.net_action(), first.net_action());
+        assert_eq!(held.action(), first.action());
+        assert!(held.q_repeat.is_nan() && held.q_switch.is_nan());
+    }
+    // a bad reading in a hold is still refused, and does not use up a held tick
+    let err = d.decide(&[f32::NAN, 0.0], Mode::Greedy).unwrap_err();
+    assert_eq!(err, DecideError::NonFiniteObservation { index: 0 });
+    // tick 3 decides again: the second test's situation, where the critic would repeat,
+    // but the rule acts (a_hat = 0)
+    let next = d.decide(&[1.0, -2.0], Mode::Greedy).unwrap();
+    assert!(next.switched);
+    close(next.q_repeat, TANH_1_25);
+    close(next.net_action()[0], 0.0);
+    // reset ends a hold: the next tick decides
+    d.reset();
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    assert!(!d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    d.reset();
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    // a hold of one tick is the always rule; of zero, refused
+    m.switching = taac_infer::format::Switching::Hold(1);
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    for _ in 0..3 {
+        assert!(d.decide(&[1.0, -2.0], Mode::Greedy).unwrap().switched);
+    }
+    // (validation, shared by the encoder and the decoder)
+    m.switching = taac_infer::format::Switching::Hold(0);
+    let mut buf = [0u8; 512];
+    assert_eq!(
+        taac_infer::format::encode(&common::view(&m), &mut buf),
+        Err(taac_infer::FormatError::InvalidValue {
+            field: taac_infer::error::Field::HoldTicks
+        })
+    );
+}
+
+#[test]
 fn reset_zeroes_a_prev_and_an_exact_tie_repeats() {
     let bytes = common::bytes(&common::tiny());
     let mut d = Tiny::from_bytes(&bytes, 0).unwrap();

@@ -52,7 +52,9 @@ fn unsupported_version_is_reported_before_anything_else() {
     assert_eq!(err, FormatError::UnsupportedVersion { found: 9 });
     assert_eq!(
         err.to_string(),
-        format!("unsupported policy format version 9 (this build reads version {FORMAT_VERSION})")
+        format!(
+            "unsupported policy format version 9 (this build reads versions 2 to {FORMAT_VERSION})"
+        )
     );
 }
 

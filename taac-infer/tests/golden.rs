@@ -35,7 +35,7 @@ fn encoding_of_the_tiny_model_matches_the_golden_file() {
 fn golden_file_header_bytes() {
     let golden = std::fs::read(golden_path()).unwrap();
     assert_eq!(golden[..4], MAGIC);
-    assert_eq!(golden[4], 2, "version 2 as a one-byte varint");
+    assert_eq!(golden[4], 3, "version 3 as a one-byte varint");
     // payload length varint, then the payload's first fields: obs 2, act 1, hidden [2],
     // activation ReLU, Some(norm).
     let (len, rest) = if golden[5] < 0x80 {
@@ -48,6 +48,28 @@ fn golden_file_header_bytes() {
     };
     assert_eq!(rest.len(), len + 4, "payload then a 4-byte CRC");
     assert_eq!(&rest[..6], &[2, 1, 1, 2, 0, 1]);
+}
+
+#[test]
+fn older_readable_files_decode_and_decide_the_same() {
+    // version 2's layout is version 3's without Switching::Hold: its file decodes, and
+    // only the version byte and the checksum differ from version 3's
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let v2 = std::fs::read(dir.join("tiny-v2.taac")).unwrap();
+    let v3 = std::fs::read(golden_path()).unwrap();
+    assert_eq!(v2.len(), v3.len());
+    assert_eq!(v2[5..v2.len() - 4], v3[5..v3.len() - 4]);
+    let decide = |bytes: &[u8]| {
+        let mut d = Decider::<2, 1, 2>::from_bytes(bytes, 0).unwrap();
+        d.decide(&[3.0, 0.25], Mode::Greedy).unwrap()
+    };
+    assert_eq!(decide(&v2), decide(&v3));
+    // version 1 (before Model::switching) is refused
+    let v1 = std::fs::read(dir.join("tiny-v1.taac")).unwrap();
+    assert_eq!(
+        Policy::from_bytes(&v1).unwrap_err(),
+        taac_infer::FormatError::UnsupportedVersion { found: 1 }
+    );
 }
 
 #[test]

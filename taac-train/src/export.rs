@@ -125,16 +125,21 @@ pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 }
 
 /// The file contents for a SAC learner: its actor `pi(a | s)` becomes a TAAC-shaped actor
-/// whose previous-action projection and weights are zero, under [`Switching::Always`].
+/// whose previous-action projection and weights are zero, under [`Switching::Always`]
+/// (SAC, SAC-EZ) or [`Switching::Hold`] (SAC-Nrep: one decision per N ticks).
 ///
 /// # Errors
-/// More hidden layers than the format holds, or a policy that holds its actions for
-/// several frames (SAC-Nrep, SAC-Krep), which the format cannot express yet.
+/// More hidden layers than the format holds, a SAC-Krep policy (its learned hold count
+/// needs its N-head critic, which the format cannot express yet), or a hold over 255.
 pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &s.config;
-    if c.repeat != Repeat::Never {
-        return Err(HOLDS.into());
-    }
+    let switching = match c.repeat {
+        Repeat::Never => Switching::Always,
+        Repeat::Fixed(n) => Switching::Hold(
+            u8::try_from(n).map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
+        ),
+        Repeat::Learned(_) => return Err(LEARNED_HOLD.into()),
+    };
     let (o, a) = (c.obs_dim, c.act_dim);
     let heads = s.actor.layers.last().ok_or("empty actor")?;
     let mut trunk = trunk(&s.actor);
@@ -161,22 +166,26 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
         hidden: c.hidden.clone(),
         log_std_range: c.log_std_range,
     };
-    model(&common, spec, actor, &s.critics)
+    Ok(Model {
+        switching,
+        ..model(&common, spec, actor, &s.critics)?
+    })
 }
 
 const LEARNED_SWITCH: &str = "this policy's switch is a learned head of its actor (sac-hybrid), \
      not the critic comparison the policy format decides by; evaluate it with `taac-train eval`";
 
-const HOLDS: &str = "this policy holds each action for several ticks (sac-nrep, sac-krep), \
-     which the policy format cannot express yet; evaluate it with `taac-train eval`";
+const LEARNED_HOLD: &str = "this policy picks how long to hold each action with an N-head \
+     critic (sac-krep), which the policy format cannot express yet; evaluate it with \
+     `taac-train eval`";
 
 /// Whether `learner` can be written as a policy file.
 ///
 /// # Errors
-/// Why not: a policy that holds its actions for several frames.
+/// Why not: SAC-Krep's learned hold counts and SAC-Hybrid's learned switch.
 pub fn supported(learner: &Learner) -> Result<(), &'static str> {
     match learner {
-        Learner::Sac(s) if s.config.repeat != Repeat::Never => Err(HOLDS),
+        Learner::Sac(s) if matches!(s.config.repeat, Repeat::Learned(_)) => Err(LEARNED_HOLD),
         Learner::Hybrid(_) => Err(LEARNED_SWITCH),
         _ => Ok(()),
     }
@@ -265,8 +274,22 @@ fn compare(
             .map_err(|e| e.to_string())?;
         decider.reset();
         let mut prev = vec![0.0; a];
+        let mut held = 0; // ticks the trainer's last decision still holds for (SAC-Nrep)
         loop {
-            let ours = learner.choose(&mut actor, &obs, &prev, Mode::Greedy, &mut rng);
+            let ours = if held > 0 {
+                held -= 1;
+                crate::act::Choice {
+                    action: prev.clone(),
+                    switched: false,
+                    values: None,
+                    hold: 1,
+                    proposal: None,
+                }
+            } else {
+                let choice = learner.choose(&mut actor, &obs, &prev, Mode::Greedy, &mut rng);
+                held = choice.hold.saturating_sub(1);
+                choice
+            };
             let theirs = decider
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;

@@ -92,33 +92,42 @@ fn what_the_warm_up_found_is_reported() {
 }
 
 #[test]
-fn a_run_that_holds_actions_trains_and_evaluates_but_does_not_export() {
-    let dir = scratch("nrep");
-    let run = dir.join("run");
-    let text = ok(&train(&run, "sac-nrep", "300"));
-    assert!(text.contains("no policy file: this policy holds"), "{text}");
-    assert!(!run.join("policy.taac").exists());
+fn held_runs_export_a_fixed_hold_but_not_a_learned_one() {
+    let dir = scratch("held");
+    // SAC-Nrep exports: its file holds each action 3 ticks
+    let nrep = dir.join("nrep");
+    let text = ok(&train(&nrep, "sac-nrep", "300"));
+    assert!(text.contains("exported"), "{text}");
     let eval = ok(&taac_train(&[
         "eval",
         "--run",
-        run.to_str().unwrap(),
+        nrep.to_str().unwrap(),
         "--json",
     ]));
     let v: serde_json::Value = serde_json::from_str(&eval).unwrap();
     let repeat = v["repeat_ratio"].as_f64().unwrap();
     assert!((repeat - 133.0 / 199.0).abs() < 1e-9, "{v}");
+    // SAC-Krep's learned counts do not (yet): the run says so, eval works, export refuses
+    let krep = dir.join("krep");
+    let text = ok(&train(&krep, "sac-krep", "300"));
+    assert!(
+        text.contains("no policy file: this policy picks how long"),
+        "{text}"
+    );
+    assert!(!krep.join("policy.taac").exists());
+    ok(&taac_train(&["eval", "--run", krep.to_str().unwrap()]));
     let file = dir.join("p.taac");
     let out = taac_train(&[
         "export",
         "--run",
-        run.to_str().unwrap(),
+        krep.to_str().unwrap(),
         "--out",
         file.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("several ticks"), "{err}");
+    assert!(err.contains("N-head critic"), "{err}");
     assert!(!file.exists());
 }
 

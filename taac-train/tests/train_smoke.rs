@@ -132,7 +132,7 @@ fn an_exported_policy_decides_as_the_trainer_does() {
 }
 
 #[test]
-fn held_actions_are_macro_transitions_and_cannot_be_exported_yet() {
+fn held_actions_are_macro_transitions_and_sac_nrep_exports_with_its_hold() {
     let mut t = Trainer::new("Pendulum-v1", Method::SacNrep, tiny(), 4).unwrap();
     while t.frames < 300 {
         t.step().unwrap();
@@ -142,9 +142,15 @@ fn held_actions_are_macro_transitions_and_cannot_be_exported_yet() {
         (rollout - 2.0 / 3.0).abs() < 0.01,
         "two of three frames held: {rollout}"
     );
-    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
-    assert!(err.contains("several ticks"), "{err}");
-    assert!(taac_train::export::supported(&t.learner).is_err());
+    let (bytes, parity) =
+        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    assert!(
+        parity.passed() && parity.switch_mismatches == 0,
+        "{parity:?}"
+    );
+    assert!(parity.max_action_diff < 1e-5, "{parity:?}");
+    let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(policy.model().switching, Switching::Hold(3));
     // SAC-Krep's counts: anywhere in 1..=3 frames, the rollout sampling them
     let mut t = Trainer::new("Pendulum-v1", Method::SacKrep, tiny(), 4).unwrap();
     while t.frames < 600 {
@@ -155,6 +161,9 @@ fn held_actions_are_macro_transitions_and_cannot_be_exported_yet() {
         (0.3..0.67).contains(&rollout),
         "counts 1-3 about evenly at first: {rollout}"
     );
+    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
+    assert!(err.contains("N-head critic"), "{err}");
+    assert!(taac_train::export::supported(&t.learner).is_err());
 }
 
 #[test]

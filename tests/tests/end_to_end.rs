@@ -7,6 +7,10 @@ use taac_train::config::{Hyper, Method};
 use taac_train::run::Trainer;
 
 fn trained(plant: &str) -> (Trainer, Vec<u8>) {
+    trained_with(plant, Method::Taac)
+}
+
+fn trained_with(plant: &str, method: Method) -> (Trainer, Vec<u8>) {
     let mut h = Hyper::preset("simple-control").unwrap();
     for s in [
         "hidden=32,32",
@@ -15,7 +19,7 @@ fn trained(plant: &str) -> (Trainer, Vec<u8>) {
     ] {
         h.set(s).unwrap();
     }
-    let mut t = Trainer::new(plant, Method::Taac, h, 11).unwrap();
+    let mut t = Trainer::new(plant, method, h, 11).unwrap();
     while t.frames < 600 {
         t.step().unwrap();
     }
@@ -71,6 +75,30 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
     let repeats = later().filter(|r| r.decision.is_some_and(|d| !d.0)).count();
     let ratio = repeats as f64 / later().count() as f64;
     assert!((ratio - report.repeat_ratio).abs() < 1e-12);
+}
+
+#[test]
+fn a_policy_that_holds_its_actions_runs_in_the_loop_as_in_the_trainer() {
+    // SAC-Nrep: the file's rule holds each action 3 ticks; decisions at ticks 0, 3, ...
+    let (mut trainer, bytes) = trained_with("Pendulum-v1", Method::SacNrep);
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(
+        policy.model().switching,
+        taac_infer::format::Switching::Hold(3)
+    );
+    let mut env = firmware_sim::make("Pendulum-v1").unwrap();
+    let conditions = firmware_sim::conditions::Conditions::default();
+    let (report, traces) = sil::run_traced(&bytes, env.as_mut(), 3, 100, &conditions).unwrap();
+    let eval = trainer.evaluate_from(100, 3).unwrap();
+    assert_same_returns(&report.returns, &eval.returns);
+    // 66 of the 199 ticks after the first decide in a 200-tick episode
+    assert!((report.repeat_ratio - 133.0 / 199.0).abs() < 1e-12);
+    assert!((eval.repeat_ratio - 133.0 / 199.0).abs() < 1e-12);
+    for row in &traces[0].rows {
+        let (switched, q0, _) = row.decision.unwrap();
+        assert_eq!(switched, row.step % 3 == 0, "tick {}", row.step);
+        assert_eq!(q0.is_nan(), row.step % 3 != 0, "held ticks run no network");
+    }
 }
 
 #[test]

@@ -27,9 +27,14 @@ use serde::Serialize;
 /// The first four bytes of every policy file.
 pub const MAGIC: [u8; 4] = *b"TAAC";
 
-/// The layout version this build reads and writes. Bumped on any change to [`Model`]:
-/// 1, the first; 2 added [`Model::switching`] (so SAC policies export).
-pub const FORMAT_VERSION: u16 = 2;
+/// The layout version this build writes. Bumped on any change to [`Model`]: 1, the
+/// first; 2 added [`Model::switching`] (so SAC policies export); 3 added
+/// [`Switching::Hold`] (so SAC-Nrep policies export).
+pub const FORMAT_VERSION: u16 = 3;
+
+/// The oldest version this build reads: version 2's layout is version 3's without
+/// `Hold`, so its files decode unchanged.
+pub const OLDEST_READABLE_VERSION: u16 = 2;
 
 /// CRC-32/ISO-HDLC (the zlib/PNG CRC) with a 256-entry table: 1 KiB of flash.
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
@@ -61,7 +66,7 @@ impl<'a> Policy<'a> {
             return Err(FormatError::BadMagic { found: *magic });
         }
         let (version, rest) = postcard::take_from_bytes::<u16>(rest).map_err(decode_error)?;
-        if version != FORMAT_VERSION {
+        if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(FormatError::UnsupportedVersion { found: version });
         }
         let (payload, rest) = postcard::take_from_bytes::<&[u8]>(rest).map_err(decode_error)?;

@@ -22,15 +22,19 @@ pub enum Activation {
     Tanh = 1,
 }
 
-/// How the second stage chooses between the previous action and the proposal.
+/// How the second stage chooses between the previous action and the proposal. Encoded
+/// as postcard's variant index (0, 1, 2), then `Hold`'s count.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[repr(u8)]
 pub enum Switching {
     /// TAAC: compare the critic's values of both (closed-form beta).
-    Critic = 0,
+    Critic,
     /// Always act on the proposal (a SAC policy). The critic's two values are still
     /// computed and reported, as telemetry.
-    Always = 1,
+    Always,
+    /// Act on the proposal, then hold it open-loop: one decision per this many ticks, at
+    /// least 1 (a SAC-Nrep policy; version 3). The held ticks run no network and report
+    /// NaN critic values.
+    Hold(u8),
 }
 
 /// A fully connected layer `y = W x + b`, `W` row-major `[outputs][inputs]`.

@@ -5,7 +5,7 @@
 //! every value is finite, and the scalars are in range; the forward passes rely on this
 //! and need no further checks.
 
-use super::model::{Critic, Dense, Model};
+use super::model::{Critic, Dense, Model, Switching};
 use super::tensor::Floats;
 use crate::error::{Dim, Field, FormatError, Layer, Net, Param, Tensor};
 
@@ -54,6 +54,9 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     }
     if !(model.switch_alpha.is_finite() && model.switch_alpha > 0.0) {
         return Err(invalid(Field::SwitchAlpha));
+    }
+    if model.switching == Switching::Hold(0) {
+        return Err(invalid(Field::HoldTicks));
     }
 
     let actor = &model.actor;
