@@ -15,7 +15,11 @@ pub fn decode_then_decide(bytes: &[u8]) {
     for (o, chunk) in obs.iter_mut().zip(bytes.rchunks_exact(4)) {
         *o = f32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]);
     }
-    for mode in [Mode::Greedy, Mode::Sampled, Mode::Greedy] {
+    // two ticks per mode before a reset, so that a hold's held tick runs too
+    for (tick, mode) in [Mode::Greedy, Mode::Greedy, Mode::Sampled, Mode::Sampled]
+        .into_iter()
+        .enumerate()
+    {
         let before = d.prev_action().to_vec();
         match d.decide(&obs[..n], mode) {
             Ok(out) => {
@@ -30,6 +34,8 @@ pub fn decode_then_decide(bytes: &[u8]) {
             }
             Err(_) => assert_eq!(before, d.prev_action(), "an error changed the state"),
         }
-        d.reset();
+        if tick % 2 == 1 {
+            d.reset();
+        }
     }
 }
