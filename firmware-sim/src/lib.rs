@@ -7,6 +7,7 @@
 //! - [`registry`]: plants by name ([`make`], [`list`]).
 
 pub mod bridge;
+pub mod cli;
 pub mod conditions;
 pub mod env;
 pub mod plants;

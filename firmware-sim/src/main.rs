@@ -302,7 +302,11 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
 }
 
 fn main() -> ExitCode {
-    match Cli::parse().command {
+    let cli: Cli = match firmware_sim::cli::parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match cli.command {
         Command::Plants { json } => {
             let mut plants: Vec<(&str, String)> = firmware_sim::list()
                 .into_iter()

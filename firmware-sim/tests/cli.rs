@@ -126,6 +126,8 @@ fn bad_input_is_one_line_and_exit_status_2() {
     assert_bad_input(&run(&["--fault", "melt:1:2"]), "melt");
     assert_bad_input(&run(&["--episodes", "0"]), "--episodes");
     assert_bad_input(&run(&["--sensor-bits", "40"]), "--sensor-bits");
+    // a value clap itself refuses: still one line
+    assert_bad_input(&run(&["--episodes", "many"]), "many");
     assert_bad_input(
         &firmware_sim(&["run", "--policy", p, "--plant", "Segway-v9"]),
         "Segway-v9",

@@ -220,11 +220,38 @@ pub struct Parity {
 /// Relative width of a near-tie between the values of repeating and switching.
 pub const TIE: f32 = 1e-5;
 
+/// The default bound on action differences, in network units `[-1, 1]`.
+pub const ACTION_TOLERANCE: f32 = 1e-5;
+
 impl Parity {
     /// The check's verdict: the same switch wherever the values are clearly apart, and
-    /// actions within `1e-5` wherever the switch agrees.
+    /// actions within [`ACTION_TOLERANCE`] wherever the switch agrees.
     pub fn passed(&self) -> bool {
-        self.switch_mismatches == 0 && self.max_action_diff <= 1e-5
+        self.passed_within(ACTION_TOLERANCE)
+    }
+
+    /// The verdict with actions within `tolerance` (for networks whose activations are
+    /// large enough that f32 rounding in two summation orders exceeds the default).
+    pub fn passed_within(&self, tolerance: f32) -> bool {
+        self.switch_mismatches == 0 && self.max_action_diff <= tolerance
+    }
+
+    /// Why the check failed at `tolerance`, in a sentence.
+    pub fn failure(&self, tolerance: f32) -> String {
+        if self.switch_mismatches > 0 {
+            format!(
+                "taac-infer switched differently from the trainer on {} of {} decisions where \
+                 the values were clearly apart",
+                self.switch_mismatches, self.decisions
+            )
+        } else {
+            format!(
+                "the largest action difference over {} decisions is {:.2e}, above the \
+                 tolerance {tolerance:.0e} (the switches all agree: if that is f32 rounding, \
+                 export with a larger --tolerance)",
+                self.decisions, self.max_action_diff
+            )
+        }
     }
 }
 

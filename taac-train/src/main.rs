@@ -83,6 +83,10 @@ enum Command {
         /// The policy file to write.
         #[arg(long)]
         out: std::path::PathBuf,
+        /// Largest action difference (network units, [-1, 1]) the parity check accepts
+        /// where the switches agree.
+        #[arg(long, default_value_t = export::ACTION_TOLERANCE, value_parser = tolerance)]
+        tolerance: f32,
     },
     /// Plot learning curves (greedy eval return and repeat ratio against frames) of runs.
     Plot {
@@ -203,7 +207,15 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
     ExitCode::SUCCESS
 }
 
-fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
+/// A parity tolerance: positive, finite, at most 0.1 (beyond that it checks nothing).
+fn tolerance(text: &str) -> Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(t) if t > 0.0 && t <= 0.1 => Ok(t),
+        _ => Err(format!("'{text}' is not a tolerance in (0, 0.1]")),
+    }
+}
+
+fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> ExitCode {
     match load_run(dir) {
         Ok((_, trainer)) if export::supported(&trainer.learner).is_err() => {
             let why = export::supported(&trainer.learner)
@@ -211,15 +223,23 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path) -> ExitCode {
                 .unwrap_or_default();
             bad_input(format!("cannot export {}: {why}", dir.display()))
         }
-        Ok((args, trainer)) => export_file(&trainer.learner, &args.plant, args.seed, out),
+        Ok((args, trainer)) => {
+            export_file(&trainer.learner, &args.plant, args.seed, out, tolerance)
+        }
         Err(e) => bad_input(e),
     }
 }
 
 /// Exports `learner` to `path` after the parity check on `plant`, and says so.
-fn export_file(learner: &Learner, plant: &str, seed: u64, path: &std::path::Path) -> ExitCode {
+fn export_file(
+    learner: &Learner,
+    plant: &str,
+    seed: u64,
+    path: &std::path::Path,
+    tolerance: f32,
+) -> ExitCode {
     match export::export_checked(learner, plant, 1000, seed) {
-        Ok((bytes, parity)) if parity.passed() => {
+        Ok((bytes, parity)) if parity.passed_within(tolerance) => {
             if let Err(e) = export::write_atomically(path, &bytes) {
                 return bad_input(format!("cannot write {}: {e}", path.display()));
             }
@@ -234,7 +254,8 @@ fn export_file(learner: &Learner, plant: &str, seed: u64, path: &std::path::Path
             ExitCode::SUCCESS
         }
         Ok((_, parity)) => failed(format!(
-            "parity check failed, no policy written: {parity:?}"
+            "parity check failed, no policy written: {}",
+            parity.failure(tolerance)
         )),
         Err(e) => failed(format!("export failed: {e}")),
     }
@@ -520,7 +541,14 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         println!("no policy file: {why}");
         return ExitCode::SUCCESS;
     }
-    export_file(&trainer.learner, plant, seed, &out.join("policy.taac"))
+    let file = out.join("policy.taac");
+    export_file(
+        &trainer.learner,
+        plant,
+        seed,
+        &file,
+        export::ACTION_TOLERANCE,
+    )
 }
 
 /// What the initial collection found: the episodes that met the plant's success
@@ -546,7 +574,10 @@ fn warmup_line(trainer: &Trainer) -> String {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = match firmware_sim::cli::parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match cli.command {
         Command::Train {
             plant,
@@ -573,7 +604,11 @@ fn main() -> ExitCode {
             seed,
             json,
         } => eval(&run, episodes, sampled, seed, json),
-        Command::Export { run, out } => export_run(&run, &out),
+        Command::Export {
+            run,
+            out,
+            tolerance,
+        } => export_run(&run, &out, tolerance),
         Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
         Command::Sweep {
             methods,

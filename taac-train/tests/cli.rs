@@ -257,6 +257,31 @@ fn bad_input_is_one_line_and_exit_status_2() {
         "checkpoint",
     );
     assert_bad_input(&taac_train(&["eval", "--run", b]), "checkpoint");
+    let run = dir.join("fine");
+    ok(&train(&run, "sac", "200"));
+    let r = run.to_str().unwrap();
+    for bad in ["0", "2", "NaN", "inf", "-1e-5"] {
+        assert_bad_input(
+            &taac_train(&[
+                "export",
+                "--run",
+                r,
+                "--out",
+                o,
+                &format!("--tolerance={bad}"),
+            ]),
+            "not a tolerance",
+        );
+    }
+    ok(&taac_train(&[
+        "export",
+        "--run",
+        r,
+        "--out",
+        o,
+        "--tolerance",
+        "1e-4",
+    ]));
     std::fs::remove_dir_all(dir).unwrap();
 }
 

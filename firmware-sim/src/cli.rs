@@ -1,0 +1,29 @@
+//! The command-line convention both binaries follow: a bad argument is one line on
+//! stderr and exit status 2; `--help` and `--version` print as clap prints them.
+
+use std::process::ExitCode;
+
+/// Parses the process's arguments into `C`, or says why not: `Err` carries the exit code
+/// after the message (or the help) has been printed.
+///
+/// # Errors
+/// An argument clap refuses (one line, status 2), or a request for help or the version
+/// (printed in full, clap's status).
+pub fn parse<C: clap::Parser>() -> Result<C, ExitCode> {
+    C::try_parse().map_err(|e| {
+        use clap::error::ErrorKind;
+        match e.kind() {
+            ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                let _ = e.print();
+                ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2))
+            }
+            _ => {
+                let text = e.to_string();
+                eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+                ExitCode::from(2)
+            }
+        }
+    })
+}
