@@ -522,11 +522,6 @@ impl Trainer {
         self.eval_env.spec()
     }
 
-    /// The plant's observation dimension.
-    pub fn learner_obs_dim(&self) -> usize {
-        self.eval_env.spec().obs_dim
-    }
-
     /// Share of rollout steps since the last call that repeated the previous action.
     pub fn take_rollout_repeat_ratio(&mut self) -> f64 {
         let (r, n) = std::mem::take(&mut self.rollout_repeats);

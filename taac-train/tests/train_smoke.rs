@@ -114,7 +114,7 @@ fn an_exported_policy_decides_as_the_trainer_does() {
         eprintln!("{plant} {method:?}: {parity:?}");
         assert!(parity.passed(), "{plant} {method:?}: {parity:?}");
         let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
-        assert_eq!(usize::from(policy.model().obs_dim), t.learner_obs_dim());
+        assert_eq!(usize::from(policy.model().obs_dim), t.spec().obs_dim);
         let rule = if method.is_sac() {
             Switching::Always
         } else {
