@@ -159,7 +159,7 @@ impl Actor {
             self.x_actor[(0, o + d)] = p[(0, d)];
         }
         let cols = (2 * o, prev.len());
-        let a_hat = self.propose(&t.trunk, cols, t.config.log_std_range, mode, rng);
+        let a_hat = self.propose(&t.trunk, cols, t.config.common.log_std_range, mode, rng);
         let q0 = self.value(&t.critics, obs, prev);
         let q1 = self.value(&t.critics, obs, &a_hat);
         let switched = match mode {
@@ -191,8 +191,8 @@ impl Actor {
         } else {
             mode
         };
-        let cols = (obs.len(), s.config.act_dim);
-        let action = self.propose(&s.actor, cols, s.config.log_std_range, mode, rng);
+        let cols = (obs.len(), s.config.common.act_dim);
+        let action = self.propose(&s.actor, cols, s.config.common.log_std_range, mode, rng);
         let hold = match s.config.repeat {
             Repeat::Never => 1,
             Repeat::Fixed(n) => n,
@@ -230,7 +230,13 @@ impl Actor {
             mode
         };
         let (o, a) = (obs.len(), prev.len());
-        let proposal = self.propose(&h.actor, (o + a, a), h.config.log_std_range, mode, rng);
+        let proposal = self.propose(
+            &h.actor,
+            (o + a, a),
+            h.config.common.log_std_range,
+            mode,
+            rng,
+        );
         let out = self.trunk_cache.output();
         let (p, _) = switch_distribution(out[(0, 2 * a)], out[(0, 2 * a + 1)]);
         let switched = match mode {

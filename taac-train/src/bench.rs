@@ -1,6 +1,7 @@
 //! `taac-train bench`: the time of one gradient update beside the bound set by its
 //! floating-point work at the GEMM speed measured in the same run.
 
+use crate::learner::Common;
 use crate::repeat::Repeat;
 use crate::replay::{Replay, Transition};
 use crate::sac::{Sac, SacConfig};
@@ -74,16 +75,18 @@ pub fn gemm_flops_per_second() -> f64 {
 pub fn sac_update(gemm: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
     let config = SacConfig {
-        obs_dim: 3,
-        act_dim: 1,
-        hidden: vec![256, 256],
+        common: Common {
+            obs_dim: 3,
+            act_dim: 1,
+            hidden: vec![256, 256],
+            lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            log_std_range: (-20.0, 2.0),
+            target_entropy: -1.0,
+            reward_clip: Some(5.0),
+        },
         batch: 256,
-        lr: 3e-4,
-        gamma: 0.99,
-        tau: 0.005,
-        log_std_range: (-20.0, 2.0),
-        target_entropy: -1.0,
-        reward_clip: Some(5.0),
         repeat: Repeat::Never,
         target_repeat_entropy: 0.0,
     };
@@ -108,20 +111,22 @@ pub fn sac_update(gemm: f64, updates: usize) -> Row {
 pub fn taac_update(gemm: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
     let config = TaacConfig {
-        obs_dim: 3,
-        act_dim: 1,
-        hidden: vec![256, 256],
+        common: Common {
+            obs_dim: 3,
+            act_dim: 1,
+            hidden: vec![256, 256],
+            lr: 1e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            log_std_range: (-20.0, 2.0),
+            target_entropy: crate::entropy::continuous(1, 0.1) as f32,
+            reward_clip: Some(5.0),
+        },
         segments: 256,
         length: 4,
-        lr: 1e-4,
-        gamma: 0.99,
-        tau: 0.005,
-        log_std_range: (-20.0, 2.0),
-        target_entropy: crate::entropy::continuous(1, 0.1) as f32,
         target_beta_entropy: crate::entropy::discrete(2, 0.05) as f32,
         advantage_clip: false,
         target: Target::CompareThrough,
-        reward_clip: Some(5.0),
     };
     let mut taac = Taac::new(config, &mut rng);
     let replay = pendulum_like_replay(&mut rng);

@@ -9,6 +9,7 @@
 //! the telemetry of `q_repeat` and `q_switch`.
 
 use crate::act::Mode;
+use crate::learner::Common;
 use crate::nn::{Linear, Mlp};
 use crate::repeat::Repeat;
 use crate::run::Learner;
@@ -53,14 +54,8 @@ fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, String> {
     })
 }
 
-/// What TAAC and SAC files share: dimensions, bounds, the log-std clip, the critics.
-struct Common {
-    obs_dim: usize,
-    act_dim: usize,
-    hidden: Vec<usize>,
-    log_std_range: (f32, f32),
-}
-
+/// What TAAC and SAC files share: dimensions, widths, bounds, the log-std clip, the
+/// critics.
 fn model(
     c: &Common,
     spec: &Spec,
@@ -102,25 +97,19 @@ fn model(
 /// More hidden layers than the format holds.
 pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &t.config;
-    let a = c.act_dim;
+    let a = c.common.act_dim;
     let heads = t.trunk.layers.last().ok_or("empty actor")?;
     let actor = InferActor {
-        prev_projection: dense(&t.projection.layers[0], 0..c.obs_dim),
+        prev_projection: dense(&t.projection.layers[0], 0..c.common.obs_dim),
         trunk: trunk(&t.trunk),
         mean: dense(heads, 0..a),
         log_std: dense(heads, a..2 * a),
-    };
-    let common = Common {
-        obs_dim: c.obs_dim,
-        act_dim: a,
-        hidden: c.hidden.clone(),
-        log_std_range: c.log_std_range,
     };
     Ok(Model {
         switch_alpha: t.log_alpha[1].exp(),
         advantage_clip: c.advantage_clip,
         switching: Switching::Critic,
-        ..model(&common, spec, actor, &t.critics)?
+        ..model(&c.common, spec, actor, &t.critics)?
     })
 }
 
@@ -140,7 +129,7 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
         ),
         Repeat::Learned(_) => return Err(LEARNED_HOLD.into()),
     };
-    let (o, a) = (c.obs_dim, c.act_dim);
+    let (o, a) = (c.common.obs_dim, c.common.act_dim);
     let heads = s.actor.layers.last().ok_or("empty actor")?;
     let mut trunk = trunk(&s.actor);
     if let Some(first) = trunk.first_mut() {
@@ -160,15 +149,9 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
         mean: dense(heads, 0..a),
         log_std: dense(heads, a..2 * a),
     };
-    let common = Common {
-        obs_dim: o,
-        act_dim: a,
-        hidden: c.hidden.clone(),
-        log_std_range: c.log_std_range,
-    };
     Ok(Model {
         switching,
-        ..model(&common, spec, actor, &s.critics)?
+        ..model(&c.common, spec, actor, &s.critics)?
     })
 }
 

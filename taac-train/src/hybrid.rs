@@ -18,8 +18,8 @@
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
 use crate::learner::{
-    CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit, polyak,
-    row_log_prob, sample_rows,
+    Common, CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit,
+    polyak, row_log_prob, sample_rows,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -30,28 +30,12 @@ use rand_distr::{Distribution, StandardNormal};
 /// SAC-Hybrid's hyperparameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HybridConfig {
-    /// Observation dimension.
-    pub obs_dim: usize,
-    /// Action dimension.
-    pub act_dim: usize,
-    /// Hidden widths, for actor and critics.
-    pub hidden: Vec<usize>,
+    /// Dimensions, widths and the constants every learner has.
+    pub common: Common,
     /// Mini-batch rows.
     pub batch: usize,
-    /// Adam learning rate, for networks and temperatures alike.
-    pub lr: f32,
-    /// Discount.
-    pub gamma: f32,
-    /// Polyak rate of the target critics.
-    pub tau: f32,
-    /// Log-std clip of the actor.
-    pub log_std_range: (f32, f32),
-    /// Target entropy of the action policy (Eq. 14).
-    pub target_entropy: f32,
     /// Target entropy of the switch (Eq. 15, K = 2).
     pub target_switch_entropy: f32,
-    /// Reward normalisation clip, or `None` for raw rewards.
-    pub reward_clip: Option<f64>,
 }
 
 /// What one update measured.
@@ -135,9 +119,9 @@ pub fn switch_distribution(l0: f32, l1: f32) -> ([f32; 2], [f32; 2]) {
 impl Hybrid {
     /// A learner with freshly initialised networks.
     pub fn new(config: HybridConfig, rng: &mut impl rand::Rng) -> Self {
-        let (o, a, b) = (config.obs_dim, config.act_dim, config.batch);
-        let actor = crate::learner::actor_net(o + a, &config.hidden, a, 2, rng);
-        let critics = critic_pair(o + 2 * a, &config.hidden, 2, rng);
+        let (o, a, b) = (config.common.obs_dim, config.common.act_dim, config.batch);
+        let actor = crate::learner::actor_net(o + a, &config.common.hidden, a, 2, rng);
+        let critics = critic_pair(o + 2 * a, &config.common.hidden, 2, rng);
         let targets = critics.clone();
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
@@ -156,10 +140,10 @@ impl Hybrid {
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.lr, [&actor]),
-            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
-            alpha_opt: Adam::new(config.lr, [2]),
-            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
+            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
+            alpha_opt: Adam::new(config.common.lr, [2]),
+            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
             config,
             actor,
@@ -214,7 +198,7 @@ impl Hybrid {
         self.alpha_opt
             .step_slices(&mut [&mut la], &[&stats.alpha_grads]);
         self.log_alpha = la;
-        polyak(&mut self.targets, &self.critics, self.config.tau);
+        polyak(&mut self.targets, &self.critics, self.config.common.tau);
         stats
     }
 
@@ -224,9 +208,13 @@ impl Hybrid {
     /// # Panics
     /// If the batch's shape differs from the configuration.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
-        let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
+        let (n, a, o) = (
+            self.config.batch,
+            self.config.common.act_dim,
+            self.config.common.obs_dim,
+        );
         assert_eq!(batch.segments * batch.length, n, "batch rows");
-        let (gamma, range) = (self.config.gamma, self.config.log_std_range);
+        let (gamma, range) = (self.config.common.gamma, self.config.common.log_std_range);
         let [alpha, alpha_b] = self.log_alpha.map(f32::exp);
         let b = &mut self.buf;
 
@@ -357,7 +345,7 @@ impl Hybrid {
         );
 
         let targets = [
-            self.config.target_entropy,
+            self.config.common.target_entropy,
             self.config.target_switch_entropy,
         ];
         HybridStats {

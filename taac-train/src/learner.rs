@@ -5,6 +5,31 @@
 use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
 use faer::{Accum, Mat, MatRef};
 
+/// What every learner's configuration holds: the plant's dimensions, the networks'
+/// widths, the optimiser's rate and the soft actor-critic constants (TAAC, the SAC family
+/// and SAC-Hybrid differ in what they add to these).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Common {
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// Hidden widths, for actor and critics.
+    pub hidden: Vec<usize>,
+    /// Adam learning rate, for networks and temperatures alike.
+    pub lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Polyak rate of the target critics.
+    pub tau: f32,
+    /// Log-std clip of the actor.
+    pub log_std_range: (f32, f32),
+    /// Target entropy of the action policy (Eq. 14).
+    pub target_entropy: f32,
+    /// Reward normalisation clip, or `None` for raw rewards.
+    pub reward_clip: Option<f64>,
+}
+
 /// Runs `f` on both critic replicas (network, target, work space) at once, the second
 /// on another thread: the replicas are independent until their values meet in a min.
 pub fn both<B: Send, F>(critics: &mut [Mlp; 2], targets: &mut [Mlp; 2], bufs: &mut [B; 2], f: F)
@@ -71,6 +96,15 @@ pub fn concat(x: &mut Mat<f32>, obs: MatRef<'_, f32>, actions: Actions<'_>) {
                 Actions::Sampled(s) => s[i * a + k].action,
                 Actions::Given(m) => m[(i, k)],
             };
+        }
+    }
+}
+
+/// Copies rows `rows` of `from`, in that order, into the first `rows.len()` rows of `to`.
+pub fn gather(to: &mut Mat<f32>, from: MatRef<'_, f32>, rows: &[usize]) {
+    for j in 0..from.ncols() {
+        for (dst, &i) in rows.iter().enumerate() {
+            to[(dst, j)] = from[(i, j)];
         }
     }
 }

@@ -13,6 +13,7 @@ use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::ez::{self, Explorer};
 use crate::hybrid::{Hybrid, HybridConfig, HybridState};
+use crate::learner::Common;
 use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
@@ -216,8 +217,17 @@ impl Trainer {
             Method::Taac1td => 2,
             _ => 1,
         };
-        let reward_clip = (hyper.reward_clip > 0.0).then_some(hyper.reward_clip);
-        let target_entropy = entropy::continuous(a, hyper.entropy_delta) as f32;
+        let common = Common {
+            obs_dim: o,
+            act_dim: a,
+            hidden: hyper.hidden.clone(),
+            lr: hyper.lr,
+            gamma: hyper.gamma,
+            tau: hyper.tau,
+            log_std_range: (hyper.log_std_min, hyper.log_std_max),
+            target_entropy: entropy::continuous(a, hyper.entropy_delta) as f32,
+            reward_clip: (hyper.reward_clip > 0.0).then_some(hyper.reward_clip),
+        };
         let n = hyper.repeat_n();
         let repeat = match method {
             Method::SacNrep => Repeat::Fixed(n),
@@ -232,32 +242,16 @@ impl Trainer {
         let learner = match method {
             Method::SacHybrid => Learner::Hybrid(Box::new(Hybrid::new(
                 HybridConfig {
-                    obs_dim: o,
-                    act_dim: a,
-                    hidden: hyper.hidden.clone(),
+                    common,
                     batch: hyper.mini_batch_size,
-                    lr: hyper.lr,
-                    gamma: hyper.gamma,
-                    tau: hyper.tau,
-                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
-                    target_entropy,
                     target_switch_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
-                    reward_clip,
                 },
                 &mut rng,
             ))),
             m if m.is_sac() => Learner::Sac(Box::new(Sac::new(
                 SacConfig {
-                    obs_dim: o,
-                    act_dim: a,
-                    hidden: hyper.hidden.clone(),
+                    common,
                     batch: hyper.mini_batch_size,
-                    lr: hyper.lr,
-                    gamma: hyper.gamma,
-                    tau: hyper.tau,
-                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
-                    target_entropy,
-                    reward_clip,
                     repeat,
                     target_repeat_entropy,
                 },
@@ -265,16 +259,9 @@ impl Trainer {
             ))),
             _ => Learner::Taac(Box::new(Taac::new(
                 TaacConfig {
-                    obs_dim: o,
-                    act_dim: a,
-                    hidden: hyper.hidden.clone(),
+                    common,
                     segments: hyper.mini_batch_size,
                     length,
-                    lr: hyper.lr,
-                    gamma: hyper.gamma,
-                    tau: hyper.tau,
-                    log_std_range: (hyper.log_std_min, hyper.log_std_max),
-                    target_entropy,
                     target_beta_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
                     advantage_clip: hyper.advantage_clip,
                     target: if method == Method::TaacNtd {
@@ -282,7 +269,6 @@ impl Trainer {
                     } else {
                         Target::CompareThrough
                     },
-                    reward_clip,
                 },
                 &mut rng,
             ))),

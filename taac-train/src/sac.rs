@@ -17,8 +17,8 @@
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
 use crate::learner::{
-    CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair, critics_fit,
-    polyak, row_log_prob, sample_actor,
+    Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair,
+    critics_fit, polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -30,26 +30,10 @@ use rand_distr::{Distribution, StandardNormal};
 /// SAC's hyperparameters (TAAC.md section 12, SimpleControl defaults).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SacConfig {
-    /// Observation dimension.
-    pub obs_dim: usize,
-    /// Action dimension.
-    pub act_dim: usize,
-    /// Hidden widths, for actor and critics.
-    pub hidden: Vec<usize>,
+    /// Dimensions, widths and the constants every learner has.
+    pub common: Common,
     /// Mini-batch rows.
     pub batch: usize,
-    /// Adam learning rate, for networks and temperature alike.
-    pub lr: f32,
-    /// Discount.
-    pub gamma: f32,
-    /// Polyak rate of the target critics.
-    pub tau: f32,
-    /// Log-std clip of the actor.
-    pub log_std_range: (f32, f32),
-    /// Target entropy of the policy (Eq. 14).
-    pub target_entropy: f32,
-    /// Reward normalisation clip, or `None` for raw rewards.
-    pub reward_clip: Option<f64>,
     /// How the policy holds its actions (SAC, SAC-Nrep, SAC-Krep).
     pub repeat: Repeat,
     /// SAC-Krep: target entropy of the repeat-count policy (Eq. 15 with `K = N`).
@@ -143,9 +127,9 @@ impl Sac {
     /// A learner with freshly initialised networks (TAAC.md section 2).
     pub fn new(config: SacConfig, rng: &mut impl rand::Rng) -> Self {
         let (o, a, h, b) = (
-            config.obs_dim,
-            config.act_dim,
-            config.hidden.clone(),
+            config.common.obs_dim,
+            config.common.act_dim,
+            config.common.hidden.clone(),
             config.batch,
         );
         let k = config.repeat.heads();
@@ -166,11 +150,11 @@ impl Sac {
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.lr, [&actor]),
-            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
-            alpha_opt: Adam::new(config.lr, [1]),
-            repeat_alpha_opt: Adam::new(config.lr, [1]),
-            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
+            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
+            alpha_opt: Adam::new(config.common.lr, [1]),
+            repeat_alpha_opt: Adam::new(config.common.lr, [1]),
+            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
             config,
             actor,
@@ -245,16 +229,20 @@ impl Sac {
                 .step_slices(&mut [&mut la], &[&[stats.repeat_alpha_grad]]);
             self.log_alpha_repeat = la[0];
         }
-        polyak(&mut self.targets, &self.critics, self.config.tau);
+        polyak(&mut self.targets, &self.critics, self.config.common.tau);
         stats
     }
 
     /// The losses of `batch` and their gradients, left in the networks' gradient
     /// buffers; nothing is stepped. [`Sac::update`] is this followed by the optimisers.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
-        let (n, a, o) = (self.config.batch, self.config.act_dim, self.config.obs_dim);
+        let (n, a, o) = (
+            self.config.batch,
+            self.config.common.act_dim,
+            self.config.common.obs_dim,
+        );
         assert_eq!(batch.segments * batch.length, n, "batch rows");
-        let (gamma, range) = (self.config.gamma, self.config.log_std_range);
+        let (gamma, range) = (self.config.common.gamma, self.config.common.log_std_range);
         let heads = self.config.repeat.heads();
         let alpha = self.log_alpha.exp();
         let alpha_k = self.log_alpha_repeat.exp();
@@ -380,7 +368,7 @@ impl Sac {
             alpha,
             entropy,
             // temperature: log alpha * sg(-log pi - target), mean over the batch
-            alpha_grad: entropy - self.config.target_entropy,
+            alpha_grad: entropy - self.config.common.target_entropy,
             repeat_alpha: alpha_k,
             repeat_entropy,
             repeat_alpha_grad: if heads > 1 {

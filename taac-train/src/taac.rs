@@ -13,7 +13,8 @@
 
 use crate::entropy;
 use crate::learner::{
-    Actions, actor_net, both, concat, critic_pair, critics_fit, polyak, row_log_prob, sample_actor,
+    Actions, Common, actor_net, both, concat, critic_pair, critics_fit, gather, polyak,
+    row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -35,34 +36,18 @@ pub enum Target {
 /// TAAC's hyperparameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaacConfig {
-    /// Observation dimension.
-    pub obs_dim: usize,
-    /// Action dimension.
-    pub act_dim: usize,
-    /// Hidden widths of actor and critics.
-    pub hidden: Vec<usize>,
+    /// Dimensions, widths and the constants every learner has.
+    pub common: Common,
     /// Segments per mini-batch `B`.
     pub segments: usize,
     /// Steps per segment `T = N + 1`.
     pub length: usize,
-    /// Adam learning rate (networks and temperatures).
-    pub lr: f32,
-    /// Discount.
-    pub gamma: f32,
-    /// Polyak rate.
-    pub tau: f32,
-    /// Actor log-std clip.
-    pub log_std_range: (f32, f32),
-    /// Target entropy of `pi` (Eq. 14).
-    pub target_entropy: f32,
     /// Target entropy of `beta` (Eq. 15, 0.19852 nats for delta 0.05).
     pub target_beta_entropy: f32,
     /// Clip the advantage at 0 in `beta*` (Locomotion).
     pub advantage_clip: bool,
     /// The critic target.
     pub target: Target,
-    /// Reward normalisation clip, or `None`.
-    pub reward_clip: Option<f64>,
 }
 
 /// What one update measured.
@@ -158,6 +143,9 @@ struct Eval {
     noise: Vec<f32>,
     xq_prev: Mat<f32>,
     xq_hat: Mat<f32>,
+    /// The rows of `xq_prev` and `xq_hat` whose `V-bar` is asked for, gathered.
+    xt_prev: Mat<f32>,
+    xt_hat: Mat<f32>,
     replica: [EvalReplica; 2],
     beta1: Vec<f32>,
     q_hat: Vec<f32>,
@@ -225,6 +213,13 @@ pub struct Taac {
     final_obs: Mat<f32>,
     final_prev: Mat<f32>,
     xq_act: Mat<f32>,
+    xq_root: Mat<f32>,
+    /// Rows of a batch that are roots of a critic target (all but a segment's last).
+    roots: Vec<usize>,
+    /// Rows whose `V-bar` a target may read (all but a segment's first).
+    later: Vec<usize>,
+    /// `0 .. rows`, for evaluations that need `V-bar` everywhere.
+    every: Vec<usize>,
     d_trunk: Mat<f32>,
     dx_actor: Mat<f32>,
     d_proj: Mat<f32>,
@@ -234,8 +229,12 @@ pub struct Taac {
 impl Taac {
     /// A learner with freshly initialised networks.
     pub fn new(config: TaacConfig, rng: &mut impl rand::Rng) -> Self {
-        let (o, a, h) = (config.obs_dim, config.act_dim, config.hidden.clone());
-        let rows = config.segments * config.length;
+        let (o, a, h) = (
+            config.common.obs_dim,
+            config.common.act_dim,
+            config.common.hidden.clone(),
+        );
+        let (rows, t_len) = (config.segments * config.length, config.length);
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
         let trunk = actor_net(2 * o, &h, a, 0, rng);
         let critics = critic_pair(o + a, &h, 1, rng);
@@ -263,16 +262,18 @@ impl Taac {
             noise: vec![0.0; rows * a],
             xq_prev: Mat::zeros(rows, o + a),
             xq_hat: Mat::zeros(rows, o + a),
+            xt_prev: Mat::zeros(rows, o + a),
+            xt_hat: Mat::zeros(rows, o + a),
             replica: [replica(), replica()],
             beta1: vec![0.0; rows],
             q_hat: vec![0.0; rows],
             vbar: vec![0.0; rows],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.lr, [&projection, &trunk]),
-            critic_opt: Adam::for_mlps(config.lr, critics.iter()),
-            alpha_opt: Adam::new(config.lr, [1, 1]),
-            normalizer: config.reward_clip.map(RewardNormalizer::new),
+            actor_opt: Adam::for_mlps(config.common.lr, [&projection, &trunk]),
+            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
+            alpha_opt: Adam::new(config.common.lr, [1, 1]),
+            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             batch_eval: eval(),
             final_eval: eval(),
             rewards: vec![0.0; rows],
@@ -283,6 +284,10 @@ impl Taac {
             final_obs: Mat::zeros(rows, o),
             final_prev: Mat::zeros(rows, a),
             xq_act: Mat::zeros(rows, o + a),
+            xq_root: Mat::zeros(rows, o + a),
+            roots: (0..rows).filter(|i| i % t_len < t_len - 1).collect(),
+            later: (0..rows).filter(|i| i % t_len != 0).collect(),
+            every: (0..rows).collect(),
             d_trunk: Mat::zeros(rows, 2 * a),
             dx_actor: Mat::zeros(rows, 2 * o),
             d_proj: Mat::zeros(rows, o),
@@ -297,7 +302,9 @@ impl Taac {
     }
 
     /// Samples `a_hat` at the first `obs.nrows()` rows and values both options: `q0`,
-    /// `q1` (min over the online replicas), `beta_1*`, and `V-bar` from the targets.
+    /// `q1` (min over the online replicas) and `beta_1*` at every row, and `V-bar` from
+    /// the targets at `vbar_rows` only (NaN elsewhere): the targets are a quarter of an
+    /// update's products, and no critic target reads `V-bar` at a segment's first row.
     #[allow(clippy::too_many_arguments)]
     fn evaluate(
         projection: &Mlp,
@@ -309,9 +316,10 @@ impl Taac {
         e: &mut Eval,
         obs: MatRef<'_, f32>,
         prev: MatRef<'_, f32>,
+        vbar_rows: &[usize],
         rng: &mut impl rand::Rng,
     ) {
-        let (n, o, a) = (obs.nrows(), config.obs_dim, config.act_dim);
+        let (n, o, a) = (obs.nrows(), config.common.obs_dim, config.common.act_dim);
         for v in &mut e.noise[..n * a] {
             *v = StandardNormal.sample(rng);
         }
@@ -327,37 +335,44 @@ impl Taac {
             trunk,
             &mut e.trunk_cache,
             x,
-            config.log_std_range,
+            config.common.log_std_range,
             &mut e.samples,
             &e.noise,
         );
         concat(&mut e.xq_prev, obs, Actions::Given(prev));
         concat(&mut e.xq_hat, obs, Actions::Sampled(&e.samples));
-        let (xq_prev, xq_hat) = (
+        gather(&mut e.xt_prev, e.xq_prev.as_ref(), vbar_rows);
+        gather(&mut e.xt_hat, e.xq_hat.as_ref(), vbar_rows);
+        let m = vbar_rows.len();
+        let (xq_prev, xq_hat, xt_prev, xt_hat) = (
             e.xq_prev.as_ref().subrows(0, n),
             e.xq_hat.as_ref().subrows(0, n),
+            e.xt_prev.as_ref().subrows(0, m),
+            e.xt_hat.as_ref().subrows(0, m),
         );
         both(critics, targets, &mut e.replica, |critic, target, r| {
             let copy = |dst: &mut Vec<f32>, m: MatRef<'_, f32>| {
-                dst[..n].copy_from_slice(crate::nn::linear::column(m, 0))
+                dst[..m.nrows()].copy_from_slice(crate::nn::linear::column(m, 0))
             };
             copy(&mut r.q_prev, critic.forward(xq_prev, &mut r.prev_cache));
             copy(&mut r.q_hat, critic.forward(xq_hat, &mut r.probe_cache));
-            copy(&mut r.tq_prev, target.forward(xq_prev, &mut r.target_cache));
-            copy(&mut r.tq_hat, target.forward(xq_hat, &mut r.target_cache));
+            copy(&mut r.tq_prev, target.forward(xt_prev, &mut r.target_cache));
+            copy(&mut r.tq_hat, target.forward(xt_hat, &mut r.target_cache));
         });
         let [r0, r1] = &e.replica;
         for i in 0..n {
             let q0 = r0.q_prev[i].min(r1.q_prev[i]);
             let q1 = r0.q_hat[i].min(r1.q_hat[i]);
-            let beta1 = switch_probability(q0, q1, alpha_beta, config.advantage_clip);
-            e.beta1[i] = beta1;
+            e.beta1[i] = switch_probability(q0, q1, alpha_beta, config.advantage_clip);
             e.q_hat[i] = q1;
+            e.vbar[i] = f32::NAN;
+        }
+        for (j, &i) in vbar_rows.iter().enumerate() {
             let (t0, t1) = (
-                r0.tq_prev[i].min(r1.tq_prev[i]),
-                r0.tq_hat[i].min(r1.tq_hat[i]),
+                r0.tq_prev[j].min(r1.tq_prev[j]),
+                r0.tq_hat[j].min(r1.tq_hat[j]),
             );
-            e.vbar[i] = (1.0 - beta1) * t0 + beta1 * t1;
+            e.vbar[i] = (1.0 - e.beta1[i]) * t0 + e.beta1[i] * t1;
         }
     }
 
@@ -412,7 +427,7 @@ impl Taac {
             &[&[gp], &[gb]],
         );
         self.log_alpha = [lp, lb];
-        polyak(&mut self.targets, &self.critics, self.config.tau);
+        polyak(&mut self.targets, &self.critics, self.config.common.tau);
         stats
     }
 
@@ -422,7 +437,7 @@ impl Taac {
     /// If the batch's shape differs from the configuration.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
         let c = &self.config;
-        let (t_len, o, a) = (c.length, c.obs_dim, c.act_dim);
+        let (t_len, o, a) = (c.length, c.common.obs_dim, c.common.act_dim);
         let rows = c.segments * t_len;
         assert_eq!(
             (batch.segments, batch.length),
@@ -452,6 +467,7 @@ impl Taac {
             e,
             obs,
             prev,
+            &self.later,
             rng,
         );
         for (b, &p) in self.resampled.iter_mut().zip(&e.beta1) {
@@ -487,6 +503,7 @@ impl Taac {
                 fe,
                 fo,
                 fp,
+                &self.every[..m],
                 rng,
             );
             for (j, &r) in self.finals.iter().enumerate() {
@@ -511,7 +528,7 @@ impl Taac {
                 });
             }
             let out = &mut self.targets_g[seg * t_len..(seg + 1) * t_len];
-            segment_targets(&self.seg_rows, c.gamma, c.target, out);
+            segment_targets(&self.seg_rows, c.common.gamma, c.target, out);
         }
 
         // actor loss -beta_1 Q(s, a_hat) + alpha'' log pi: its gradient on the min replica
@@ -531,31 +548,34 @@ impl Taac {
             r1.dq_probe[(i, 0)] = if second { -beta1 * scale } else { 0.0 };
         }
 
-        // critics: regression on the roots, and the actor's probe through the action input
+        // critics: regression on the roots (the other rows' errors are zero), and the
+        // actor's probe through the action input
         concat(
             &mut self.xq_act,
             batch.obs.as_ref(),
             Actions::Given(batch.action.as_ref()),
         );
-        let (xq_act, xq_hat, g) = (self.xq_act.as_ref(), e.xq_hat.as_ref(), &self.targets_g);
+        gather(&mut self.xq_root, self.xq_act.as_ref(), &self.roots);
+        let (roots, g) = (&self.roots, &self.targets_g);
+        let xq_root = self.xq_root.as_ref().subrows(0, roots.len());
+        let xq_hat = e.xq_hat.as_ref();
         both(
             &mut self.critics,
             &mut self.targets,
             &mut e.replica,
             |critic, _, r| {
-                let q = critic.forward(xq_act, &mut r.critic_cache);
+                let q = critic.forward(xq_root, &mut r.critic_cache);
                 let mut loss = 0.0;
-                for i in 0..rows {
-                    let root = i % t_len < t_len - 1;
-                    let err = if root { q[(i, 0)] - g[i] } else { 0.0 };
+                for (j, &i) in roots.iter().enumerate() {
+                    let err = q[(j, 0)] - g[i];
                     loss += err * err * scale;
-                    r.dq[(i, 0)] = 2.0 * err * scale;
+                    r.dq[(j, 0)] = 2.0 * err * scale;
                 }
                 r.loss = loss;
                 critic.backward(
-                    xq_act,
+                    xq_root,
                     &mut r.critic_cache,
-                    r.dq.as_ref(),
+                    r.dq.as_ref().subrows(0, xq_root.nrows()),
                     None,
                     Grads::Params(Accum::Replace),
                 );
@@ -614,7 +634,7 @@ impl Taac {
             beta_entropy,
             repeat,
             alpha_grads: [
-                entropy - c.target_entropy,
+                entropy - c.common.target_entropy,
                 beta_entropy - c.target_beta_entropy,
             ],
         }
@@ -633,9 +653,12 @@ impl Taac {
                     .sum::<f64>()
         };
         let critic = &self.critics[0];
+        // the targets read only `later` rows, the regression only `roots`
+        let part = |n: usize| n as f64 / rows as f64;
+        let (targets, regression) = (part(self.later.len()), part(self.roots.len()));
         let macs = fwd(&self.projection) + fwd(&self.trunk)
-            + fwd(critic) * 2.0 * 5.0 // q(s, a_prev), q(s, a_hat), two targets, regression
-            + bwd_params(critic) * 2.0
+            + fwd(critic) * 2.0 * (2.0 + 2.0 * targets + regression) // q(s, a_prev), q(s, a_hat)
+            + bwd_params(critic) * 2.0 * regression
             + fwd(critic) * 2.0 // probe input gradient
             + bwd_params(&self.trunk)
             + fwd(&self.trunk) // its input gradient, for the projection

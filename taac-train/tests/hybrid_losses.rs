@@ -8,6 +8,7 @@
 
 use rand::{RngExt as _, SeedableRng};
 use taac_train::hybrid::{Hybrid, HybridConfig, switch_distribution};
+use taac_train::learner::Common;
 use taac_train::nn::Mlp;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 
@@ -17,17 +18,19 @@ fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
 
 fn setup() -> (Hybrid, SegmentBatch) {
     let config = HybridConfig {
-        obs_dim: 3,
-        act_dim: 2,
-        hidden: vec![8, 8],
+        common: Common {
+            obs_dim: 3,
+            act_dim: 2,
+            hidden: vec![8, 8],
+            lr: 1e-3,
+            gamma: 0.9,
+            tau: 0.005,
+            log_std_range: (-5.0, 2.0),
+            target_entropy: -2.0,
+            reward_clip: None,
+        },
         batch: 6,
-        lr: 1e-3,
-        gamma: 0.9,
-        tau: 0.005,
-        log_std_range: (-5.0, 2.0),
-        target_entropy: -2.0,
         target_switch_entropy: 0.2,
-        reward_clip: None,
     };
     let mut hybrid = Hybrid::new(config, &mut rng(1));
     // output layers of order 1, the replicas apart head by head (no near-ties for a min

@@ -7,6 +7,7 @@
 //! hand-computed case pins the macro-transition target.
 
 use rand::{RngExt as _, SeedableRng};
+use taac_train::learner::Common;
 use taac_train::repeat::Repeat;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::sac::{Sac, SacConfig};
@@ -19,16 +20,18 @@ const MODES: [Repeat; 3] = [Repeat::Never, Repeat::Fixed(3), Repeat::Learned(3)]
 
 fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let config = SacConfig {
-        obs_dim: 3,
-        act_dim: 2,
-        hidden: vec![8, 8],
+        common: Common {
+            obs_dim: 3,
+            act_dim: 2,
+            hidden: vec![8, 8],
+            lr: 1e-3,
+            gamma: 0.9,
+            tau: 0.005,
+            log_std_range: (-5.0, 2.0),
+            target_entropy: -2.0,
+            reward_clip: None,
+        },
         batch: 6,
-        lr: 1e-3,
-        gamma: 0.9,
-        tau: 0.005,
-        log_std_range: (-5.0, 2.0),
-        target_entropy: -2.0,
-        reward_clip: None,
         repeat,
         target_repeat_entropy: 0.5,
     };

@@ -5,6 +5,7 @@
 //! f32 losses, central differences with h = 1e-3: tolerance 2e-3 relative plus 2e-4.
 
 use rand::{RngExt as _, SeedableRng};
+use taac_train::learner::Common;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::taac::{Taac, TaacConfig, Target};
 
@@ -14,20 +15,22 @@ fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
 
 fn setup() -> (Taac, SegmentBatch) {
     let config = TaacConfig {
-        obs_dim: 3,
-        act_dim: 2,
-        hidden: vec![8, 8],
+        common: Common {
+            obs_dim: 3,
+            act_dim: 2,
+            hidden: vec![8, 8],
+            lr: 1e-3,
+            gamma: 0.9,
+            tau: 0.005,
+            log_std_range: (-5.0, 2.0),
+            target_entropy: -2.0,
+            reward_clip: None,
+        },
         segments: 3,
         length: 4,
-        lr: 1e-3,
-        gamma: 0.9,
-        tau: 0.005,
-        log_std_range: (-5.0, 2.0),
-        target_entropy: -2.0,
         target_beta_entropy: 0.19852,
         advantage_clip: false,
         target: Target::CompareThrough,
-        reward_clip: None,
     };
     let mut g = rng(1);
     let mut taac = Taac::new(config, &mut g);
