@@ -52,8 +52,8 @@ def main(path):
     r = Reader(data)
     r.take(4, "magic", data[:4].decode("ascii", "replace"))
     version = r.varint("format version")
-    if version not in (1, 2, 3):
-        sys.exit("format version %d is not one this script reads (1, 2, 3)" % version)
+    if version not in (1, 2, 3, 4):
+        sys.exit("format version %d is not one this script reads (1 to 4)" % version)
     r.varint("payload length")
     r.varint("obs_dim")
     r.varint("act_dim")
@@ -79,8 +79,11 @@ def main(path):
     r.f32("switch_alpha")
     r.take(1, "advantage_clip", bool(data[r.pos]))
     if version >= 2:
-        if r.varint("switching (0 = critic, 1 = always act, 2 = hold)") == 2:
+        rule = r.varint("switching (0 = critic, 1 = always act, 2 = hold, 3 = count)")
+        if rule == 2:
             r.take(1, "hold (ticks per decision)", data[r.pos])
+        elif rule == 3:
+            r.take(1, "count (hold counts the critics value)", data[r.pos])
     crc = zlib.crc32(data[:r.pos])
     r.take(4, "crc32 (LE)", "0x%08x (computed 0x%08x)" % (struct.unpack("<I", data[r.pos:r.pos + 4])[0], crc))
     print("| offset | bytes | field | value |")

@@ -1,6 +1,6 @@
-//! Writes the fuzzers' seed corpora: the tiny golden model and a few random shapes (one per
-//! switching rule), whole
-//! for `decode_then_decide` and without the trailing CRC for `resealed_payload`.
+//! Writes the fuzzers' seed corpora: the tiny golden model, its learned-count variant and
+//! a few random shapes (together, every switching rule), whole for `decode_then_decide`
+//! and without the trailing CRC for `resealed_payload`.
 //!
 //! `cargo run -p taac-infer --example fuzz_seeds` (from the workspace root).
 
@@ -12,7 +12,10 @@ mod common;
 use taac_infer::format::{Activation, Switching};
 
 fn main() -> std::io::Result<()> {
-    let mut models = vec![("tiny".to_string(), common::tiny())];
+    let mut models = vec![
+        ("tiny".to_string(), common::tiny()),
+        ("count".to_string(), common::counted()),
+    ];
     let shapes = [
         (3, 1, vec![8, 8], true),
         (5, 2, vec![4], false),

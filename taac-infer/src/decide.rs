@@ -2,7 +2,7 @@
 //! keeping the previous action with switching to the proposal, and the switch `b` picks.
 
 use crate::error::{DecideError, Dim, FormatError};
-use crate::format::{F32Bytes, Model, Policy, Switching};
+use crate::format::{F32Bytes, MAX_HOLD_COUNTS, Model, Policy, Switching};
 use crate::forward::{Input, critic_pair, linear, mlp, prefix, prefix_mut};
 use crate::math;
 use crate::rng::Rng;
@@ -24,9 +24,11 @@ pub struct Decision<const ACT: usize> {
     action: [f32; ACT],
     net_action: [f32; ACT],
     len: usize,
-    /// `Q(s, a_prev)`: the value of repeating (min over replicas).
+    /// `Q(s, a_prev)`: the value of repeating (min over replicas). NaN on a held tick
+    /// and under [`Switching::Count`], which values no repeat.
     pub q_repeat: f32,
-    /// `Q(s, a_hat)`: the value of switching to the proposal (min over replicas).
+    /// `Q(s, a_hat)`: the value of switching to the proposal (min over replicas); under
+    /// [`Switching::Count`], the chosen hold count's value. NaN on a held tick.
     pub q_switch: f32,
     /// The switch `b`: true means the proposal was taken, false that `a_prev` was repeated.
     pub switched: bool,
@@ -53,6 +55,9 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
     mean: [f32; ACT],
     log_std: [f32; ACT],
     proposal: [f32; ACT],
+    /// [`Switching::Count`]: the values of the hold counts, min over replicas, and one
+    /// replica's.
+    counts: [[f32; MAX_HOLD_COUNTS]; 2],
 }
 
 /// A policy with its decision state: the previous action, the PRNG and fixed scratch.
@@ -65,7 +70,7 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
 pub struct Decider<'a, const OBS: usize, const ACT: usize, const HID: usize> {
     policy: Policy<'a>,
     prev: [f32; ACT],
-    /// Ticks the last action is still held for ([`Switching::Hold`]).
+    /// Ticks the last action is still held for ([`Switching::Hold`], [`Switching::Count`]).
     held: u8,
     rng: Rng,
     scratch: Scratch<OBS, ACT, HID>,
@@ -96,6 +101,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 mean: [0.0; ACT],
                 log_std: [0.0; ACT],
                 proposal: [0.0; ACT],
+                counts: [[0.0; MAX_HOLD_COUNTS]; 2],
             },
         })
     }
@@ -219,6 +225,47 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         }
 
         // Stage 2: repeat or switch, from the critic's two values (min over replicas).
+        if let Switching::Count(n) = m.switching {
+            // validation bounds n by MAX_HOLD_COUNTS
+            let n = usize::from(n).min(MAX_HOLD_COUNTS);
+            let [best, one] = &mut sc.counts;
+            let (best, one) = (prefix_mut(best, n), prefix_mut(one, n));
+            best.fill(f32::INFINITY);
+            for critic in m.critics() {
+                let [h0, h1] = &mut sc.hidden;
+                let x = Input::concat(s, proposal);
+                mlp(
+                    &critic.trunk,
+                    m.activation,
+                    x,
+                    [h0, h1],
+                    [(&critic.output, one)],
+                );
+                for (b, &q) in best.iter_mut().zip(one.iter()) {
+                    *b = b.min(q);
+                }
+            }
+            let finite = proposal.iter().chain(best.iter()).all(|v| v.is_finite());
+            if !finite {
+                return Err(DecideError::NumericOverflow);
+            }
+            let k = match mode {
+                Mode::Greedy => greedy_count(best),
+                Mode::Sampled => sampled_count(best, m.switch_alpha, rng.uniform()),
+            };
+            let mut net = [0.0; ACT];
+            for (d, &c) in net.iter_mut().zip(proposal.iter()) {
+                *d = c;
+            }
+            let value = best.get(k).copied().unwrap_or(f32::NAN);
+            let decision = self.decision(&net, f32::NAN, value, true);
+            self.prev = decision.net_action;
+            // k < n <= MAX_HOLD_COUNTS <= 255: the k further ticks are held
+            self.held = u8::try_from(k).unwrap_or(u8::MAX);
+            self.rng = rng;
+            return Ok(decision);
+        }
+
         let (mut q0, mut q1) = (f32::INFINITY, f32::INFINITY);
         let mut finite = proposal.iter().all(|p| p.is_finite());
         for critic in m.critics() {
@@ -233,7 +280,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             return Err(DecideError::NumericOverflow);
         }
         let switched = match (m.switching, mode) {
-            (Switching::Always | Switching::Hold(_), _) => true,
+            (Switching::Always | Switching::Hold(_) | Switching::Count(_), _) => true,
             (Switching::Critic, Mode::Greedy) => q1 > q0,
             (Switching::Critic, Mode::Sampled) => {
                 let mut advantage = q1 - q0;
@@ -281,6 +328,34 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 }
 
 /// `s = (obs - mean) / std`, or a copy when the file has no normalisation.
+/// Index of the best count's value (the first, i.e. the shortest hold, on a tie).
+fn greedy_count(values: &[f32]) -> usize {
+    let mut best = 0;
+    for (k, &v) in values.iter().enumerate() {
+        if values.get(best).is_some_and(|&b| v > b) {
+            best = k;
+        }
+    }
+    best
+}
+
+/// The index `k` drawn with probability proportional to `exp(values[k] / alpha)`, by
+/// inverting the cumulative sum at `u` in `[0, 1)`; the largest value is subtracted
+/// first, so no term overflows.
+fn sampled_count(values: &[f32], alpha: f32, u: f32) -> usize {
+    let top = values.iter().fold(f32::NEG_INFINITY, |a, &v| a.max(v));
+    let weight = |v: f32| math::exp((v - top) / alpha);
+    let total: f32 = values.iter().map(|&v| weight(v)).sum();
+    let mut acc = 0.0;
+    for (k, &v) in values.iter().enumerate() {
+        acc += weight(v);
+        if u * total < acc {
+            return k;
+        }
+    }
+    values.len().saturating_sub(1)
+}
+
 fn normalise(m: &Model<F32Bytes<'_>>, obs: &[f32], s: &mut [f32]) {
     match &m.obs_norm {
         Some(norm) => {

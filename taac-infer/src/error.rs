@@ -96,6 +96,9 @@ pub enum Field {
     LogStdRange,
     /// A hold of zero ticks ([`crate::format::Switching::Hold`]).
     HoldTicks,
+    /// A count rule over zero, or over more than
+    /// [`crate::format::MAX_HOLD_COUNTS`], hold counts ([`crate::format::Switching::Count`]).
+    HoldCounts(u8),
 }
 
 /// Why a policy file could not be loaded (or written).
@@ -263,6 +266,11 @@ impl fmt::Display for Field {
             Field::SwitchAlpha => f.write_str("switch temperature alpha' is not positive"),
             Field::LogStdRange => f.write_str("log_std_min > log_std_max"),
             Field::HoldTicks => f.write_str("a hold of zero ticks"),
+            Field::HoldCounts(n) => write!(
+                f,
+                "a choice among {n} hold counts (1 to {} allowed)",
+                crate::format::MAX_HOLD_COUNTS
+            ),
         }
     }
 }

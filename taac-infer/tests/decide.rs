@@ -128,6 +128,100 @@ fn the_hold_rule_decides_once_per_hold_and_repeats_in_between() {
 }
 
 #[test]
+fn a_count_rule_holds_the_proposal_for_its_best_count() {
+    let m = common::counted();
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    let first = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    assert!(first.switched);
+    close(first.net_action()[0], TANH_1_25);
+    close(first.q_switch, 1.5 + 0.5 * TANH_1_25);
+    assert!(first.q_repeat.is_nan());
+    // two held ticks run no network, whatever the reading
+    for obs in [[1.0, -2.0], [-7.0, 4.0]] {
+        let held = d.decide(&obs, Mode::Greedy).unwrap();
+        assert!(!held.switched && held.q_switch.is_nan());
+        assert_eq!(held.net_action(), first.net_action());
+    }
+    // the fourth tick decides again; the policy counts only critic work for the proposal
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(
+        policy.multiply_adds_per_decision(),
+        2 + 8 + 2 + 2 + 2 * (6 + 6)
+    );
+    // a tie goes to the shorter hold: make count 1 worth exactly as much as count 3
+    let mut tie = common::counted();
+    tie.critic.output.weight = vec![0.5, 0.0, 1.0, 1.0, 0.5, 0.0];
+    tie.critic.output.bias = vec![1.0, 1.0, 1.0];
+    let bytes = common::bytes(&tie);
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+}
+
+/// Sampled counts follow exp(Q_k / alpha') with alpha' = 0.5.
+#[test]
+fn sampled_counts_follow_the_boltzmann_distribution() {
+    let mut m = common::counted();
+    m.log_std_min = -20.0;
+    m.log_std_max = -20.0;
+    let bytes = common::bytes(&m);
+    let mut d = Tiny::from_bytes(&bytes, 7).unwrap();
+    let t = f64::from(TANH_1_25);
+    let q = [1.0 + t, 1.0, 1.5 + 0.5 * t];
+    let w: Vec<f64> = q.iter().map(|v| (v / 0.5).exp()).collect();
+    let total: f64 = w.iter().sum();
+    let n = 20_000;
+    let mut seen = [0usize; 3];
+    for _ in 0..n {
+        d.reset();
+        assert!(d.decide(&[3.0, 0.25], Mode::Sampled).unwrap().switched);
+        let mut k = 1;
+        while k < 3 && !d.decide(&[3.0, 0.25], Mode::Sampled).unwrap().switched {
+            k += 1;
+        }
+        seen[k - 1] += 1;
+    }
+    for k in 0..3 {
+        let freq = seen[k] as f64 / f64::from(n);
+        assert!(
+            (freq - w[k] / total).abs() < 0.012,
+            "count {}: {freq}",
+            k + 1
+        );
+    }
+}
+
+#[test]
+fn a_count_rule_needs_one_critic_output_per_count() {
+    let mut buf = [0u8; 512];
+    let encode = |m: &common::Owned, buf: &mut [u8]| {
+        taac_infer::format::encode(&common::view(m), buf).map(|_| ())
+    };
+    for n in [0, 17] {
+        let mut m = common::counted();
+        m.switching = taac_infer::format::Switching::Count(n);
+        assert_eq!(
+            encode(&m, &mut buf),
+            Err(taac_infer::FormatError::InvalidValue {
+                field: taac_infer::error::Field::HoldCounts(n)
+            })
+        );
+    }
+    let mut m = common::tiny();
+    m.switching = taac_infer::format::Switching::Count(3);
+    assert!(matches!(
+        encode(&m, &mut buf),
+        Err(taac_infer::FormatError::LengthMismatch {
+            expected_bytes: 24,
+            found_bytes: 8,
+            ..
+        })
+    ));
+}
+
+#[test]
 fn reset_zeroes_a_prev_and_an_exact_tie_repeats() {
     let bytes = common::bytes(&common::tiny());
     let mut d = Tiny::from_bytes(&bytes, 0).unwrap();

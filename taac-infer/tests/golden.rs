@@ -31,11 +31,28 @@ fn encoding_of_the_tiny_model_matches_the_golden_file() {
     assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
 }
 
+/// The count rule's encoding: variant index 3, then the number of counts, as the last
+/// byte of the payload (`switching` is the model's last field).
+#[test]
+fn a_count_policy_matches_its_golden_file() {
+    let bytes = common::bytes(&common::counted());
+    let path = golden_path().with_file_name(format!("tiny-count-v{FORMAT_VERSION}.taac"));
+    if std::env::var_os("TAAC_BLESS").is_some() {
+        std::fs::write(&path, &bytes).unwrap();
+    }
+    let golden = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
+    assert_eq!(golden[golden.len() - 6..golden.len() - 4], [3, 3]);
+    let mut d = Decider::<2, 1, 2>::from_bytes(&golden, 0).unwrap();
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    assert!(!d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+}
+
 #[test]
 fn golden_file_header_bytes() {
     let golden = std::fs::read(golden_path()).unwrap();
     assert_eq!(golden[..4], MAGIC);
-    assert_eq!(golden[4], 3, "version 3 as a one-byte varint");
+    assert_eq!(golden[4], 4, "version 4 as a one-byte varint");
     // payload length varint, then the payload's first fields: obs 2, act 1, hidden [2],
     // activation ReLU, Some(norm).
     let (len, rest) = if golden[5] < 0x80 {
@@ -52,18 +69,20 @@ fn golden_file_header_bytes() {
 
 #[test]
 fn older_readable_files_decode_and_decide_the_same() {
-    // version 2's layout is version 3's without Switching::Hold: its file decodes, and
-    // only the version byte and the checksum differ from version 3's
+    // versions 2 and 3 are version 4's layout without the later Switching variants:
+    // their files decode, and only the version byte and the checksum differ
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let v2 = std::fs::read(dir.join("tiny-v2.taac")).unwrap();
-    let v3 = std::fs::read(golden_path()).unwrap();
-    assert_eq!(v2.len(), v3.len());
-    assert_eq!(v2[5..v2.len() - 4], v3[5..v3.len() - 4]);
+    let current = std::fs::read(golden_path()).unwrap();
     let decide = |bytes: &[u8]| {
         let mut d = Decider::<2, 1, 2>::from_bytes(bytes, 0).unwrap();
         d.decide(&[3.0, 0.25], Mode::Greedy).unwrap()
     };
-    assert_eq!(decide(&v2), decide(&v3));
+    for old in ["tiny-v2.taac", "tiny-v3.taac"] {
+        let old = std::fs::read(dir.join(old)).unwrap();
+        assert_eq!(old.len(), current.len());
+        assert_eq!(old[5..old.len() - 4], current[5..current.len() - 4]);
+        assert_eq!(decide(&old), decide(&current));
+    }
     // version 1 (before Model::switching) is refused
     let v1 = std::fs::read(dir.join("tiny-v1.taac")).unwrap();
     assert_eq!(

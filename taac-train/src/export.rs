@@ -18,8 +18,8 @@ use crate::taac::Taac;
 use firmware_sim::Spec;
 use rand::SeedableRng;
 use taac_infer::format::{
-    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, Switching,
-    encode_to_vec,
+    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, MAX_HOLD_COUNTS,
+    Model, Switching, encode_to_vec,
 };
 use taac_infer::{Decider, Mode as InferMode};
 
@@ -50,7 +50,7 @@ fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, String> {
     let out = m.layers.last().ok_or("empty critic")?;
     Ok(Critic {
         trunk: trunk(m),
-        output: dense(out, 0..1),
+        output: dense(out, 0..out.outputs()),
     })
 }
 
@@ -115,19 +115,32 @@ pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 
 /// The file contents for a SAC learner: its actor `pi(a | s)` becomes a TAAC-shaped actor
 /// whose previous-action projection and weights are zero, under [`Switching::Always`]
-/// (SAC, SAC-EZ) or [`Switching::Hold`] (SAC-Nrep: one decision per N ticks).
+/// (SAC, SAC-EZ), [`Switching::Hold`] (SAC-Nrep: one decision per N ticks) or
+/// [`Switching::Count`] (SAC-Krep: its N-head critic picks each hold, at its count
+/// temperature).
 ///
 /// # Errors
-/// More hidden layers than the format holds, a SAC-Krep policy (its learned hold count
-/// needs its N-head critic, which the format cannot express yet), or a hold over 255.
+/// More hidden layers than the format holds, a hold over 255 ticks, or more hold counts
+/// than [`MAX_HOLD_COUNTS`].
 pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &s.config;
-    let switching = match c.repeat {
-        Repeat::Never => Switching::Always,
-        Repeat::Fixed(n) => Switching::Hold(
-            u8::try_from(n).map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
+    let (switching, switch_alpha) = match c.repeat {
+        Repeat::Never => (Switching::Always, 1.0),
+        Repeat::Fixed(n) => (
+            Switching::Hold(
+                u8::try_from(n)
+                    .map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
+            ),
+            1.0,
         ),
-        Repeat::Learned(_) => return Err(LEARNED_HOLD.into()),
+        Repeat::Learned(n) => match u8::try_from(n) {
+            Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.log_alpha_repeat.exp()),
+            _ => {
+                return Err(format!(
+                    "a choice among {n} hold counts; the format holds {MAX_HOLD_COUNTS}"
+                ));
+            }
+        },
     };
     let (o, a) = (c.common.obs_dim, c.common.act_dim);
     let heads = s.actor.layers.last().ok_or("empty actor")?;
@@ -151,6 +164,7 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     };
     Ok(Model {
         switching,
+        switch_alpha,
         ..model(&c.common, spec, actor, &s.critics)?
     })
 }
@@ -158,17 +172,12 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 const LEARNED_SWITCH: &str = "this policy's switch is a learned head of its actor (sac-hybrid), \
      not the critic comparison the policy format decides by; evaluate it with `taac-train eval`";
 
-const LEARNED_HOLD: &str = "this policy picks how long to hold each action with an N-head \
-     critic (sac-krep), which the policy format cannot express yet; evaluate it with \
-     `taac-train eval`";
-
 /// Whether `learner` can be written as a policy file.
 ///
 /// # Errors
-/// Why not: SAC-Krep's learned hold counts and SAC-Hybrid's learned switch.
+/// Why not: SAC-Hybrid's learned switch.
 pub fn supported(learner: &Learner) -> Result<(), &'static str> {
     match learner {
-        Learner::Sac(s) if matches!(s.config.repeat, Repeat::Learned(_)) => Err(LEARNED_HOLD),
         Learner::Hybrid(_) => Err(LEARNED_SWITCH),
         _ => Ok(()),
     }

@@ -92,7 +92,7 @@ fn what_the_warm_up_found_is_reported() {
 }
 
 #[test]
-fn held_runs_export_a_fixed_hold_but_not_a_learned_one() {
+fn held_runs_export_their_holds_and_a_learned_switch_is_refused() {
     let dir = scratch("held");
     // SAC-Nrep exports: its file holds each action 3 ticks
     let nrep = dir.join("nrep");
@@ -107,27 +107,32 @@ fn held_runs_export_a_fixed_hold_but_not_a_learned_one() {
     let v: serde_json::Value = serde_json::from_str(&eval).unwrap();
     let repeat = v["repeat_ratio"].as_f64().unwrap();
     assert!((repeat - 133.0 / 199.0).abs() < 1e-9, "{v}");
-    // SAC-Krep's learned counts do not (yet): the run says so, eval works, export refuses
+    // SAC-Krep's learned counts export too (format version 4's count rule)
     let krep = dir.join("krep");
     let text = ok(&train(&krep, "sac-krep", "300"));
+    assert!(text.contains("exported"), "{text}");
+    assert!(krep.join("policy.taac").exists());
+    // SAC-Hybrid's learned switch does not: the run says so, eval works, export refuses
+    let hybrid = dir.join("hybrid");
+    let text = ok(&train(&hybrid, "sac-hybrid", "300"));
     assert!(
-        text.contains("no policy file: this policy picks how long"),
+        text.contains("no policy file: this policy's switch is a learned head"),
         "{text}"
     );
-    assert!(!krep.join("policy.taac").exists());
-    ok(&taac_train(&["eval", "--run", krep.to_str().unwrap()]));
+    assert!(!hybrid.join("policy.taac").exists());
+    ok(&taac_train(&["eval", "--run", hybrid.to_str().unwrap()]));
     let file = dir.join("p.taac");
     let out = taac_train(&[
         "export",
         "--run",
-        krep.to_str().unwrap(),
+        hybrid.to_str().unwrap(),
         "--out",
         file.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("N-head critic"), "{err}");
+    assert!(err.contains("learned head of its actor"), "{err}");
     assert!(!file.exists());
 }
 

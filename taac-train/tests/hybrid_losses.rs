@@ -6,29 +6,17 @@
 //! this batch (there the central difference is no derivative): it is skipped, at most
 //! one per layer.
 
-use rand::{RngExt as _, SeedableRng};
+mod common;
+
+use common::{close, rng};
+use rand::RngExt as _;
 use taac_train::hybrid::{Hybrid, HybridConfig, switch_distribution};
-use taac_train::learner::Common;
 use taac_train::nn::Mlp;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 
-fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
-    rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed)
-}
-
 fn setup() -> (Hybrid, SegmentBatch) {
     let config = HybridConfig {
-        common: Common {
-            obs_dim: 3,
-            act_dim: 2,
-            hidden: vec![8, 8],
-            lr: 1e-3,
-            gamma: 0.9,
-            tau: 0.005,
-            log_std_range: (-5.0, 2.0),
-            target_entropy: -2.0,
-            reward_clip: None,
-        },
+        common: common::small(),
         batch: 6,
         target_switch_entropy: 0.2,
     };
@@ -78,13 +66,6 @@ fn scale_output(net: &mut Mlp, by: f32) {
             out.w[(i, j)] *= by;
         }
     }
-}
-
-fn close(analytic: f32, numeric: f32, what: &str) {
-    assert!(
-        (analytic - numeric).abs() < 2e-4 + 2e-3 * numeric.abs(),
-        "{what}: analytic {analytic} vs numeric {numeric}"
-    );
 }
 
 /// Checks `analytic` against the central difference of `loss` at 0, unless the two

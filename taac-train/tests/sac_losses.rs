@@ -6,31 +6,19 @@
 //! (rows of 1-3 frames) and SAC-Krep (three heads, the count policy in every loss); a
 //! hand-computed case pins the macro-transition target.
 
-use rand::{RngExt as _, SeedableRng};
-use taac_train::learner::Common;
+mod common;
+
+use common::{close, rng};
+use rand::RngExt as _;
 use taac_train::repeat::Repeat;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::sac::{Sac, SacConfig};
-
-fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
-    rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed)
-}
 
 const MODES: [Repeat; 3] = [Repeat::Never, Repeat::Fixed(3), Repeat::Learned(3)];
 
 fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let config = SacConfig {
-        common: Common {
-            obs_dim: 3,
-            act_dim: 2,
-            hidden: vec![8, 8],
-            lr: 1e-3,
-            gamma: 0.9,
-            tau: 0.005,
-            log_std_range: (-5.0, 2.0),
-            target_entropy: -2.0,
-            reward_clip: None,
-        },
+        common: common::small(),
         batch: 6,
         repeat,
         target_repeat_entropy: 0.5,
@@ -89,13 +77,6 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let mut batch = replay.batch(6, 1);
     replay.sample(&mut batch, &mut g);
     (sac, batch)
-}
-
-fn close(analytic: f32, numeric: f32, what: &str) {
-    assert!(
-        (analytic - numeric).abs() < 2e-4 + 2e-3 * numeric.abs(),
-        "{what}: analytic {analytic} vs numeric {numeric}"
-    );
 }
 
 #[test]

@@ -4,28 +4,16 @@
 //! the finite differences then measure exactly what the backward passes compute.
 //! f32 losses, central differences with h = 1e-3: tolerance 2e-3 relative plus 2e-4.
 
-use rand::{RngExt as _, SeedableRng};
-use taac_train::learner::Common;
+mod common;
+
+use common::{close, rng};
+use rand::RngExt as _;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::taac::{Taac, TaacConfig, Target};
 
-fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
-    rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed)
-}
-
 fn setup() -> (Taac, SegmentBatch) {
     let config = TaacConfig {
-        common: Common {
-            obs_dim: 3,
-            act_dim: 2,
-            hidden: vec![8, 8],
-            lr: 1e-3,
-            gamma: 0.9,
-            tau: 0.005,
-            log_std_range: (-5.0, 2.0),
-            target_entropy: -2.0,
-            reward_clip: None,
-        },
+        common: common::small(),
         segments: 3,
         length: 4,
         target_beta_entropy: 0.19852,
@@ -70,13 +58,6 @@ fn setup() -> (Taac, SegmentBatch) {
     let mut batch = replay.batch(3, 4);
     replay.sample(&mut batch, &mut g);
     (taac, batch)
-}
-
-fn close(analytic: f32, numeric: f32, what: &str) {
-    assert!(
-        (analytic - numeric).abs() < 2e-4 + 2e-3 * numeric.abs(),
-        "{what}: analytic {analytic} vs numeric {numeric}"
-    );
 }
 
 #[test]

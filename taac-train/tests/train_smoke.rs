@@ -132,7 +132,7 @@ fn an_exported_policy_decides_as_the_trainer_does() {
 }
 
 #[test]
-fn held_actions_are_macro_transitions_and_sac_nrep_exports_with_its_hold() {
+fn held_actions_are_macro_transitions_and_both_held_methods_export() {
     let mut t = Trainer::new("Pendulum-v1", Method::SacNrep, tiny(), 4).unwrap();
     while t.frames < 300 {
         t.step().unwrap();
@@ -161,9 +161,16 @@ fn held_actions_are_macro_transitions_and_sac_nrep_exports_with_its_hold() {
         (0.3..0.67).contains(&rollout),
         "counts 1-3 about evenly at first: {rollout}"
     );
-    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
-    assert!(err.contains("N-head critic"), "{err}");
-    assert!(taac_train::export::supported(&t.learner).is_err());
+    // and its file carries the count rule, with the count temperature
+    let (bytes, parity) =
+        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    assert!(parity.passed(), "{parity:?}");
+    let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(policy.model().switching, Switching::Count(3));
+    let Learner::Sac(sac) = &t.learner else {
+        panic!("a SAC learner")
+    };
+    assert_eq!(policy.model().switch_alpha, sac.log_alpha_repeat.exp());
 }
 
 #[test]

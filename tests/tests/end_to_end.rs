@@ -77,27 +77,54 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
     assert!((ratio - report.repeat_ratio).abs() < 1e-12);
 }
 
-#[test]
-fn a_policy_that_holds_its_actions_runs_in_the_loop_as_in_the_trainer() {
-    // SAC-Nrep: the file's rule holds each action 3 ticks; decisions at ticks 0, 3, ...
-    let (mut trainer, bytes) = trained_with("Pendulum-v1", Method::SacNrep);
+/// Trains `method` briefly, checks that its file carries `switching`, and runs three
+/// traced episodes in the loop, whose returns and repeat ratio must be the trainer's.
+fn held_in_the_loop(
+    method: Method,
+    switching: taac_infer::format::Switching,
+) -> (sil::Report, Vec<firmware_sim::trace::Trace>) {
+    let (mut trainer, bytes) = trained_with("Pendulum-v1", method);
     let policy = Policy::from_bytes(&bytes).unwrap();
-    assert_eq!(
-        policy.model().switching,
-        taac_infer::format::Switching::Hold(3)
-    );
+    assert_eq!(policy.model().switching, switching);
     let mut env = firmware_sim::make("Pendulum-v1").unwrap();
     let conditions = firmware_sim::conditions::Conditions::default();
     let (report, traces) = sil::run_traced(&bytes, env.as_mut(), 3, 100, &conditions).unwrap();
     let eval = trainer.evaluate_from(100, 3).unwrap();
     assert_same_returns(&report.returns, &eval.returns);
+    assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-12);
+    (report, traces)
+}
+
+#[test]
+fn a_policy_that_holds_its_actions_runs_in_the_loop_as_in_the_trainer() {
+    // SAC-Nrep: the file's rule holds each action 3 ticks; decisions at ticks 0, 3, ...
+    let hold = taac_infer::format::Switching::Hold(3);
+    let (report, traces) = held_in_the_loop(Method::SacNrep, hold);
     // 66 of the 199 ticks after the first decide in a 200-tick episode
     assert!((report.repeat_ratio - 133.0 / 199.0).abs() < 1e-12);
-    assert!((eval.repeat_ratio - 133.0 / 199.0).abs() < 1e-12);
     for row in &traces[0].rows {
         let (switched, q0, _) = row.decision.unwrap();
         assert_eq!(switched, row.step % 3 == 0, "tick {}", row.step);
         assert_eq!(q0.is_nan(), row.step % 3 != 0, "held ticks run no network");
+    }
+}
+
+#[test]
+fn a_policy_that_picks_its_holds_runs_in_the_loop_as_in_the_trainer() {
+    // SAC-Krep: the file's 3-head critic picks each hold of 1 to 3 ticks
+    let count = taac_infer::format::Switching::Count(3);
+    let (_, traces) = held_in_the_loop(Method::SacKrep, count);
+    let mut since = 0;
+    for row in &traces[0].rows {
+        let (switched, q0, q1) = row.decision.unwrap();
+        assert!(q0.is_nan(), "a count rule values no repeat");
+        if switched {
+            assert!(q1.is_finite());
+            since = 0;
+        } else {
+            since += 1;
+            assert!(since < 3, "a hold of at most 3 ticks (tick {})", row.step);
+        }
     }
 }
 

@@ -17,7 +17,9 @@ mod model;
 mod tensor;
 mod validate;
 
-pub use model::{Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, Model, ObsNorm, Switching};
+pub use model::{
+    Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, MAX_HOLD_COUNTS, Model, ObsNorm, Switching,
+};
 pub use tensor::{F32Bytes, F32Slice, Floats};
 pub use validate::validate;
 
@@ -29,11 +31,12 @@ pub const MAGIC: [u8; 4] = *b"TAAC";
 
 /// The layout version this build writes. Bumped on any change to [`Model`]: 1, the
 /// first; 2 added [`Model::switching`] (so SAC policies export); 3 added
-/// [`Switching::Hold`] (so SAC-Nrep policies export).
-pub const FORMAT_VERSION: u16 = 3;
+/// [`Switching::Hold`] (so SAC-Nrep policies export); 4 added [`Switching::Count`] (so
+/// SAC-Krep policies export).
+pub const FORMAT_VERSION: u16 = 4;
 
-/// The oldest version this build reads: version 2's layout is version 3's without
-/// `Hold`, so its files decode unchanged.
+/// The oldest version this build reads: versions 2 and 3 are version 4's layout without
+/// the later `Switching` variants, so their files decode unchanged.
 pub const OLDEST_READABLE_VERSION: u16 = 2;
 
 /// CRC-32/ISO-HDLC (the zlib/PNG CRC) with a 256-entry table: 1 KiB of flash.
@@ -114,7 +117,8 @@ impl<'a> Policy<'a> {
     }
 
     /// Multiply-adds of one decision (greedy or sampled): every actor weight once, and
-    /// every critic weight twice, for the previous action and for the proposal. On a
+    /// every critic weight twice, for the previous action and for the proposal (once,
+    /// for the proposal only, under [`Switching::Count`]). On a
     /// single-issue microcontroller this dominates the decision's cycles; on the host it
     /// is the repeatable measure of the work (time is noisy).
     pub fn multiply_adds_per_decision(&self) -> usize {
@@ -130,7 +134,11 @@ impl<'a> Policy<'a> {
             .critics()
             .map(|c| weights(&c.trunk) + c.output.weight.len())
             .sum();
-        actor + 2 * critics
+        let passes = match m.switching {
+            Switching::Count(_) => 1,
+            _ => 2,
+        };
+        actor + passes * critics
     }
 
     /// Number of `f32` parameters in the actor and critics.

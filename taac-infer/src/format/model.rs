@@ -12,6 +12,10 @@ use serde::{Deserialize, Serialize};
 /// Most hidden layers a trunk may have (the paper uses at most three).
 pub const MAX_HIDDEN_LAYERS: usize = 4;
 
+/// Most hold counts a [`Switching::Count`] critic may value: the decider keeps their
+/// values in fixed memory (the paper's SAC-Krep uses N = 3 to 5).
+pub const MAX_HOLD_COUNTS: usize = 16;
+
 /// Activation of the hidden layers (the heads and outputs are always linear).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[repr(u8)]
@@ -23,7 +27,7 @@ pub enum Activation {
 }
 
 /// How the second stage chooses between the previous action and the proposal. Encoded
-/// as postcard's variant index (0, 1, 2), then `Hold`'s count.
+/// as postcard's variant index (0, 1, 2, 3), then `Hold`'s or `Count`'s number.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Switching {
     /// TAAC: compare the critic's values of both (closed-form beta).
@@ -35,6 +39,23 @@ pub enum Switching {
     /// least 1 (a SAC-Nrep policy; version 3). The held ticks run no network and report
     /// NaN critic values.
     Hold(u8),
+    /// Act on the proposal, then hold it for a learned number of ticks `k` in `1..=n`
+    /// (a SAC-Krep policy; version 4). The critics have `n` outputs, `Q_k(s, a_hat)`
+    /// for holding `k` ticks, and the min over the replicas is taken per count; greedy
+    /// takes the best `k` (a tie goes to the shorter hold), sampled draws `k` with
+    /// probability proportional to `exp(Q_k / switch_alpha)`. `n` is at most
+    /// [`MAX_HOLD_COUNTS`]; the held ticks run no network, as with `Hold`.
+    Count(u8),
+}
+
+impl Switching {
+    /// Outputs of each critic: `n` for `Count(n)`, else one value `Q(s, a)`.
+    pub fn critic_outputs(self) -> usize {
+        match self {
+            Switching::Count(n) => usize::from(n),
+            _ => 1,
+        }
+    }
 }
 
 /// A fully connected layer `y = W x + b`, `W` row-major `[outputs][inputs]`.
@@ -74,7 +95,7 @@ pub struct Actor<T> {
 pub struct Critic<T> {
     /// Hidden layers; the first takes `obs_dim + act_dim` inputs.
     pub trunk: Vec<Dense<T>, MAX_HIDDEN_LAYERS>,
-    /// Scalar output layer.
+    /// Output layer: one value, or one per hold count under [`Switching::Count`].
     pub output: Dense<T>,
 }
 

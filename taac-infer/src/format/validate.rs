@@ -5,7 +5,7 @@
 //! every value is finite, and the scalars are in range; the forward passes rely on this
 //! and need no further checks.
 
-use super::model::{Critic, Dense, Model, Switching};
+use super::model::{Critic, Dense, MAX_HOLD_COUNTS, Model, Switching};
 use super::tensor::Floats;
 use crate::error::{Dim, Field, FormatError, Layer, Net, Param, Tensor};
 
@@ -55,8 +55,12 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     if !(model.switch_alpha.is_finite() && model.switch_alpha > 0.0) {
         return Err(invalid(Field::SwitchAlpha));
     }
-    if model.switching == Switching::Hold(0) {
-        return Err(invalid(Field::HoldTicks));
+    match model.switching {
+        Switching::Hold(0) => return Err(invalid(Field::HoldTicks)),
+        Switching::Count(n) if n == 0 || usize::from(n) > MAX_HOLD_COUNTS => {
+            return Err(invalid(Field::HoldCounts(n)));
+        }
+        _ => {}
     }
 
     let actor = &model.actor;
@@ -83,7 +87,8 @@ fn critic_net<T: Floats>(
 ) -> Result<(), FormatError> {
     let inputs = usize::from(model.obs_dim) + usize::from(model.act_dim);
     let last = trunk(model, &critic.trunk, inputs, net)?;
-    dense(&critic.output, last, 1, net, Layer::Output)
+    let outputs = model.switching.critic_outputs();
+    dense(&critic.output, last, outputs, net, Layer::Output)
 }
 
 /// Checks a trunk against the model's hidden sizes; returns the width of its last layer.

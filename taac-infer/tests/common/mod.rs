@@ -68,6 +68,24 @@ pub fn tiny() -> Owned {
     }
 }
 
+/// The tiny model with three-headed critics for [`Switching::Count`]: the trunks are
+/// `tiny`'s, so at obs [3, 0.25] (s = [1, 0.25], a_hat = t = tanh(1.25)) critic 1's
+/// hidden layer is [1 + t, 0] and critic 2's [1 + 2t, 0]. Heads:
+/// - critic 1: `[h0 + h1, h1 + 1, 0.5 h0 + 1]` = [1 + t, 1, 1.5 + 0.5 t]
+/// - critic 2: `[h0 + 0.5, h0 - 1, 3]` = [1.5 + 2t, 2t, 3]
+///
+/// The min per count is [1 + t, 1, 1.5 + 0.5 t]: the best is a hold of three ticks.
+pub fn counted() -> Owned {
+    let mut m = tiny();
+    m.switching = Switching::Count(3);
+    m.critic.output.weight = vec![1.0, 1.0, 0.0, 1.0, 0.5, 0.0];
+    m.critic.output.bias = vec![0.0, 1.0, 1.0];
+    let c2 = m.critic2.as_mut().unwrap();
+    c2.output.weight = vec![1.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    c2.output.bias = vec![0.5, -1.0, 3.0];
+    m
+}
+
 /// Shape of a random model.
 #[derive(Clone, Debug)]
 pub struct Shape {
