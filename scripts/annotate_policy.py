@@ -79,11 +79,13 @@ def main(path):
     r.f32("switch_alpha")
     r.take(1, "advantage_clip", bool(data[r.pos]))
     if version >= 2:
-        rule = r.varint("switching (0 = critic, 1 = always act, 2 = hold, 3 = count)")
+        rule = r.varint("switching (0 = critic, 1 = always act, 2 = hold, 3 = count, 4 = gate)")
         if rule == 2:
             r.take(1, "hold (ticks per decision)", data[r.pos])
         elif rule == 3:
             r.take(1, "count (hold counts the critics value)", data[r.pos])
+        elif rule == 4:
+            r.dense("gate (the actor's switch head)")
     crc = zlib.crc32(data[:r.pos])
     r.take(4, "crc32 (LE)", "0x%08x (computed 0x%08x)" % (struct.unpack("<I", data[r.pos:r.pos + 4])[0], crc))
     print("| offset | bytes | field | value |")

@@ -171,7 +171,7 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         "action_high": m.action_high.iter().collect::<Vec<_>>(),
         "switch_alpha": m.switch_alpha,
         "advantage_clip": m.advantage_clip,
-        "switching": format!("{:?}", m.switching),
+        "switching": m.switching.to_string(),
     });
     if json {
         println!("{info}");

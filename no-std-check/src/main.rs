@@ -12,9 +12,12 @@ use taac_infer::{Decider, Mode};
 /// The golden file of the format tests, placed in flash (`.rodata`) as firmware would.
 static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v4.taac");
 
-/// The same model under the learned-count rule (`Switching::Count`), whose decision path
-/// is separate.
-static COUNT_POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-count-v4.taac");
+/// The same model under the learned-count and learned-switch rules (`Switching::Count`,
+/// `Switching::Gate`), whose decision paths are separate.
+static RULES: [&[u8]; 2] = [
+    include_bytes!("../../taac-infer/tests/data/tiny-count-v4.taac"),
+    include_bytes!("../../taac-infer/tests/data/tiny-gate-v4.taac"),
+];
 
 unsafe extern "C" {
     /// Defined nowhere. The panic handler calls it, so the binary links only if the
@@ -46,15 +49,17 @@ fn run() -> i32 {
             }
         }
     }
-    let Ok(mut counted) = Decider::<2, 1, 2>::from_bytes(COUNT_POLICY, 1) else {
-        return 5;
-    };
-    for mode in [Mode::Greedy, Mode::Sampled, Mode::Sampled, Mode::Greedy] {
-        if counted
-            .decide(core::hint::black_box(&[3.0, 0.25]), mode)
-            .is_err()
-        {
-            return 6;
+    for policy in RULES {
+        let Ok(mut decider) = Decider::<2, 1, 2>::from_bytes(policy, 1) else {
+            return 5;
+        };
+        for mode in [Mode::Greedy, Mode::Sampled, Mode::Sampled, Mode::Greedy] {
+            if decider
+                .decide(core::hint::black_box(&[3.0, 0.25]), mode)
+                .is_err()
+            {
+                return 6;
+            }
         }
     }
     if expected { 0 } else { 4 }

@@ -1,5 +1,5 @@
-//! Writes the fuzzers' seed corpora: the tiny golden model, its learned-count variant and
-//! a few random shapes (together, every switching rule), whole for `decode_then_decide`
+//! Writes the fuzzers' seed corpora: the tiny golden model, its learned-count and
+//! learned-switch variants and a few random shapes (together, every switching rule), whole for `decode_then_decide`
 //! and without the trailing CRC for `resealed_payload`.
 //!
 //! `cargo run -p taac-infer --example fuzz_seeds` (from the workspace root).
@@ -15,6 +15,7 @@ fn main() -> std::io::Result<()> {
     let mut models = vec![
         ("tiny".to_string(), common::tiny()),
         ("count".to_string(), common::counted()),
+        ("gate".to_string(), common::gated()),
     ];
     let shapes = [
         (3, 1, vec![8, 8], true),
@@ -36,7 +37,7 @@ fn main() -> std::io::Result<()> {
         };
         let mut m = common::random(&shape, i as u64);
         // every switching rule among the seeds (the tiny model has the critic's)
-        m.switching = [Switching::Always, Switching::Hold(3), Switching::Critic][i];
+        m.switching = [Switching::Always, Switching::Hold(3), Switching::Critic][i].clone();
         models.push((format!("random{i}"), m));
     }
     for (name, m) in &models {

@@ -56,8 +56,12 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
     log_std: [f32; ACT],
     proposal: [f32; ACT],
     /// [`Switching::Count`]: the values of the hold counts, min over replicas, and one
-    /// replica's.
+    /// replica's; [`Switching::Gate`]: one replica's two values.
     counts: [[f32; MAX_HOLD_COUNTS]; 2],
+    /// [`Switching::Gate`]: the switch logits `(l_repeat, l_switch)`.
+    logits: [f32; 2],
+    /// [`Switching::Gate`]: the critics' action input `[a_prev, a_hat]`.
+    actions: [[f32; ACT]; 2],
 }
 
 /// A policy with its decision state: the previous action, the PRNG and fixed scratch.
@@ -102,6 +106,8 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 log_std: [0.0; ACT],
                 proposal: [0.0; ACT],
                 counts: [[0.0; MAX_HOLD_COUNTS]; 2],
+                logits: [0.0; 2],
+                actions: [[0.0; ACT]; 2],
             },
         })
     }
@@ -202,14 +208,30 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         linear(&m.actor.prev_projection, Input::concat(prev, &[]), proj);
         let mean = prefix_mut(&mut sc.mean, n_act);
         let log_std = prefix_mut(&mut sc.log_std, n_act);
+        let logits = &mut sc.logits;
         let [h0, h1] = &mut sc.hidden;
-        mlp(
-            &m.actor.trunk,
-            m.activation,
-            Input::concat(s, proj),
-            [h0, h1],
-            [(&m.actor.mean, mean), (&m.actor.log_std, log_std)],
-        );
+        let bufs: [&mut [f32]; 2] = [h0, h1];
+        let (trunk, x) = (&m.actor.trunk, Input::concat(s, proj));
+        match &m.switching {
+            Switching::Gate(gate) => mlp(
+                trunk,
+                m.activation,
+                x,
+                bufs,
+                [
+                    (&m.actor.mean, mean),
+                    (&m.actor.log_std, log_std),
+                    (gate, logits),
+                ],
+            ),
+            _ => mlp(
+                trunk,
+                m.activation,
+                x,
+                bufs,
+                [(&m.actor.mean, mean), (&m.actor.log_std, log_std)],
+            ),
+        }
         let proposal = prefix_mut(&mut sc.proposal, n_act);
         for ((p, &mu), &ls) in proposal.iter_mut().zip(mean.iter()).zip(log_std.iter()) {
             let z = match mode {
@@ -224,7 +246,8 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             *p = math::tanh(z);
         }
 
-        // Stage 2: repeat or switch, from the critic's two values (min over replicas).
+        // Stage 2: repeat or switch, from the critic's two values (min over replicas), the
+        // count rule's values of each hold, or the actor's own switch head.
         if let Switching::Count(n) = m.switching {
             // validation bounds n by MAX_HOLD_COUNTS
             let n = usize::from(n).min(MAX_HOLD_COUNTS);
@@ -268,19 +291,51 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 
         let (mut q0, mut q1) = (f32::INFINITY, f32::INFINITY);
         let mut finite = proposal.iter().all(|p| p.is_finite());
-        for critic in m.critics() {
-            let [h0, h1] = &mut sc.hidden;
-            let (c0, c1) = critic_pair(critic, m.activation, s, prev, proposal, [h0, h1]);
-            // Checked per replica: the min would hide one replica's overflow.
-            finite &= c0.is_finite() && c1.is_finite();
-            q0 = q0.min(c0);
-            q1 = q1.min(c1);
+        let gated = matches!(m.switching, Switching::Gate(_));
+        if gated {
+            // the critics read [s, a_prev, a_hat] and give (Q(b = 0), Q(b = 1))
+            let both = sc.actions.as_flattened_mut();
+            for (d, &v) in both.iter_mut().zip(prev.iter().chain(proposal.iter())) {
+                *d = v;
+            }
+            let x = Input::concat(s, prefix(both, 2 * n_act));
+            let q = &mut sc.counts[0];
+            for critic in m.critics() {
+                let [h0, h1] = &mut sc.hidden;
+                let q = prefix_mut(q, 2);
+                mlp(
+                    &critic.trunk,
+                    m.activation,
+                    x,
+                    [h0, h1],
+                    [(&critic.output, q)],
+                );
+                let (c0, c1) = (value(q, 0), value(q, 1));
+                finite &= c0.is_finite() && c1.is_finite();
+                q0 = q0.min(c0);
+                q1 = q1.min(c1);
+            }
+            finite &= sc.logits.iter().all(|l| l.is_finite());
+        } else {
+            for critic in m.critics() {
+                let [h0, h1] = &mut sc.hidden;
+                let (c0, c1) = critic_pair(critic, m.activation, s, prev, proposal, [h0, h1]);
+                // Checked per replica: the min would hide one replica's overflow.
+                finite &= c0.is_finite() && c1.is_finite();
+                q0 = q0.min(c0);
+                q1 = q1.min(c1);
+            }
         }
         if !finite {
             return Err(DecideError::NumericOverflow);
         }
-        let switched = match (m.switching, mode) {
+        let [l_repeat, l_switch] = sc.logits;
+        let switched = match (&m.switching, mode) {
             (Switching::Always | Switching::Hold(_) | Switching::Count(_), _) => true,
+            (Switching::Gate(_), Mode::Greedy) => l_switch > l_repeat,
+            (Switching::Gate(_), Mode::Sampled) => {
+                rng.uniform() < math::sigmoid(l_switch - l_repeat)
+            }
             (Switching::Critic, Mode::Greedy) => q1 > q0,
             (Switching::Critic, Mode::Sampled) => {
                 let mut advantage = q1 - q0;
@@ -328,6 +383,11 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 }
 
 /// `s = (obs - mean) / std`, or a copy when the file has no normalisation.
+/// `values[i]`, or NaN past the end (never panics).
+fn value(values: &[f32], i: usize) -> f32 {
+    values.get(i).copied().unwrap_or(f32::NAN)
+}
+
 /// Index of the best count's value (the first, i.e. the shortest hold, on a tie).
 fn greedy_count(values: &[f32]) -> usize {
     let mut best = 0;

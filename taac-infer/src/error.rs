@@ -50,7 +50,9 @@ pub enum Layer {
     MeanHead,
     /// The actor's log-std head.
     LogStdHead,
-    /// A critic's scalar output layer.
+    /// The actor's switch head ([`crate::format::Switching::Gate`]).
+    GateHead,
+    /// A critic's output layer.
     Output,
 }
 
@@ -230,6 +232,7 @@ impl fmt::Display for Layer {
             Layer::Hidden(i) => write!(f, "hidden layer {i}"),
             Layer::MeanHead => f.write_str("mean head"),
             Layer::LogStdHead => f.write_str("log-std head"),
+            Layer::GateHead => f.write_str("switch head"),
             Layer::Output => f.write_str("output layer"),
         }
     }

@@ -222,6 +222,79 @@ fn a_count_rule_needs_one_critic_output_per_count() {
 }
 
 #[test]
+fn a_gate_rule_switches_on_the_actors_own_head() {
+    let bytes = common::bytes(&common::gated());
+    let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+    // obs [3, 0.25], a_prev = 0: h = [1, 0.25], l_repeat = 0.75 < l_switch = 1: switch.
+    // Critics at [s, 0, t]: critic 1 (1, t), critic 2 (1.5, 1.25): min (1, t).
+    let first = d.decide(&[3.0, 0.25], Mode::Greedy).unwrap();
+    assert!(first.switched);
+    close(first.net_action()[0], TANH_1_25);
+    close(first.q_repeat, 1.0);
+    close(first.q_switch, TANH_1_25);
+    // obs [1, -2] (s = [0, -2]), a_prev = t: h = [0, 0], a_hat = 0, l_repeat = 0.5 > 0:
+    // repeat. The critics only report: at [s, t, 0] critic 1 gives (t, 0), critic 2
+    // (0.5, 0.25)
+    let next = d.decide(&[1.0, -2.0], Mode::Greedy).unwrap();
+    assert!(!next.switched);
+    close(next.net_action()[0], TANH_1_25);
+    close(next.q_repeat, 0.5);
+    close(next.q_switch, 0.0);
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    // actor 14 + gate 4, critics once: 2 x (8 + 4)
+    assert_eq!(policy.multiply_adds_per_decision(), 14 + 4 + 2 * (8 + 4));
+}
+
+/// Sampled switches follow sigmoid(l_switch - l_repeat) = sigmoid(0.25).
+#[test]
+fn sampled_gate_switches_follow_the_logits() {
+    let bytes = common::bytes(&common::gated());
+    let mut d = Tiny::from_bytes(&bytes, 11).unwrap();
+    let n = 20_000;
+    let mut switched = 0;
+    for _ in 0..n {
+        d.reset();
+        switched += usize::from(d.decide(&[3.0, 0.25], Mode::Sampled).unwrap().switched);
+    }
+    let expected = 1.0 / (1.0 + (-0.25f64).exp());
+    let freq = switched as f64 / f64::from(n);
+    assert!((freq - expected).abs() < 0.012, "{freq} vs {expected}");
+}
+
+#[test]
+fn a_gate_rule_needs_its_head_and_three_part_critics() {
+    let mut buf = [0u8; 512];
+    let encode = |m: &common::Owned, buf: &mut [u8]| {
+        taac_infer::format::encode(&common::view(m), buf).map(|_| ())
+    };
+    let mut m = common::gated();
+    if let taac_infer::format::Switching::Gate(g) = &mut m.switching {
+        g.bias.push(0.0);
+    }
+    assert!(matches!(
+        encode(&m, &mut buf),
+        Err(taac_infer::FormatError::LengthMismatch {
+            tensor: taac_infer::error::Tensor {
+                layer: taac_infer::error::Layer::GateHead,
+                ..
+            },
+            ..
+        })
+    ));
+    // the plain critics read [s, a]: 3 inputs, not the gate's 4
+    let mut m = common::tiny();
+    m.switching = common::gated().switching;
+    assert!(matches!(
+        encode(&m, &mut buf),
+        Err(taac_infer::FormatError::LengthMismatch {
+            expected_bytes: 32,
+            found_bytes: 24,
+            ..
+        })
+    ));
+}
+
+#[test]
 fn reset_zeroes_a_prev_and_an_exact_tie_repeats() {
     let bytes = common::bytes(&common::tiny());
     let mut d = Tiny::from_bytes(&bytes, 0).unwrap();

@@ -31,21 +31,40 @@ fn encoding_of_the_tiny_model_matches_the_golden_file() {
     assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
 }
 
-/// The count rule's encoding: variant index 3, then the number of counts, as the last
-/// byte of the payload (`switching` is the model's last field).
-#[test]
-fn a_count_policy_matches_its_golden_file() {
-    let bytes = common::bytes(&common::counted());
-    let path = golden_path().with_file_name(format!("tiny-count-v{FORMAT_VERSION}.taac"));
+/// A golden file of one of the later rules, blessed like the tiny model's.
+fn golden_rule(name: &str, model: &common::Owned) -> Vec<u8> {
+    let bytes = common::bytes(model);
+    let path = golden_path().with_file_name(format!("tiny-{name}-v{FORMAT_VERSION}.taac"));
     if std::env::var_os("TAAC_BLESS").is_some() {
         std::fs::write(&path, &bytes).unwrap();
     }
     let golden = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert_eq!(bytes, golden, "the layout changed: bump FORMAT_VERSION");
+    golden
+}
+
+/// The count rule's encoding: variant index 3, then the number of counts, as the last
+/// bytes of the payload (`switching` is the model's last field).
+#[test]
+fn a_count_policy_matches_its_golden_file() {
+    let golden = golden_rule("count", &common::counted());
     assert_eq!(golden[golden.len() - 6..golden.len() - 4], [3, 3]);
     let mut d = Decider::<2, 1, 2>::from_bytes(&golden, 0).unwrap();
     assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
     assert!(!d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+}
+
+/// The gate rule's encoding: variant index 4, then its layer as any other (weight bytes
+/// 16 and four f32, bias bytes 8 and two f32) ending the payload.
+#[test]
+fn a_gate_policy_matches_its_golden_file() {
+    let golden = golden_rule("gate", &common::gated());
+    let end = golden.len() - 4;
+    assert_eq!(golden[end - 27..end - 24], [4, 16, 0]);
+    assert_eq!(golden[end - 9], 8);
+    let mut d = Decider::<2, 1, 2>::from_bytes(&golden, 0).unwrap();
+    assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    assert!(!d.decide(&[1.0, -2.0], Mode::Greedy).unwrap().switched);
 }
 
 #[test]

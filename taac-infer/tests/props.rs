@@ -138,6 +138,72 @@ proptest! {
         }
     }
 
+    /// Under the count rule, the decision takes the proposal and holds it for the count
+    /// whose reference value is best (when the best is clear of the rest).
+    #[test]
+    fn count_decisions_match_the_reference(
+        shape in shape(), seed in any::<u64>(),
+        obs in prop::collection::vec(-3.0f32..3.0, 6),
+    ) {
+        let m = common::random_rule(&shape, seed, false);
+        let bytes = common::bytes(&m);
+        let mut d = Big::from_bytes(&bytes, seed).unwrap();
+        let obs = &obs[..usize::from(shape.obs)];
+        let (a_hat, _, _) = common::greedy_ref(&m, obs, &vec![0.0; usize::from(shape.act)]);
+        let s = common::normalise_ref(&m, obs);
+        let x: Vec<f64> = s.iter().chain(&a_hat).copied().collect();
+        let q = common::critic_heads_ref(&m, &x);
+        let eps = if cfg!(feature = "micromath") { 5e-3 } else { 1e-4 };
+        let out = d.decide(obs, Mode::Greedy).unwrap();
+        prop_assert!(out.switched && out.q_repeat.is_nan());
+        for (got, want) in out.net_action().iter().zip(&a_hat) {
+            prop_assert!((f64::from(*got) - want).abs() < eps);
+        }
+        let best = (0..3).fold(0, |b, k| if q[k] > q[b] { k } else { b });
+        let clear = (0..3).all(|k| k == best || q[best] - q[k] > 2.0 * eps * (1.0 + q[k].abs()));
+        if clear {
+            prop_assert!((f64::from(out.q_switch) - q[best]).abs() < eps * (1.0 + q[best].abs()));
+            for _ in 0..best {
+                prop_assert!(!d.decide(obs, Mode::Greedy).unwrap().switched);
+            }
+            prop_assert!(d.decide(obs, Mode::Greedy).unwrap().switched);
+        }
+    }
+
+    /// Under the gate rule, the actor's switch head decides and the three-part critics
+    /// report, both as in the reference.
+    #[test]
+    fn gate_decisions_match_the_reference(
+        shape in shape(), seed in any::<u64>(),
+        obs in prop::collection::vec(-3.0f32..3.0, 6), steps in 1usize..4,
+    ) {
+        let m = common::random_rule(&shape, seed, true);
+        let bytes = common::bytes(&m);
+        let mut d = Big::from_bytes(&bytes, seed).unwrap();
+        let obs = &obs[..usize::from(shape.obs)];
+        let eps = if cfg!(feature = "micromath") { 5e-3 } else { 1e-4 };
+        let tol = |x: f64| eps * (1.0 + x.abs());
+        let mut prev = vec![0.0f64; usize::from(shape.act)];
+        for _ in 0..steps {
+            let (a_hat, _, _) = common::greedy_ref(&m, obs, &prev);
+            let s = common::normalise_ref(&m, obs);
+            let l = common::logits_ref(&m, &s, &prev);
+            let x: Vec<f64> = s.iter().chain(&prev).chain(&a_hat).copied().collect();
+            let q = common::critic_heads_ref(&m, &x);
+            let out = d.decide(obs, Mode::Greedy).unwrap();
+            prop_assert!((f64::from(out.q_repeat) - q[0]).abs() < tol(q[0]));
+            prop_assert!((f64::from(out.q_switch) - q[1]).abs() < tol(q[1]));
+            if (l[1] - l[0]).abs() > tol(l[0]) + tol(l[1]) {
+                prop_assert_eq!(out.switched, l[1] > l[0]);
+            }
+            let chosen: Vec<f64> = if out.switched { a_hat } else { prev.clone() };
+            for (got, want) in out.net_action().iter().zip(&chosen) {
+                prop_assert!((f64::from(*got) - want).abs() < eps);
+            }
+            prev = out.net_action().iter().map(|v| f64::from(*v)).collect();
+        }
+    }
+
     /// Any finite observation gives a finite action within bounds, or a reported overflow.
     #[test]
     fn finite_observations_give_bounded_actions(

@@ -9,6 +9,7 @@
 //! the telemetry of `q_repeat` and `q_switch`.
 
 use crate::act::Mode;
+use crate::hybrid::Hybrid;
 use crate::learner::Common;
 use crate::nn::{Linear, Mlp};
 use crate::repeat::Repeat;
@@ -169,16 +170,65 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     })
 }
 
-const LEARNED_SWITCH: &str = "this policy's switch is a learned head of its actor (sac-hybrid), \
-     not the critic comparison the policy format decides by; evaluate it with `taac-train eval`";
+/// The file contents for a SAC-Hybrid learner, under [`Switching::Gate`]: its actor reads
+/// `[s, a_prev]` directly, which the format's `[s, proj(a_prev)]` carries exactly with a
+/// projection that copies `a_prev` into the first `A` of its `O` outputs (zeros after)
+/// and a first layer whose projection columns are `a_prev`'s weights, then zeros. The
+/// switch logits become the gate head; the 2-head critics on `[s, a_prev, a_hat]` come
+/// along as the format's critics (telemetry).
+///
+/// # Errors
+/// More hidden layers than the format holds, or an observation shorter than the action
+/// (see [`supported`]).
+pub fn hybrid_model(h: &Hybrid, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+    let c = &h.config.common;
+    let (o, a) = (c.obs_dim, c.act_dim);
+    if o < a {
+        return Err(SHORT_OBSERVATION.into());
+    }
+    let heads = h.actor.layers.last().ok_or("empty actor")?;
+    let mut trunk = trunk(&h.actor);
+    if let Some(first) = trunk.first_mut() {
+        // each row [w_s, w_a] becomes [w_s, w_a, 0...0]: O + O inputs
+        first.weight = first
+            .weight
+            .chunks(o + a)
+            .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o - a)))
+            .collect();
+    }
+    let mut copy = vec![0.0; o * a];
+    for k in 0..a {
+        copy[k * a + k] = 1.0;
+    }
+    let actor = InferActor {
+        prev_projection: Dense {
+            weight: copy,
+            bias: vec![0.0; o],
+        },
+        trunk,
+        mean: dense(heads, 0..a),
+        log_std: dense(heads, a..2 * a),
+    };
+    Ok(Model {
+        switching: Switching::Gate(dense(heads, 2 * a..2 * a + 2)),
+        switch_alpha: h.log_alpha[1].exp(),
+        ..model(c, spec, actor, &h.critics)?
+    })
+}
+
+const SHORT_OBSERVATION: &str = "this SAC-Hybrid policy's action is longer than its \
+     observation, and the policy format carries a_prev into the actor through a projection \
+     to the observation's length; evaluate it with `taac-train eval`";
 
 /// Whether `learner` can be written as a policy file.
 ///
 /// # Errors
-/// Why not: SAC-Hybrid's learned switch.
+/// Why not: a SAC-Hybrid policy whose action is longer than its observation.
 pub fn supported(learner: &Learner) -> Result<(), &'static str> {
     match learner {
-        Learner::Hybrid(_) => Err(LEARNED_SWITCH),
+        Learner::Hybrid(h) if h.config.common.obs_dim < h.config.common.act_dim => {
+            Err(SHORT_OBSERVATION)
+        }
         _ => Ok(()),
     }
 }
@@ -191,7 +241,7 @@ pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, Strin
     match learner {
         Learner::Taac(t) => taac_model(t, spec),
         Learner::Sac(s) => sac_model(s, spec),
-        Learner::Hybrid(_) => Err(LEARNED_SWITCH.into()),
+        Learner::Hybrid(h) => hybrid_model(h, spec),
     }
 }
 

@@ -92,7 +92,7 @@ fn what_the_warm_up_found_is_reported() {
 }
 
 #[test]
-fn held_runs_export_their_holds_and_a_learned_switch_is_refused() {
+fn held_and_learned_switch_runs_export() {
     let dir = scratch("held");
     // SAC-Nrep exports: its file holds each action 3 ticks
     let nrep = dir.join("nrep");
@@ -107,33 +107,26 @@ fn held_runs_export_their_holds_and_a_learned_switch_is_refused() {
     let v: serde_json::Value = serde_json::from_str(&eval).unwrap();
     let repeat = v["repeat_ratio"].as_f64().unwrap();
     assert!((repeat - 133.0 / 199.0).abs() < 1e-9, "{v}");
-    // SAC-Krep's learned counts export too (format version 4's count rule)
-    let krep = dir.join("krep");
-    let text = ok(&train(&krep, "sac-krep", "300"));
-    assert!(text.contains("exported"), "{text}");
-    assert!(krep.join("policy.taac").exists());
-    // SAC-Hybrid's learned switch does not: the run says so, eval works, export refuses
-    let hybrid = dir.join("hybrid");
-    let text = ok(&train(&hybrid, "sac-hybrid", "300"));
-    assert!(
-        text.contains("no policy file: this policy's switch is a learned head"),
-        "{text}"
-    );
-    assert!(!hybrid.join("policy.taac").exists());
-    ok(&taac_train(&["eval", "--run", hybrid.to_str().unwrap()]));
-    let file = dir.join("p.taac");
-    let out = taac_train(&[
-        "export",
-        "--run",
-        hybrid.to_str().unwrap(),
-        "--out",
-        file.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("learned head of its actor"), "{err}");
-    assert!(!file.exists());
+    // SAC-Krep's learned counts and SAC-Hybrid's learned switch export too (format
+    // version 4's count and gate rules), and `export` rewrites them on demand
+    for method in ["sac-krep", "sac-hybrid"] {
+        let run = dir.join(method);
+        let text = ok(&train(&run, method, "300"));
+        assert!(text.contains("exported"), "{method}: {text}");
+        let file = dir.join(format!("{method}.taac"));
+        let out = taac_train(&[
+            "export",
+            "--run",
+            run.to_str().unwrap(),
+            "--out",
+            file.to_str().unwrap(),
+        ]);
+        ok(&out);
+        assert_eq!(
+            std::fs::read(&file).unwrap(),
+            std::fs::read(run.join("policy.taac")).unwrap()
+        );
+    }
 }
 
 #[test]

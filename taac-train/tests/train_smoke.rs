@@ -2,6 +2,7 @@
 //! collects, updates and evaluates on a real plant without error. Learning results are
 //! measured by the runs in the README, not here.
 
+use rand::SeedableRng;
 use taac_infer::format::Switching;
 use taac_train::config::{Hyper, Method};
 use taac_train::run::{Learner, Trainer};
@@ -174,15 +175,29 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
 }
 
 #[test]
-fn the_hybrid_switch_starts_near_a_coin_toss_and_cannot_be_exported() {
+fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
     let mut t = Trainer::new("Pendulum-v1", Method::SacHybrid, tiny(), 5).unwrap();
-    while t.frames < 200 {
+    while t.frames < 600 {
         t.step().unwrap();
     }
     // logits near 0 at initialisation: about half the rollout steps repeat
     let rollout = t.take_rollout_repeat_ratio();
     assert!((0.35..0.65).contains(&rollout), "{rollout}");
-    assert!(matches!(t.learner, Learner::Hybrid(_)));
-    let err = taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap_err();
-    assert!(err.contains("learned head"), "{err}");
+    let Learner::Hybrid(hybrid) = &t.learner else {
+        panic!("a SAC-Hybrid learner")
+    };
+    // its file decides as the trainer does: the same switches, actions within 1e-5
+    let (bytes, parity) =
+        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    assert!(parity.passed(), "{parity:?}");
+    let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
+    assert!(matches!(policy.model().switching, Switching::Gate(_)));
+    assert_eq!(policy.model().switch_alpha, hybrid.log_alpha[1].exp());
+    // an action longer than the observation cannot ride in the projection
+    let mut config = hybrid.config.clone();
+    (config.common.obs_dim, config.common.act_dim) = (1, 2);
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
+    let short = Learner::Hybrid(Box::new(taac_train::hybrid::Hybrid::new(config, &mut rng)));
+    let why = taac_train::export::supported(&short).unwrap_err();
+    assert!(why.contains("longer than its observation"), "{why}");
 }

@@ -77,29 +77,26 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
     assert!((ratio - report.repeat_ratio).abs() < 1e-12);
 }
 
-/// Trains `method` briefly, checks that its file carries `switching`, and runs three
-/// traced episodes in the loop, whose returns and repeat ratio must be the trainer's.
-fn held_in_the_loop(
-    method: Method,
-    switching: taac_infer::format::Switching,
-) -> (sil::Report, Vec<firmware_sim::trace::Trace>) {
+/// Trains `method` briefly and runs three traced episodes of its file in the loop, whose
+/// returns and repeat ratio must be the trainer's; returns them with the file's rule.
+fn in_the_loop(method: Method) -> (sil::Report, Vec<firmware_sim::trace::Trace>, String) {
     let (mut trainer, bytes) = trained_with("Pendulum-v1", method);
     let policy = Policy::from_bytes(&bytes).unwrap();
-    assert_eq!(policy.model().switching, switching);
+    let rule = policy.model().switching.to_string();
     let mut env = firmware_sim::make("Pendulum-v1").unwrap();
     let conditions = firmware_sim::conditions::Conditions::default();
     let (report, traces) = sil::run_traced(&bytes, env.as_mut(), 3, 100, &conditions).unwrap();
     let eval = trainer.evaluate_from(100, 3).unwrap();
     assert_same_returns(&report.returns, &eval.returns);
     assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-12);
-    (report, traces)
+    (report, traces, rule)
 }
 
 #[test]
 fn a_policy_that_holds_its_actions_runs_in_the_loop_as_in_the_trainer() {
     // SAC-Nrep: the file's rule holds each action 3 ticks; decisions at ticks 0, 3, ...
-    let hold = taac_infer::format::Switching::Hold(3);
-    let (report, traces) = held_in_the_loop(Method::SacNrep, hold);
+    let (report, traces, rule) = in_the_loop(Method::SacNrep);
+    assert_eq!(rule, "hold 3");
     // 66 of the 199 ticks after the first decide in a 200-tick episode
     assert!((report.repeat_ratio - 133.0 / 199.0).abs() < 1e-12);
     for row in &traces[0].rows {
@@ -112,8 +109,8 @@ fn a_policy_that_holds_its_actions_runs_in_the_loop_as_in_the_trainer() {
 #[test]
 fn a_policy_that_picks_its_holds_runs_in_the_loop_as_in_the_trainer() {
     // SAC-Krep: the file's 3-head critic picks each hold of 1 to 3 ticks
-    let count = taac_infer::format::Switching::Count(3);
-    let (_, traces) = held_in_the_loop(Method::SacKrep, count);
+    let (_, traces, rule) = in_the_loop(Method::SacKrep);
+    assert_eq!(rule, "count 3");
     let mut since = 0;
     for row in &traces[0].rows {
         let (switched, q0, q1) = row.decision.unwrap();
@@ -125,6 +122,21 @@ fn a_policy_that_picks_its_holds_runs_in_the_loop_as_in_the_trainer() {
             since += 1;
             assert!(since < 3, "a hold of at most 3 ticks (tick {})", row.step);
         }
+    }
+}
+
+#[test]
+fn a_policy_with_a_learned_switch_runs_in_the_loop_as_in_the_trainer() {
+    // SAC-Hybrid: the actor's own switch head decides, the critics only report
+    let (report, traces, rule) = in_the_loop(Method::SacHybrid);
+    assert_eq!(rule, "gate");
+    assert!(
+        report.repeat_ratio > 0.0,
+        "an untrained gate repeats sometimes"
+    );
+    for row in &traces[0].rows {
+        let (_, q0, q1) = row.decision.unwrap();
+        assert!(q0.is_finite() && q1.is_finite(), "both values as telemetry");
     }
 }
 

@@ -117,8 +117,9 @@ impl<'a> Policy<'a> {
     }
 
     /// Multiply-adds of one decision (greedy or sampled): every actor weight once, and
-    /// every critic weight twice, for the previous action and for the proposal (once,
-    /// for the proposal only, under [`Switching::Count`]). On a
+    /// every critic weight twice, for the previous action and for the proposal (once
+    /// under [`Switching::Count`], for the proposal, and under [`Switching::Gate`], for
+    /// both together; the gate's own head counts with the actor). On a
     /// single-issue microcontroller this dominates the decision's cycles; on the host it
     /// is the repeatable measure of the work (time is noisy).
     pub fn multiply_adds_per_decision(&self) -> usize {
@@ -126,16 +127,21 @@ impl<'a> Policy<'a> {
         let weights = |layers: &[Dense<F32Bytes<'_>>]| -> usize {
             layers.iter().map(|d| d.weight.len()).sum()
         };
+        let gate = match &m.switching {
+            Switching::Gate(g) => g.weight.len(),
+            _ => 0,
+        };
         let actor = m.actor.prev_projection.weight.len()
             + weights(&m.actor.trunk)
             + m.actor.mean.weight.len()
-            + m.actor.log_std.weight.len();
+            + m.actor.log_std.weight.len()
+            + gate;
         let critics: usize = m
             .critics()
             .map(|c| weights(&c.trunk) + c.output.weight.len())
             .sum();
         let passes = match m.switching {
-            Switching::Count(_) => 1,
+            Switching::Count(_) | Switching::Gate(_) => 1,
             _ => 2,
         };
         actor + passes * critics

@@ -27,9 +27,10 @@ pub enum Activation {
 }
 
 /// How the second stage chooses between the previous action and the proposal. Encoded
-/// as postcard's variant index (0, 1, 2, 3), then `Hold`'s or `Count`'s number.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Switching {
+/// as postcard's variant index (0 to 4), then `Hold`'s or `Count`'s number or `Gate`'s
+/// layer.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Switching<T> {
     /// TAAC: compare the critic's values of both (closed-form beta).
     Critic,
     /// Always act on the proposal (a SAC policy). The critic's two values are still
@@ -46,14 +47,54 @@ pub enum Switching {
     /// probability proportional to `exp(Q_k / switch_alpha)`. `n` is at most
     /// [`MAX_HOLD_COUNTS`]; the held ticks run no network, as with `Hold`.
     Count(u8),
+    /// A learned switch (a SAC-Hybrid policy; version 4): this layer is a third head of
+    /// the actor, two logits `(l_repeat, l_switch)` from its last hidden layer, and the
+    /// proposal is taken when `l_switch > l_repeat` (greedy; a tie repeats) or with
+    /// probability `sigmoid(l_switch - l_repeat)` (sampled). The critics take
+    /// `[s, a_prev, a_hat]` and give `(Q(b = 0), Q(b = 1))`, reported as telemetry only.
+    Gate(Dense<T>),
 }
 
-impl Switching {
-    /// Outputs of each critic: `n` for `Count(n)`, else one value `Q(s, a)`.
-    pub fn critic_outputs(self) -> usize {
+impl<T> Switching<T> {
+    /// Outputs of each critic: `n` for `Count(n)`, two for `Gate`, else one value.
+    pub fn critic_outputs(&self) -> usize {
         match self {
-            Switching::Count(n) => usize::from(n),
+            Switching::Count(n) => usize::from(*n),
+            Switching::Gate(_) => 2,
             _ => 1,
+        }
+    }
+
+    /// Inputs of each critic: `[s, a]`, or `[s, a_prev, a_hat]` for `Gate`.
+    pub fn critic_inputs(&self, obs_dim: usize, act_dim: usize) -> usize {
+        match self {
+            Switching::Gate(_) => obs_dim + 2 * act_dim,
+            _ => obs_dim + act_dim,
+        }
+    }
+
+    /// The same rule with `Gate`'s layer converted by `f`.
+    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Switching<U> {
+        match self {
+            Switching::Critic => Switching::Critic,
+            Switching::Always => Switching::Always,
+            Switching::Hold(n) => Switching::Hold(*n),
+            Switching::Count(n) => Switching::Count(*n),
+            Switching::Gate(layer) => Switching::Gate(layer.map(f)),
+        }
+    }
+}
+
+/// The rule in a few words, for inspection tools: `critic`, `always`, `hold N`, `count N`
+/// or `gate` (without the gate's weights).
+impl<T> core::fmt::Display for Switching<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Switching::Critic => f.write_str("critic"),
+            Switching::Always => f.write_str("always"),
+            Switching::Hold(n) => write!(f, "hold {n}"),
+            Switching::Count(n) => write!(f, "count {n}"),
+            Switching::Gate(_) => f.write_str("gate"),
         }
     }
 }
@@ -132,7 +173,7 @@ pub struct Model<T> {
     /// (TAAC's Locomotion setting). The greedy switch is the same either way.
     pub advantage_clip: bool,
     /// The second stage's rule (format version 2).
-    pub switching: Switching,
+    pub switching: Switching<T>,
 }
 
 impl<T> Model<T> {
@@ -207,7 +248,7 @@ impl<T> Model<T> {
             critic2: self.critic2.as_ref().map(|c| c.map(f)),
             switch_alpha: self.switch_alpha,
             advantage_clip: self.advantage_clip,
-            switching: self.switching,
+            switching: self.switching.map(f),
         }
     }
 }

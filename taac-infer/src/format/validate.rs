@@ -74,6 +74,9 @@ pub fn validate<T: Floats>(model: &Model<T>) -> Result<(), FormatError> {
     let last = trunk(model, &actor.trunk, 2 * obs, Net::Actor)?;
     dense(&actor.mean, last, act, Net::Actor, Layer::MeanHead)?;
     dense(&actor.log_std, last, act, Net::Actor, Layer::LogStdHead)?;
+    if let Switching::Gate(gate) = &model.switching {
+        dense(gate, last, 2, Net::Actor, Layer::GateHead)?;
+    }
     for (i, critic) in model.critics().enumerate() {
         critic_net(model, critic, Net::Critic(i as u8))?;
     }
@@ -85,7 +88,9 @@ fn critic_net<T: Floats>(
     critic: &Critic<T>,
     net: Net,
 ) -> Result<(), FormatError> {
-    let inputs = usize::from(model.obs_dim) + usize::from(model.act_dim);
+    let inputs = model
+        .switching
+        .critic_inputs(usize::from(model.obs_dim), usize::from(model.act_dim));
     let last = trunk(model, &critic.trunk, inputs, net)?;
     let outputs = model.switching.critic_outputs();
     dense(&critic.output, last, outputs, net, Layer::Output)

@@ -86,6 +86,31 @@ pub fn counted() -> Owned {
     m
 }
 
+/// The tiny model under [`Switching::Gate`] (a SAC-Hybrid policy): its actor's hidden
+/// layer `h = relu([s0, s1 + p0])` also feeds the logits `l_repeat = h1 + 0.5`,
+/// `l_switch = h0`, and the critics read `[s, a_prev, a_hat]`:
+/// - critic 1: `h = relu([s0 + a_prev, a_hat])`, `(Q0, Q1) = (h0, h1)`
+/// - critic 2: `h = relu([s0, 0])`, `(Q0, Q1) = (h0 + 0.5, h0 + 0.25)`
+pub fn gated() -> Owned {
+    let mut m = tiny();
+    m.switching = Switching::Gate(dense(&[0.0, 1.0, 1.0, 0.0], &[0.5, 0.0]));
+    m.critic = Critic {
+        trunk: layers(vec![dense(
+            &[1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            &[0.0, 0.0],
+        )]),
+        output: dense(&[1.0, 0.0, 0.0, 1.0], &[0.0, 0.0]),
+    };
+    m.critic2 = Some(Critic {
+        trunk: layers(vec![dense(
+            &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &[0.0, 0.0],
+        )]),
+        output: dense(&[1.0, 0.0, 1.0, 0.0], &[0.5, 0.25]),
+    });
+    m
+}
+
 /// Shape of a random model.
 #[derive(Clone, Debug)]
 pub struct Shape {
@@ -202,6 +227,35 @@ pub fn random(shape: &Shape, seed: u64) -> Owned {
     }
 }
 
+/// `random(shape, seed)` under a learned rule: `Count(3)` (three-headed critics) or
+/// `Gate` (a random switch head, two-headed critics on `[s, a_prev, a_hat]`).
+pub fn random_rule(shape: &Shape, seed: u64, gate: bool) -> Owned {
+    let mut m = random(shape, seed);
+    let mut g = Gen(seed ^ 0x5eed);
+    let (obs, act) = (usize::from(shape.obs), usize::from(shape.act));
+    let (inputs, outputs) = if gate {
+        (obs + 2 * act, 2)
+    } else {
+        (obs + act, 3)
+    };
+    let critic = |g: &mut Gen| {
+        let (trunk, last) = random_trunk(g, shape, inputs);
+        Critic {
+            trunk,
+            output: random_layer(g, last, outputs),
+        }
+    };
+    m.critic = critic(&mut g);
+    m.critic2 = shape.two_critics.then(|| critic(&mut g));
+    let last = usize::from(*shape.hidden.last().unwrap());
+    m.switching = if gate {
+        Switching::Gate(random_layer(&mut g, last, 2))
+    } else {
+        Switching::Count(3)
+    };
+    m
+}
+
 pub fn view(m: &Owned) -> Model<F32Slice<'_>> {
     m.map(&|v: &Vec<f32>| F32Slice(v))
 }
@@ -265,6 +319,26 @@ pub fn critic_ref(m: &Owned, s: &[f64], a: &[f64]) -> f64 {
         |c: &Critic<Vec<f32>>| apply(&c.output, &trunk_ref(&c.trunk, m.activation, x.clone()))[0];
     let q1 = q(&m.critic);
     m.critic2.as_ref().map_or(q1, |c| q1.min(q(c)))
+}
+
+/// Per output, `min_i Q_i(x)` of critics with several outputs.
+pub fn critic_heads_ref(m: &Owned, x: &[f64]) -> Vec<f64> {
+    let q = |c: &Critic<Vec<f32>>| apply(&c.output, &trunk_ref(&c.trunk, m.activation, x.to_vec()));
+    let q1 = q(&m.critic);
+    match &m.critic2 {
+        Some(c) => q1.iter().zip(q(c)).map(|(a, b)| a.min(b)).collect(),
+        None => q1,
+    }
+}
+
+/// The gate's logits `(l_repeat, l_switch)` of a [`Switching::Gate`] model.
+pub fn logits_ref(m: &Owned, s: &[f64], prev: &[f64]) -> Vec<f64> {
+    let Switching::Gate(gate) = &m.switching else {
+        panic!("not a gate model")
+    };
+    let p = apply(&m.actor.prev_projection, prev);
+    let x: Vec<f64> = s.iter().chain(&p).copied().collect();
+    apply(gate, &trunk_ref(&m.actor.trunk, m.activation, x))
 }
 
 /// The greedy decision: `(a_hat, q0, q1)`.
