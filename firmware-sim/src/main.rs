@@ -157,7 +157,7 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
     let m = policy.model();
     let info = serde_json::json!({
         "file": path.display().to_string(),
-        "format_version": taac_infer::format::FORMAT_VERSION,
+        "format_version": policy.version(),
         "bytes": bytes.len(),
         "crc32": format!("{:#010x}", policy.crc32()),
         "obs_dim": m.obs_dim,

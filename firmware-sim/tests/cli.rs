@@ -56,6 +56,8 @@ fn plants_and_inspect_print_json() {
     assert!(out.status.success());
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["obs_dim"], 2);
+    assert_eq!(info["format_version"], taac_infer::format::FORMAT_VERSION);
+    assert_eq!(info["switching"], "critic");
     assert_eq!(info["hidden"], serde_json::json!([16, 16]));
     assert_eq!(info["bytes"], std::fs::metadata(&policy).unwrap().len());
     std::fs::remove_dir_all(dir).unwrap();

@@ -101,7 +101,12 @@ fn older_readable_files_decode_and_decide_the_same() {
         assert_eq!(old.len(), current.len());
         assert_eq!(old[5..old.len() - 4], current[5..current.len() - 4]);
         assert_eq!(decide(&old), decide(&current));
+        assert_eq!(Policy::from_bytes(&old).unwrap().version(), old[4].into());
     }
+    assert_eq!(
+        Policy::from_bytes(&current).unwrap().version(),
+        FORMAT_VERSION
+    );
     // version 1 (before Model::switching) is refused
     let v1 = std::fs::read(dir.join("tiny-v1.taac")).unwrap();
     assert_eq!(

@@ -52,6 +52,7 @@ const MAX_HEAD: usize = 4 + 3 + 5;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Policy<'a> {
     model: Model<F32Bytes<'a>>,
+    version: u16,
     file_len: usize,
     crc32: u32,
 }
@@ -96,6 +97,7 @@ impl<'a> Policy<'a> {
         validate(&model)?;
         Ok(Self {
             model,
+            version,
             file_len: bytes.len(),
             crc32: stored,
         })
@@ -104,6 +106,12 @@ impl<'a> Policy<'a> {
     /// The decoded model; its tensors borrow the file.
     pub fn model(&self) -> &Model<F32Bytes<'a>> {
         &self.model
+    }
+
+    /// The format version the file was written in (from [`OLDEST_READABLE_VERSION`] to
+    /// [`FORMAT_VERSION`]).
+    pub fn version(&self) -> u16 {
+        self.version
     }
 
     /// Size of the file in bytes (its flash footprint).
