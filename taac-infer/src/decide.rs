@@ -1,5 +1,7 @@
 //! The deployed two-stage decision: the actor proposes `a_hat`, the critic compares
 //! keeping the previous action with switching to the proposal, and the switch `b` picks.
+//! The file's [`Switching`] rule can replace the second stage with a comparison method's
+//! (always act, hold for a fixed or a learned count, or the actor's own switch head).
 
 use crate::error::{DecideError, Dim, FormatError};
 use crate::format::{F32Bytes, MAX_HOLD_COUNTS, Model, Policy, Switching};
@@ -10,11 +12,13 @@ use crate::rng::Rng;
 /// How the actor's proposal and the switch are chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Mode {
-    /// Evaluation mode: `a_hat = tanh(mu)` and `b = (q1 > q0)` (a tie repeats).
+    /// Evaluation mode: `a_hat = tanh(mu)` and `b = (q1 > q0)` (a tie repeats); the
+    /// other rules take their best count or the gate's larger logit.
     #[default]
     Greedy,
     /// Rollout mode: `a_hat = tanh(mu + std * eps)`, `eps ~ N(0, I)`, and
-    /// `b ~ Bernoulli(sigmoid((q1 - q0) / alpha'))`, from the core's seeded generator.
+    /// `b ~ Bernoulli(sigmoid((q1 - q0) / alpha'))`, from the core's seeded generator;
+    /// the other rules draw their count or their gate the same way (see [`Switching`]).
     Sampled,
 }
 
