@@ -63,12 +63,7 @@ fn model(
     actor: InferActor<Vec<f32>>,
     critics: &[Mlp; 2],
 ) -> Result<Model<Vec<f32>>, String> {
-    if c.hidden.len() > MAX_HIDDEN_LAYERS {
-        return Err(format!(
-            "{} hidden layers; the policy format holds {MAX_HIDDEN_LAYERS}",
-            c.hidden.len()
-        ));
-    }
+    fits_depth(c)?;
     let mut hidden = heapless::Vec::new();
     for &h in &c.hidden {
         let _ = hidden.push(u16::try_from(h).map_err(|_| format!("hidden width {h} over 65535"))?);
@@ -125,24 +120,7 @@ pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 /// than [`MAX_HOLD_COUNTS`].
 pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &s.config;
-    let (switching, switch_alpha) = match c.repeat {
-        Repeat::Never => (Switching::Always, 1.0),
-        Repeat::Fixed(n) => (
-            Switching::Hold(
-                u8::try_from(n)
-                    .map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
-            ),
-            1.0,
-        ),
-        Repeat::Learned(n) => match u8::try_from(n) {
-            Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.log_alpha_repeat.exp()),
-            _ => {
-                return Err(format!(
-                    "a choice among {n} hold counts; the format holds {MAX_HOLD_COUNTS}"
-                ));
-            }
-        },
-    };
+    let (switching, switch_alpha) = sac_rule(s)?;
     let (o, a) = (c.common.obs_dim, c.common.act_dim);
     let heads = s.actor.layers.last().ok_or("empty actor")?;
     let mut trunk = trunk(&s.actor);
@@ -170,6 +148,47 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     })
 }
 
+/// More hidden layers than the format holds.
+fn fits_depth(c: &Common) -> Result<(), String> {
+    if c.hidden.len() > MAX_HIDDEN_LAYERS {
+        return Err(format!(
+            "{} hidden layers; the policy format holds {MAX_HIDDEN_LAYERS}",
+            c.hidden.len()
+        ));
+    }
+    Ok(())
+}
+
+/// A SAC-family learner's rule and the temperature its file carries.
+fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
+    Ok(match s.config.repeat {
+        Repeat::Never => (Switching::Always, 1.0),
+        Repeat::Fixed(n) => (
+            Switching::Hold(
+                u8::try_from(n)
+                    .map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
+            ),
+            1.0,
+        ),
+        Repeat::Learned(n) => match u8::try_from(n) {
+            Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.log_alpha_repeat.exp()),
+            _ => {
+                return Err(format!(
+                    "a choice among {n} hold counts; the format holds {MAX_HOLD_COUNTS}"
+                ));
+            }
+        },
+    })
+}
+
+/// A SAC-Hybrid learner whose action is longer than its observation.
+fn fits_projection(c: &Common) -> Result<(), String> {
+    if c.obs_dim < c.act_dim {
+        return Err(SHORT_OBSERVATION.into());
+    }
+    Ok(())
+}
+
 /// The file contents for a SAC-Hybrid learner, under [`Switching::Gate`]: its actor reads
 /// `[s, a_prev]` directly, which the format's `[s, proj(a_prev)]` carries exactly with a
 /// projection that copies `a_prev` into the first `A` of its `O` outputs (zeros after)
@@ -183,9 +202,7 @@ pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
 pub fn hybrid_model(h: &Hybrid, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
     let c = &h.config.common;
     let (o, a) = (c.obs_dim, c.act_dim);
-    if o < a {
-        return Err(SHORT_OBSERVATION.into());
-    }
+    fits_projection(c)?;
     let heads = h.actor.layers.last().ok_or("empty actor")?;
     let mut trunk = trunk(&h.actor);
     if let Some(first) = trunk.first_mut() {
@@ -220,16 +237,19 @@ const SHORT_OBSERVATION: &str = "this SAC-Hybrid policy's action is longer than 
      observation, and the policy format carries a_prev into the actor through a projection \
      to the observation's length; evaluate it with `taac-train eval`";
 
-/// Whether `learner` can be written as a policy file.
+/// Whether `learner` can be written as a policy file, checked before its run ends so that
+/// a run the format cannot hold still finishes (without a file) rather than failing.
 ///
 /// # Errors
-/// Why not: a SAC-Hybrid policy whose action is longer than its observation.
-pub fn supported(learner: &Learner) -> Result<(), &'static str> {
+/// Why not: more hidden layers than the format holds, a SAC-Nrep hold over 255 ticks, a
+/// SAC-Krep choice among more than [`MAX_HOLD_COUNTS`] counts, or a SAC-Hybrid action
+/// longer than its observation.
+pub fn supported(learner: &Learner) -> Result<(), String> {
+    fits_depth(learner.common())?;
     match learner {
-        Learner::Hybrid(h) if h.config.common.obs_dim < h.config.common.act_dim => {
-            Err(SHORT_OBSERVATION)
-        }
-        _ => Ok(()),
+        Learner::Taac(_) => Ok(()),
+        Learner::Sac(s) => sac_rule(s).map(|_| ()),
+        Learner::Hybrid(h) => fits_projection(&h.config.common),
     }
 }
 

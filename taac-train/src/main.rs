@@ -217,15 +217,10 @@ fn tolerance(text: &str) -> Result<f32, String> {
 
 fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> ExitCode {
     match load_run(dir) {
-        Ok((_, trainer)) if export::supported(&trainer.learner).is_err() => {
-            let why = export::supported(&trainer.learner)
-                .err()
-                .unwrap_or_default();
-            bad_input(format!("cannot export {}: {why}", dir.display()))
-        }
-        Ok((args, trainer)) => {
-            export_file(&trainer.learner, &args.plant, args.seed, out, tolerance)
-        }
+        Ok((args, trainer)) => match export::supported(&trainer.learner) {
+            Err(why) => bad_input(format!("cannot export {}: {why}", dir.display())),
+            Ok(()) => export_file(&trainer.learner, &args.plant, args.seed, out, tolerance),
+        },
         Err(e) => bad_input(e),
     }
 }

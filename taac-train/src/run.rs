@@ -34,6 +34,15 @@ pub enum Learner {
 }
 
 impl Learner {
+    /// The dimensions, widths and constants of its configuration.
+    pub fn common(&self) -> &Common {
+        match self {
+            Learner::Taac(t) => &t.config.common,
+            Learner::Sac(s) => &s.config.common,
+            Learner::Hybrid(h) => &h.config.common,
+        }
+    }
+
     /// Single-row work space for acting with this learner's networks.
     pub fn actor(&self) -> Actor {
         match self {

@@ -127,6 +127,30 @@ fn held_and_learned_switch_runs_export() {
             std::fs::read(run.join("policy.taac")).unwrap()
         );
     }
+    // a choice among 17 counts is more than the format holds: the run still finishes,
+    // without a file, and says why; `export` refuses it in one line with status 2
+    let wide = dir.join("wide");
+    let mut args = vec!["train", "--plant", "Pendulum-v1", "--method", "sac-krep"];
+    args.extend(["--frames", "300", "--set", "mini_batch_length=18", "--out"]);
+    args.push(wide.to_str().unwrap());
+    args.extend_from_slice(&TOY);
+    let text = ok(&taac_train(&args));
+    assert!(
+        text.contains("no policy file: a choice among 17 hold counts; the format holds 16"),
+        "{text}"
+    );
+    let file = dir.join("wide.taac");
+    let out = taac_train(&[
+        "export",
+        "--run",
+        wide.to_str().unwrap(),
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!file.exists());
 }
 
 #[test]
