@@ -255,27 +255,11 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         if let Switching::Count(n) = m.switching {
             // validation bounds n by MAX_HOLD_COUNTS
             let n = usize::from(n).min(MAX_HOLD_COUNTS);
-            let [best, one] = &mut sc.counts;
-            let (best, one) = (prefix_mut(best, n), prefix_mut(one, n));
-            best.fill(f32::INFINITY);
-            for critic in m.critics() {
-                let [h0, h1] = &mut sc.hidden;
-                let x = Input::concat(s, proposal);
-                mlp(
-                    &critic.trunk,
-                    m.activation,
-                    x,
-                    [h0, h1],
-                    [(&critic.output, one)],
-                );
-                for (b, &q) in best.iter_mut().zip(one.iter()) {
-                    *b = b.min(q);
-                }
-            }
-            let finite = proposal.iter().chain(best.iter()).all(|v| v.is_finite());
-            if !finite {
+            let x = Input::concat(s, proposal);
+            let best = min_heads(m, x, n, &mut sc.hidden, &mut sc.counts);
+            let Some(best) = best.filter(|_| proposal.iter().all(|p| p.is_finite())) else {
                 return Err(DecideError::NumericOverflow);
-            }
+            };
             let k = match mode {
                 Mode::Greedy => greedy_count(best),
                 Mode::Sampled => sampled_count(best, m.switch_alpha, rng.uniform()),
@@ -303,21 +287,9 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 *d = v;
             }
             let x = Input::concat(s, prefix(both, 2 * n_act));
-            let q = &mut sc.counts[0];
-            for critic in m.critics() {
-                let [h0, h1] = &mut sc.hidden;
-                let q = prefix_mut(q, 2);
-                mlp(
-                    &critic.trunk,
-                    m.activation,
-                    x,
-                    [h0, h1],
-                    [(&critic.output, q)],
-                );
-                let (c0, c1) = (value(q, 0), value(q, 1));
-                finite &= c0.is_finite() && c1.is_finite();
-                q0 = q0.min(c0);
-                q1 = q1.min(c1);
+            match min_heads(m, x, 2, &mut sc.hidden, &mut sc.counts) {
+                Some(q) => (q0, q1) = (value(q, 0), value(q, 1)),
+                None => finite = false,
             }
             finite &= sc.logits.iter().all(|l| l.is_finite());
         } else {
@@ -386,7 +358,38 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     }
 }
 
-/// `s = (obs - mean) / std`, or a copy when the file has no normalisation.
+/// The critics' `n` outputs at `x`, min over the replicas, in the first of `bufs`
+/// (the second holds one replica's); `None` when any replica's output is not finite
+/// (checked per replica, as the min would hide one replica's overflow).
+fn min_heads<'b, const HID: usize>(
+    m: &Model<F32Bytes<'_>>,
+    x: Input<'_>,
+    n: usize,
+    hidden: &mut [[f32; HID]; 2],
+    bufs: &'b mut [[f32; MAX_HOLD_COUNTS]; 2],
+) -> Option<&'b [f32]> {
+    let [best, one] = bufs;
+    let (best, one) = (prefix_mut(best, n), prefix_mut(one, n));
+    best.fill(f32::INFINITY);
+    for critic in m.critics() {
+        let [h0, h1] = &mut *hidden;
+        mlp(
+            &critic.trunk,
+            m.activation,
+            x,
+            [h0, h1],
+            [(&critic.output, &mut *one)],
+        );
+        if !one.iter().all(|q| q.is_finite()) {
+            return None;
+        }
+        for (b, &q) in best.iter_mut().zip(one.iter()) {
+            *b = b.min(q);
+        }
+    }
+    Some(best)
+}
+
 /// `values[i]`, or NaN past the end (never panics).
 fn value(values: &[f32], i: usize) -> f32 {
     values.get(i).copied().unwrap_or(f32::NAN)
@@ -420,6 +423,7 @@ fn sampled_count(values: &[f32], alpha: f32, u: f32) -> usize {
     values.len().saturating_sub(1)
 }
 
+/// `s = (obs - mean) / std`, or a copy when the file has no normalisation.
 fn normalise(m: &Model<F32Bytes<'_>>, obs: &[f32], s: &mut [f32]) {
     match &m.obs_norm {
         Some(norm) => {

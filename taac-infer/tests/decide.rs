@@ -416,6 +416,21 @@ fn overflowing_networks_are_reported_not_returned() {
         Err(DecideError::NumericOverflow)
     );
     close(d.prev_action()[0], TANH_1_25);
+    // the same under the count and gate rules, whose critics run another way: there
+    // critic 1's first head is relu(s0 + a) + relu(s1 - a) = inf, and under the gate
+    // 3 relu(s0 + a_prev) = inf; critic 2 stays finite, so only a check per replica sees it
+    let mut gated = common::gated();
+    gated.critic.output.weight[0] = 3.0;
+    for m in [common::counted(), gated] {
+        let bytes = common::bytes(&m);
+        let mut d = Tiny::from_bytes(&bytes, 0).unwrap();
+        assert_eq!(
+            d.decide(&[f32::MAX, f32::MAX], Mode::Greedy),
+            Err(DecideError::NumericOverflow)
+        );
+        assert_eq!(d.prev_action(), &[0.0], "an overflow changes nothing");
+        assert!(d.decide(&[3.0, 0.25], Mode::Greedy).unwrap().switched);
+    }
 }
 
 #[test]
