@@ -75,7 +75,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Export a TAAC run's last checkpoint as a taac-infer policy file, after the parity check.
+    /// Export a run's last checkpoint (any method) as a taac-infer policy file, after the parity check.
     Export {
         /// The run directory.
         #[arg(long)]
