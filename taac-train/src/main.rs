@@ -352,6 +352,10 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
         Ok(r) => r,
         Err(e) => return bad_input(e),
     };
+    let (records, notes) = report::count_once(records);
+    for note in notes {
+        eprintln!("note: {note}");
+    }
     let tasks = match report::build(&records, &report::plant_info) {
         Ok(t) => t,
         Err(e) => return failed(e),

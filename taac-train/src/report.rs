@@ -97,6 +97,38 @@ pub fn collect(roots: &[PathBuf]) -> Result<Vec<Record>, String> {
     Ok(records)
 }
 
+/// `records` with each run counted once: runs started with the same arguments (plant,
+/// method, seed, budget, preset, overrides), such as a copy of a run under two roots,
+/// would otherwise count as two seeds. The kept one is the first finished one, else the
+/// one furthest along (the first on a tie); each dropped one is named in the returned
+/// lines.
+pub fn count_once(records: Vec<Record>) -> (Vec<Record>, Vec<String>) {
+    let mut kept: Vec<Record> = Vec::with_capacity(records.len());
+    let mut notes = Vec::new();
+    for record in records {
+        let Some(i) = kept.iter().position(|k| k.args == record.args) else {
+            kept.push(record);
+            continue;
+        };
+        let better = match (&kept[i].summary, &record.summary) {
+            (None, Some(_)) => true,
+            (Some(_), None) => false,
+            _ => record.frames() > kept[i].frames(),
+        };
+        let dropped = if better {
+            std::mem::replace(&mut kept[i], record)
+        } else {
+            record
+        };
+        notes.push(format!(
+            "{} repeats {} (same plant, method, seed, budget and settings): counted once",
+            dropped.dir.display(),
+            kept[i].dir.display()
+        ));
+    }
+    (kept, notes)
+}
+
 /// What a report needs to know of a plant besides the runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantInfo {
@@ -563,6 +595,41 @@ mod tests {
                 .collect(),
             summary: None,
         }
+    }
+
+    #[test]
+    fn a_run_found_twice_counts_once_and_the_finished_copy_wins() {
+        let mut copy = record("Pendulum-v1", "sac", 0, &[-900.0, -300.0]);
+        copy.dir = PathBuf::from("/elsewhere/sac-0");
+        copy.summary = Some(Summary {
+            frames: 100,
+            final_return: -250.0,
+            final_returns: vec![-250.0],
+            repeat_ratio: 0.0,
+            seconds: 1.0,
+            frames_per_second: 100.0,
+            warmup: (1, 0),
+        });
+        let records = vec![
+            record("Pendulum-v1", "sac", 0, &[-900.0]),
+            record("Pendulum-v1", "sac", 1, &[-800.0]),
+            copy,
+        ];
+        let (kept, notes) = count_once(records);
+        assert_eq!(kept.len(), 2);
+        assert_eq!(kept[0].final_return(), -250.0, "the finished copy");
+        assert_eq!(kept[1].args.seed, 1);
+        assert_eq!(notes.len(), 1);
+        assert!(
+            notes[0].starts_with("/r/Pendulum-v1/sac-0 repeats /elsewhere/sac-0"),
+            "{}",
+            notes[0]
+        );
+        // another budget or setting is another run
+        let mut longer = record("Pendulum-v1", "sac", 0, &[-900.0]);
+        longer.args.frames = 200;
+        let (kept, notes) = count_once(vec![record("Pendulum-v1", "sac", 0, &[-900.0]), longer]);
+        assert_eq!((kept.len(), notes.len()), (2, 0));
     }
 
     #[test]
