@@ -53,6 +53,10 @@ pub struct Actor {
     prev_row: Mat<f32>,
     x_actor: Mat<f32>,
     x_critic: Mat<f32>,
+    /// The critic's heads at one input (min over replicas), and SAC-Krep's count
+    /// probabilities: kept here so that a decision allocates nothing.
+    q: Vec<f32>,
+    probs: Vec<f32>,
 }
 
 impl Actor {
@@ -79,6 +83,8 @@ impl Actor {
             prev_row: Mat::zeros(1, trunk.outputs() / 2),
             x_actor: Mat::zeros(1, trunk.inputs()),
             x_critic: Mat::zeros(1, critic.inputs()),
+            q: vec![0.0; critic.outputs()],
+            probs: vec![0.0; critic.outputs()],
         }
     }
 
@@ -107,17 +113,19 @@ impl Actor {
     }
 
     /// `min_i Q_i(s, a)`, head by head.
-    fn values(&mut self, critics: &[Mlp; 2], obs: &[f32], a: &[f32]) -> Vec<f32> {
+    fn values(&mut self, critics: &[Mlp; 2], obs: &[f32], a: &[f32]) -> &[f32] {
         for (j, v) in obs.iter().chain(a).enumerate() {
             self.x_critic[(0, j)] = *v;
         }
         let first = critics[0].forward(self.x_critic.as_ref(), &mut self.critic_cache);
-        let mut q: Vec<f32> = (0..first.ncols()).map(|k| first[(0, k)]).collect();
+        for (k, q) in self.q.iter_mut().enumerate() {
+            *q = first[(0, k)];
+        }
         let second = critics[1].forward(self.x_critic.as_ref(), &mut self.critic_cache);
-        for (k, q) in q.iter_mut().enumerate() {
+        for (k, q) in self.q.iter_mut().enumerate() {
             *q = q.min(second[(0, k)]);
         }
-        q
+        &self.q
     }
 
     /// `min_i Q_i(s, a)` of a one-head critic.
@@ -197,8 +205,10 @@ impl Actor {
             Repeat::Never => 1,
             Repeat::Fixed(n) => n,
             Repeat::Learned(_) => {
-                let q = self.values(&s.critics, obs, &action);
-                choose_count(&q, s.log_alpha_repeat.exp(), mode == Mode::Greedy, rng)
+                self.values(&s.critics, obs, &action);
+                let greedy = mode == Mode::Greedy;
+                let alpha = s.log_alpha_repeat.exp();
+                choose_count(&self.q, &mut self.probs, alpha, greedy, rng)
             }
         };
         Choice {

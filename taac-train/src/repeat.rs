@@ -51,9 +51,16 @@ pub fn boltzmann(q: &[f32], alpha: f32, probs: &mut [f32]) -> (f32, f32) {
     (top + alpha * sum.ln(), entropy)
 }
 
-/// A count `k` in `1..=q.len()`: drawn from the Boltzmann distribution over `q`, or its
-/// mode (ties to the shorter hold) when `greedy`.
-pub fn choose_count(q: &[f32], alpha: f32, greedy: bool, rng: &mut impl rand::Rng) -> usize {
+/// A count `k` in `1..=q.len()`: drawn from the Boltzmann distribution over `q` (worked
+/// out in `probs`, at least as long as `q`), or its mode (ties to the shorter hold) when
+/// `greedy`.
+pub fn choose_count(
+    q: &[f32],
+    probs: &mut [f32],
+    alpha: f32,
+    greedy: bool,
+    rng: &mut impl rand::Rng,
+) -> usize {
     if greedy {
         let mut best = 0;
         for (k, &v) in q.iter().enumerate() {
@@ -63,8 +70,8 @@ pub fn choose_count(q: &[f32], alpha: f32, greedy: bool, rng: &mut impl rand::Rn
         }
         return best + 1;
     }
-    let mut probs = vec![0.0; q.len()];
-    boltzmann(q, alpha, &mut probs);
+    let probs = &mut probs[..q.len()];
+    boltzmann(q, alpha, probs);
     let u: f32 = rng.random();
     let mut acc = 0.0;
     for (k, p) in probs.iter().enumerate() {
@@ -110,14 +117,17 @@ mod tests {
         let q = [0.0, 2f32.ln(), 0.0]; // p = (1/4, 1/2, 1/4)
         let mut seen = [0usize; 3];
         for _ in 0..40_000 {
-            seen[choose_count(&q, 1.0, false, &mut rng) - 1] += 1;
+            seen[choose_count(&q, &mut [0.0; 3], 1.0, false, &mut rng) - 1] += 1;
         }
         for (k, want) in [(0, 0.25), (1, 0.5), (2, 0.25)] {
             let got = seen[k] as f64 / 40_000.0;
             assert!((got - want).abs() < 0.01, "count {}: {got}", k + 1);
         }
-        assert_eq!(choose_count(&q, 1.0, true, &mut rng), 2);
-        assert_eq!(choose_count(&[1.0, 1.0], 1.0, true, &mut rng), 1);
+        assert_eq!(choose_count(&q, &mut [0.0; 3], 1.0, true, &mut rng), 2);
+        assert_eq!(
+            choose_count(&[1.0, 1.0], &mut [0.0; 3], 1.0, true, &mut rng),
+            1
+        );
         assert_eq!(Repeat::Learned(3).heads(), 3);
         assert_eq!((Repeat::Fixed(3).heads(), Repeat::Never.heads()), (1, 1));
     }
