@@ -19,7 +19,7 @@
 
 use crate::learner::{
     Common, CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit,
-    polyak, row_log_prob, sample_rows,
+    gaussian_head_grads, polyak, row_log_prob, sample_rows,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -218,13 +218,7 @@ impl Hybrid {
         let [alpha, alpha_b] = self.log_alpha.map(f32::exp);
         let b = &mut self.buf;
 
-        b.rewards.copy_from_slice(&batch.reward);
-        if let Some(norm) = &mut self.normalizer {
-            norm.update(&batch.reward);
-            for r in &mut b.rewards {
-                *r = norm.normalize(*r);
-            }
-        }
+        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
 
         // actor inputs: [s, a_prev] and [s', a] with a the executed action
         for i in 0..n {
@@ -326,16 +320,13 @@ impl Hybrid {
         );
 
         // the action head through the squashed Gaussian (a~ is the probe's last columns)
-        let [r0, r1] = &self.replica;
-        for i in 0..n {
-            for k in 0..a {
-                let col = o + a + k;
-                let g_action = r0.dx_probe[(i, col)] + r1.dx_probe[(i, col)];
-                let (d_mu, d_ls) = b.samples[i * a + k].backward(g_action, alpha * inv);
-                b.d_actor[(i, k)] = d_mu;
-                b.d_actor[(i, a + k)] = d_ls;
-            }
-        }
+        gaussian_head_grads(
+            [&self.replica[0].dx_probe, &self.replica[1].dx_probe],
+            o + a,
+            &b.samples,
+            alpha * inv,
+            &mut b.d_actor,
+        );
         self.actor.backward(
             b.x_actor.as_ref(),
             &mut b.actor_cache,

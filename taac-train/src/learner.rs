@@ -311,6 +311,28 @@ pub fn critic_backward(
     replicas[0].loss + replicas[1].loss
 }
 
+/// The actor's gradient through its squashed Gaussian head: per row `i` and action `k`,
+/// `dL/da~` is the two replicas' probe input gradients `dx_probe` at column `col + k`
+/// (where the probe holds `a~`), taken back to the mean (column `k` of `d_actor`) and the log std
+/// (column `A + k`), with the entropy term `entropy_scale` (alpha over the batch size).
+pub fn gaussian_head_grads(
+    [dx0, dx1]: [&Mat<f32>; 2],
+    col: usize,
+    samples: &[SquashedGaussian],
+    entropy_scale: f32,
+    d_actor: &mut Mat<f32>,
+) {
+    let a = samples.len() / d_actor.nrows();
+    for i in 0..d_actor.nrows() {
+        for k in 0..a {
+            let g_action = dx0[(i, col + k)] + dx1[(i, col + k)];
+            let (d_mu, d_ls) = samples[i * a + k].backward(g_action, entropy_scale);
+            d_actor[(i, k)] = d_mu;
+            d_actor[(i, a + k)] = d_ls;
+        }
+    }
+}
+
 /// Copies a `rows x heads` network output into a row-major slice.
 fn row_major(m: MatRef<'_, f32>, out: &mut [f32]) {
     let k = m.ncols();

@@ -50,6 +50,18 @@ impl RewardNormalizer {
         ((f64::from(r) - self.m1) / (var + 1e-10).sqrt()).clamp(-self.clip, self.clip) as f32
     }
 
+    /// The rewards a learner's targets use: `raw` normalised after folding it in, or
+    /// `raw` itself when the run has no normaliser (`reward_clip` unset).
+    pub fn apply(norm: Option<&mut Self>, raw: &[f32], out: &mut [f32]) {
+        out.copy_from_slice(raw);
+        if let Some(norm) = norm {
+            norm.update(raw);
+            for r in out {
+                *r = norm.normalize(*r);
+            }
+        }
+    }
+
     /// `(m1, m2, L)`.
     pub fn stats(&self) -> (f64, f64, f64) {
         (self.m1, self.m2, self.updates)

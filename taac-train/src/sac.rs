@@ -18,7 +18,7 @@
 
 use crate::learner::{
     Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair,
-    critics_fit, polyak, row_log_prob, sample_actor,
+    critics_fit, gaussian_head_grads, polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -249,13 +249,7 @@ impl Sac {
         let b = &mut self.buf;
 
         // rewards, normalised from the sampled batch (App. I.1)
-        b.rewards.copy_from_slice(&batch.reward);
-        if let Some(norm) = &mut self.normalizer {
-            norm.update(&batch.reward);
-            for r in &mut b.rewards {
-                *r = norm.normalize(*r);
-            }
-        }
+        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
 
         // the actor on s' (for the soft target) and on s (for its own loss)
         for v in b.noise.iter_mut().flatten() {
@@ -345,15 +339,13 @@ impl Sac {
         );
 
         // the actor through the squashed Gaussian
-        let [r0, r1] = &self.replica;
-        for i in 0..n {
-            for k in 0..a {
-                let g_action = r0.dx_probe[(i, o + k)] + r1.dx_probe[(i, o + k)];
-                let (d_mu, d_ls) = b.samples[i * a + k].backward(g_action, alpha / n as f32);
-                b.d_actor[(i, k)] = d_mu;
-                b.d_actor[(i, a + k)] = d_ls;
-            }
-        }
+        gaussian_head_grads(
+            [&self.replica[0].dx_probe, &self.replica[1].dx_probe],
+            o,
+            &b.samples,
+            alpha / n as f32,
+            &mut b.d_actor,
+        );
         self.actor.backward(
             batch.obs.as_ref(),
             &mut b.actor_cache,

@@ -13,8 +13,8 @@
 
 use crate::entropy;
 use crate::learner::{
-    Actions, Common, actor_net, both, concat, critic_pair, critics_fit, gather, polyak,
-    row_log_prob, sample_actor,
+    Actions, Common, actor_net, both, concat, critic_pair, critics_fit, gather,
+    gaussian_head_grads, polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -446,13 +446,7 @@ impl Taac {
         );
         let [alpha_pi, alpha_beta] = self.log_alpha.map(f32::exp);
 
-        self.rewards.copy_from_slice(&batch.reward);
-        if let Some(norm) = &mut self.normalizer {
-            norm.update(&batch.reward);
-            for r in &mut self.rewards {
-                *r = norm.normalize(*r);
-            }
-        }
+        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut self.rewards);
 
         // both options at every row
         let e = &mut self.batch_eval;
@@ -592,15 +586,13 @@ impl Taac {
         let critic_loss = e.replica[0].loss + e.replica[1].loss;
 
         // the actor: squashed Gaussian, trunk, then the projection of a_prev
-        let [r0, r1] = &e.replica;
-        for i in 0..rows {
-            for k in 0..a {
-                let g_action = r0.dx_probe[(i, o + k)] + r1.dx_probe[(i, o + k)];
-                let (d_mu, d_ls) = e.samples[i * a + k].backward(g_action, alpha_pi * scale);
-                self.d_trunk[(i, k)] = d_mu;
-                self.d_trunk[(i, a + k)] = d_ls;
-            }
-        }
+        gaussian_head_grads(
+            [&e.replica[0].dx_probe, &e.replica[1].dx_probe],
+            o,
+            &e.samples,
+            alpha_pi * scale,
+            &mut self.d_trunk,
+        );
         let (x_actor, d_trunk) = (e.x_actor.as_ref(), self.d_trunk.as_ref());
         let dx = Some(self.dx_actor.as_mut());
         self.trunk.backward(

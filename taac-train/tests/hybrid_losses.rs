@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{close, rng};
+use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
 use taac_train::hybrid::{Hybrid, HybridConfig, switch_distribution};
 use taac_train::nn::Mlp;
@@ -115,27 +115,8 @@ fn actor_gradient_matches_finite_differences_in_both_heads() {
 #[test]
 fn critic_gradient_matches_finite_differences_in_both_heads() {
     let (hybrid, batch) = setup();
-    let mut base = hybrid.clone();
-    base.gradients(&batch, &mut rng(9));
-    let h = 1e-3;
-    for k in 0..2 {
-        for l in 0..3 {
-            let w = &hybrid.critics[k].layers[l].w;
-            for (i, j) in [(0, 0), (w.nrows() - 1, w.ncols() - 1)] {
-                let loss = |delta: f32| {
-                    let mut s = hybrid.clone();
-                    s.critics[k].layers[l].w[(i, j)] += delta;
-                    s.gradients(&batch, &mut rng(9)).critic_loss
-                };
-                let fd = (loss(h) - loss(-h)) / (2.0 * h);
-                close(
-                    base.critics[k].layers[l].grad_w[(i, j)],
-                    fd,
-                    &format!("critic {k} layer {l} w[{i}][{j}]"),
-                );
-            }
-        }
-    }
+    let loss = |s: &mut Hybrid| s.gradients(&batch, &mut rng(9)).critic_loss;
+    check_critic_gradient(&hybrid, |s| &mut s.critics, loss, "");
 }
 
 /// Sets a network's outputs `cols` to the constants `values` for every input.

@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{close, rng};
+use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
 use taac_train::repeat::Repeat;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
@@ -130,28 +130,9 @@ fn critic_loss_gradient_matches_finite_differences() {
 
 fn critic_gradient(repeat: Repeat) {
     let (sac, batch) = setup(repeat);
-    let mut base = sac.clone();
-    base.gradients(&batch, &mut rng(9));
-    let h = 1e-3;
-    for k in 0..2 {
-        for l in 0..3 {
-            let w = &sac.critics[k].layers[l].w;
-            // the first weight, and the last (the last head's, in the output layer)
-            for (i, j) in [(0, 0), (w.nrows() - 1, w.ncols() - 1)] {
-                let loss = |delta: f32| {
-                    let mut s = sac.clone();
-                    s.critics[k].layers[l].w[(i, j)] += delta;
-                    s.gradients(&batch, &mut rng(9)).critic_loss
-                };
-                let fd = (loss(h) - loss(-h)) / (2.0 * h);
-                close(
-                    base.critics[k].layers[l].grad_w[(i, j)],
-                    fd,
-                    &format!("{repeat:?}: critic {k} layer {l} w[{i}][{j}]"),
-                );
-            }
-        }
-    }
+    let loss = |s: &mut Sac| s.gradients(&batch, &mut rng(9)).critic_loss;
+    // the first weight, and the last (the last head's, in the output layer)
+    check_critic_gradient(&sac, |s| &mut s.critics, loss, &format!("{repeat:?}: "));
 }
 
 /// Sets a critic's output to the constants `q` (one per head) for every input.

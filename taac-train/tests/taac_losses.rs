@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{close, rng};
+use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 use taac_train::taac::{Taac, TaacConfig, Target};
@@ -99,24 +99,8 @@ fn actor_loss_gradient_reaches_trunk_heads_and_projection() {
 #[test]
 fn critic_loss_gradient_matches_finite_differences() {
     let (taac, batch) = setup();
-    let mut base = taac.clone();
-    base.gradients(&batch, &mut rng(9));
-    let h = 1e-3;
-    for k in 0..2 {
-        for l in 0..3 {
-            let loss = |delta: f32| {
-                let mut t = taac.clone();
-                t.critics[k].layers[l].w[(1, 0)] += delta;
-                t.gradients(&batch, &mut rng(9)).critic_loss
-            };
-            let fd = (loss(h) - loss(-h)) / (2.0 * h);
-            close(
-                base.critics[k].layers[l].grad_w[(1, 0)],
-                fd,
-                &format!("critic {k} layer {l}"),
-            );
-        }
-    }
+    let loss = |t: &mut Taac| t.gradients(&batch, &mut rng(9)).critic_loss;
+    check_critic_gradient(&taac, |t| &mut t.critics, loss, "");
 }
 
 #[test]

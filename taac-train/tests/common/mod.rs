@@ -1,8 +1,9 @@
 //! What the loss tests share: a seeded generator, the small networks they differentiate,
-//! and the finite-difference tolerance.
+//! the finite-difference tolerance and the critic-gradient check.
 
 use rand::SeedableRng;
 use taac_train::learner::Common;
+use taac_train::nn::Mlp;
 
 /// The generator every loss test seeds.
 pub fn rng(seed: u64) -> rand_xoshiro::Xoshiro256PlusPlus {
@@ -31,4 +32,36 @@ pub fn close(analytic: f32, numeric: f32, what: &str) {
         (analytic - numeric).abs() < 2e-4 + 2e-3 * numeric.abs(),
         "{what}: analytic {analytic} vs numeric {numeric}"
     );
+}
+
+/// The critic loss's gradient in the first and the last weight of every layer of both
+/// replicas against central differences. `critics` picks the replicas out of a learner;
+/// `loss` computes its gradients on a fixed batch (and seed) and returns the critic loss.
+pub fn check_critic_gradient<L: Clone>(
+    learner: &L,
+    critics: fn(&mut L) -> &mut [Mlp; 2],
+    loss: impl Fn(&mut L) -> f32,
+    label: &str,
+) {
+    let mut base = learner.clone();
+    loss(&mut base);
+    let h = 1e-3;
+    for k in 0..2 {
+        for l in 0..critics(&mut base)[k].layers.len() {
+            let (rows, cols) = critics(&mut base)[k].layers[l].w.shape();
+            for (i, j) in [(0, 0), (rows - 1, cols - 1)] {
+                let at = |delta: f32| {
+                    let mut s = learner.clone();
+                    critics(&mut s)[k].layers[l].w[(i, j)] += delta;
+                    loss(&mut s)
+                };
+                let fd = (at(h) - at(-h)) / (2.0 * h);
+                close(
+                    critics(&mut base)[k].layers[l].grad_w[(i, j)],
+                    fd,
+                    &format!("{label}critic {k} layer {l} w[{i}][{j}]"),
+                );
+            }
+        }
+    }
 }
