@@ -7,6 +7,11 @@ cd "$(dirname "$0")/.."
 cargo build --release -q -p taac-train -p firmware-sim
 T=target/release/taac-train
 F=target/release/firmware-sim
+K=scripts/keep-runs.sh
+# finished runs kept in the repo are skipped (their records are all a sweep and a report need)
+for d in results comparison; do
+  if [ -d docs/$d/runs ]; then $K docs/$d/runs runs/$d; fi
+done
 $T sweep --methods taac,sac --plants MountainCarContinuous-v0 --seeds 0,1,2 \
   --frames 100000 --out runs/results
 $T sweep --methods taac,sac --plants Pendulum-v1 --seeds 0,1,2 --frames 20000 \
@@ -14,14 +19,21 @@ $T sweep --methods taac,sac --plants Pendulum-v1 --seeds 0,1,2 --frames 20000 \
 # issue 8: the real SimpleControl tasks through the bridge (needs scripts/setup-gym.sh)
 $T sweep --methods taac,sac --plants gym:LunarLanderContinuous-v3,gym:InvertedDoublePendulum-v5 \
   --seeds 0,1,2 --frames 100000 --out runs/results
+$K runs/results docs/results/runs
 $T report runs/results --out docs/results
 # issue 7: the paper's eight methods on three built-in tasks (about 25 CPU-hours here)
 $T sweep --methods taac,taac-1td,taac-ntd,sac-nrep,sac-krep,sac-ez,sac-hybrid,sac \
   --plants MountainCarContinuous-v0,Pendulum-v1,cartpole-swingup --seeds 0,1,2 \
   --frames 100000 --out runs/comparison
+$K runs/comparison docs/comparison/runs
 $T report runs/comparison --out docs/comparison
-policy=runs/results/MountainCarContinuous-v0/taac-s0/policy.taac
 mcc=MountainCarContinuous-v0
+# the main job's policy: TAAC seed 0 (a kept record has no policy file; the run is
+# deterministic per seed, so training it again gives the same file)
+policy=runs/mcc-taac-0/policy.taac
+[ -f "$policy" ] || [ -f runs/mcc-taac-0/checkpoint.json ] ||
+  $T train --plant $mcc --method taac --seed 0 --frames 100000 --out runs/mcc-taac-0
+[ -f "$policy" ] || $T train --resume --out runs/mcc-taac-0
 run() { echo "## firmware-sim run $*"; $F run --policy "$policy" --plant $mcc --episodes 10 "$@"; }
 run --trace docs/results/trace-ideal
 run --sensor-noise 0.005 --act-delay 1

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Copies every finished run's record (config.json, metrics.csv, summary.json: a few KB)
+# from one tree of runs to another, keeping the PLANT/METHOD-sSEED layout, and skips runs
+# the destination already holds finished. Checkpoints (megabytes each) and policy files
+# stay behind.
+#
+# Why: run directories live in the ignored runs/ and die with the machine; the records
+# are all `taac-train report` reads, and a sweep skips a run whose summary.json covers
+# its budget. So the records are committed under docs/, and copied back before a sweep
+# continues on a fresh machine:
+#
+#   scripts/keep-runs.sh runs/comparison docs/comparison/runs   # keep what finished
+#   scripts/keep-runs.sh docs/comparison/runs runs/comparison   # fresh machine: skip it
+set -euo pipefail
+if [ $# -ne 2 ] || [ ! -d "$1" ]; then
+  echo "usage: scripts/keep-runs.sh FROM TO (FROM: a directory of runs)" >&2
+  exit 2
+fi
+from=$1
+to=$2
+kept=0
+while IFS= read -r summary; do
+  run=$(dirname "$summary")
+  rel=${run#"$from"/}
+  [ -f "$to/$rel/summary.json" ] && continue
+  mkdir -p "$to/$rel"
+  cp "$run/config.json" "$run/metrics.csv" "$run/summary.json" "$to/$rel/"
+  echo "kept $rel"
+  kept=$((kept + 1))
+done < <(find "$from" -name summary.json -not -path '*/logs/*' | sort)
+echo "$kept finished run(s) copied from $from to $to"
