@@ -383,6 +383,41 @@ fn a_sweep_runs_resumes_and_reports() {
         text.contains("4 runs, 4 finished before, 0 failed"),
         "{text}"
     );
+    // the runs' records kept elsewhere (scripts/keep-runs.sh), then put back into a fresh
+    // sweep directory: the sweep skips all four and the report reads the records alone
+    let records = dir.join("records");
+    let keep = |from: &Path, to: &Path| {
+        let out = Command::new("bash")
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../scripts/keep-runs.sh"
+            ))
+            .args([from, to])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    assert!(keep(&root, &records).contains("4 finished run(s) copied"));
+    assert!(keep(&root, &records).contains("0 finished run(s) copied"));
+    assert!(!records.join("Pendulum-v1/taac-s0/checkpoint.json").exists());
+    let fresh = dir.join("fresh");
+    keep(&records, &fresh);
+    let mut again = args.clone();
+    let at = again.iter().position(|a| *a == "--out").unwrap() + 1;
+    again[at] = fresh.to_str().unwrap();
+    let text = ok(&taac_train(&again));
+    assert!(
+        text.contains("4 runs, 4 finished before, 0 failed"),
+        "{text}"
+    );
+    let text = ok(&taac_train(&[
+        "report",
+        records.to_str().unwrap(),
+        "--out",
+        dir.join("records-report").to_str().unwrap(),
+    ]));
+    assert!(text.contains("taac") && text.contains("sac"), "{text}");
 
     let out = dir.join("report");
     let json = ok(&taac_train(&[
