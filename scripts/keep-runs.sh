@@ -16,7 +16,7 @@ if [ $# -ne 2 ] || [ ! -d "$1" ]; then
   echo "usage: scripts/keep-runs.sh FROM TO (FROM: a directory of runs)" >&2
   exit 2
 fi
-from=$1
+from=${1%/} # without a trailing slash, so that each run's path below it strips cleanly
 to=$2
 kept=0
 while IFS= read -r summary; do

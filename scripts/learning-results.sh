@@ -21,7 +21,8 @@ $T sweep --methods taac,sac --plants gym:LunarLanderContinuous-v3,gym:InvertedDo
   --seeds 0,1,2 --frames 100000 --out runs/results
 $K runs/results docs/results/runs
 $T report runs/results --out docs/results
-# issue 7: the paper's eight methods on three built-in tasks (about 25 CPU-hours here)
+# issue 7: the paper's eight methods on three built-in tasks (about 18 hours here at two
+# runs at once; finished runs' records are in docs/comparison/runs)
 $T sweep --methods taac,taac-1td,taac-ntd,sac-nrep,sac-krep,sac-ez,sac-hybrid,sac \
   --plants MountainCarContinuous-v0,Pendulum-v1,cartpole-swingup --seeds 0,1,2 \
   --frames 100000 --out runs/comparison
@@ -31,9 +32,13 @@ mcc=MountainCarContinuous-v0
 # the main job's policy: TAAC seed 0 (a kept record has no policy file; the run is
 # deterministic per seed, so training it again gives the same file)
 policy=runs/mcc-taac-0/policy.taac
-[ -f "$policy" ] || [ -f runs/mcc-taac-0/checkpoint.json ] ||
-  $T train --plant $mcc --method taac --seed 0 --frames 100000 --out runs/mcc-taac-0
-[ -f "$policy" ] || $T train --resume --out runs/mcc-taac-0
+if [ ! -f "$policy" ]; then
+  if [ -f runs/mcc-taac-0/checkpoint.json ]; then
+    $T train --resume --out runs/mcc-taac-0
+  else
+    $T train --plant $mcc --method taac --seed 0 --frames 100000 --out runs/mcc-taac-0
+  fi
+fi
 run() { echo "## firmware-sim run $*"; $F run --policy "$policy" --plant $mcc --episodes 10 "$@"; }
 run --trace docs/results/trace-ideal
 run --sensor-noise 0.005 --act-delay 1
