@@ -1,13 +1,17 @@
-//! `taac-train bench`: the time of one gradient update beside the bound set by its
-//! floating-point work at the GEMM speed measured in the same run.
+//! `taac-train bench`: the time of one gradient update on each matrix backend, beside
+//! the bound its matrix products' FLOPs set at that backend's peak. Each peak is
+//! measured in the same run, on registers only (an FMA loop for f32, a tile-resident
+//! loop for AMX bf16), on one core and on both at once; the rows' bound is the two-core
+//! one, since an update uses both cores.
 
 use crate::learner::Common;
+use crate::nn::amx::{self, Amx};
+use crate::nn::gemm::{self, Backend};
 use crate::repeat::Repeat;
 use crate::replay::{Replay, Transition};
 use crate::sac::{Sac, SacConfig};
 use crate::taac::{Taac, TaacConfig, Target};
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Mat};
 use rand::{RngExt as _, SeedableRng};
 use std::time::Instant;
 
@@ -20,7 +24,7 @@ pub struct Row {
     pub seconds: f64,
     /// Floating-point operations of its matrix products.
     pub flops: f64,
-    /// `flops` at the measured GEMM speed, in seconds.
+    /// `flops` at the backend's two-core peak, in seconds.
     pub bound_seconds: f64,
 }
 
@@ -34,6 +38,21 @@ impl Row {
     pub fn efficiency(&self) -> f64 {
         self.bound_seconds / self.seconds
     }
+}
+
+/// What one backend measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    /// The backend.
+    pub backend: Backend,
+    /// Its peak on one core, FLOP/s.
+    pub peak_one_core: f64,
+    /// Its peak on both cores at once, FLOP/s.
+    pub peak_two_cores: f64,
+    /// Speed of a 256 x 256 x 256 product through the networks' entry point, FLOP/s.
+    pub gemm_256: f64,
+    /// The updates.
+    pub rows: Vec<Row>,
 }
 
 /// Median of the per-call times of `reps` calls of `f`, after `warmup` calls.
@@ -52,27 +71,133 @@ fn median_time(warmup: usize, reps: usize, mut f: impl FnMut()) -> f64 {
     times[reps / 2]
 }
 
-/// Single-threaded f32 GEMM speed at 256 x 256 x 256, in FLOP/s.
-pub fn gemm_flops_per_second() -> f64 {
+/// FLOP/s of `backend`'s register-only loop on `threads` cores at once (the best of
+/// five tries, each about 50 ms per thread); `None` where the CPU lacks it.
+pub fn peak(backend: Backend, threads: usize) -> Option<f64> {
+    let (passes, flops_per_pass) = match backend {
+        Backend::F32 => (2_000_000, amx::FMA_PEAK_FLOPS),
+        Backend::AmxBf16 => (10_000, amx::TILE_PEAK_FLOPS),
+    };
+    let once = || match backend {
+        Backend::F32 => amx::fma_peak(passes),
+        Backend::AmxBf16 => Amx::get().map(|a| a.tile_peak(passes)).is_some(),
+    };
+    if !once() {
+        return None;
+    }
+    let best = (0..5)
+        .map(|_| {
+            let t = Instant::now();
+            std::thread::scope(|scope| {
+                for _ in 1..threads {
+                    scope.spawn(once);
+                }
+                once();
+            });
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    Some(threads as f64 * passes as f64 * flops_per_pass / best)
+}
+
+/// Speed of a 256 x 256 x 256 product on the selected backend, FLOP/s.
+pub fn gemm_256() -> f64 {
     let a = Mat::<f32>::from_fn(256, 256, |i, j| ((i * 7 + j) % 13) as f32 * 0.01);
     let b = Mat::<f32>::from_fn(256, 256, |i, j| ((i + 3 * j) % 11) as f32 * 0.01);
     let mut c = Mat::<f32>::zeros(256, 256);
     let t = median_time(20, 200, || {
-        matmul(
-            c.as_mut(),
-            Accum::Replace,
-            a.as_ref(),
-            b.as_ref(),
-            1.0,
-            Par::Seq,
-        );
+        gemm::product(c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
         std::hint::black_box(&c);
     });
     2.0 * 256f64.powi(3) / t
 }
 
+/// Every backend this machine has, measured in turn (`updates` SAC updates timed; the
+/// selection is left at f32).
+pub fn measure(updates: usize) -> Vec<Measured> {
+    let mut out = Vec::new();
+    for backend in [Backend::F32, Backend::AmxBf16] {
+        let (Some(one), Some(two)) = (peak(backend, 1), peak(backend, 2)) else {
+            continue;
+        };
+        gemm::select(backend);
+        let rows = vec![sac_update(two, updates), taac_update(two, updates)];
+        out.push(Measured {
+            backend,
+            peak_one_core: one,
+            peak_two_cores: two,
+            gemm_256: gemm_256(),
+            rows,
+        });
+    }
+    gemm::select(Backend::F32);
+    out
+}
+
+/// The bench as markdown: each backend's peaks, then one table of every row.
+pub fn markdown(measured: &[Measured]) -> String {
+    let mut s = String::new();
+    for m in measured {
+        s += &format!(
+            "{}: peak {:.0} GFLOP/s on one core, {:.0} on two; 256^3 product {:.0} GFLOP/s\n",
+            m.backend.name(),
+            m.peak_one_core / 1e9,
+            m.peak_two_cores / 1e9,
+            m.gemm_256 / 1e9
+        );
+    }
+    s += "\n| backend | work | ms per update | updates/s | GFLOP | bound ms (2 cores) | share of bound |\n";
+    s += "|---|---|---|---|---|---|---|\n";
+    for m in measured {
+        for r in &m.rows {
+            s += &format!(
+                "| {} | {} | {:.3} | {:.0} | {:.3} | {:.3} | {:.0}% |\n",
+                m.backend.name(),
+                r.name,
+                r.seconds * 1e3,
+                r.per_second(),
+                r.flops / 1e9,
+                r.bound_seconds * 1e3,
+                100.0 * r.efficiency()
+            );
+        }
+    }
+    s
+}
+
+/// The bench as JSON (`schema` 2: one entry per backend).
+pub fn json(measured: &[Measured]) -> serde_json::Value {
+    let backends: Vec<_> = measured
+        .iter()
+        .map(|m| {
+            let rows: Vec<_> = m
+                .rows
+                .iter()
+                .map(|r| {
+                    serde_json::json!({
+                        "name": r.name,
+                        "seconds_per_update": r.seconds,
+                        "updates_per_second": r.per_second(),
+                        "flops": r.flops,
+                        "bound_seconds": r.bound_seconds,
+                        "efficiency": r.efficiency(),
+                    })
+                })
+                .collect();
+            serde_json::json!({
+                "backend": m.backend.name(),
+                "peak_gflops_one_core": m.peak_one_core / 1e9,
+                "peak_gflops_two_cores": m.peak_two_cores / 1e9,
+                "gemm_256_gflops": m.gemm_256 / 1e9,
+                "rows": rows,
+            })
+        })
+        .collect();
+    serde_json::json!({"schema": 2, "backends": backends})
+}
+
 /// SAC-shaped work: obs 3, act 1, hidden (256, 256), batch 256, twin critics and targets.
-pub fn sac_update(gemm: f64, updates: usize) -> Row {
+pub fn sac_update(peak: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
     let config = SacConfig {
         common: Common {
@@ -102,13 +227,13 @@ pub fn sac_update(gemm: f64, updates: usize) -> Row {
         name: "SAC update (obs 3, act 1, (256, 256), batch 256, twin critics + targets)".into(),
         seconds,
         flops,
-        bound_seconds: flops / gemm,
+        bound_seconds: flops / peak,
     }
 }
 
 /// TAAC-shaped work: the same networks on 256 segments of T = 4 (1024 rows), with the
 /// projection of `a_prev`, both switch options valued by critics and targets.
-pub fn taac_update(gemm: f64, updates: usize) -> Row {
+pub fn taac_update(peak: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
     let config = TaacConfig {
         common: Common {
@@ -140,7 +265,7 @@ pub fn taac_update(gemm: f64, updates: usize) -> Row {
         name: "TAAC update (same, 256 segments of T = 4)".into(),
         seconds,
         flops,
-        bound_seconds: flops / gemm,
+        bound_seconds: flops / peak,
     }
 }
 

@@ -1,6 +1,7 @@
 //! Training configuration: methods, the Table 6 presets per task category, and
 //! `--set key=value` overrides under the names TAAC.md uses.
 
+use crate::nn::gemm::Precision;
 use std::fmt;
 
 /// The learning method.
@@ -114,6 +115,8 @@ pub struct Hyper {
     /// SAC-EZ: frames over which epsilon falls from 1 to 0.01 (`train` makes it a tenth
     /// of the run's frames unless it is set).
     pub ez_epsilon_frames: usize,
+    /// Precision of the updates' matrix products ([`crate::nn::gemm`]).
+    pub precision: Precision,
 }
 
 /// The task categories of Table 6.
@@ -146,6 +149,7 @@ impl Hyper {
             ez_epsilon_frames: 10_000,
             unroll_length: 1,
             num_updates_per_train_iter: 1,
+            precision: Precision::F32,
         };
         match preset {
             "simple-control" => Ok(simple),
@@ -243,6 +247,7 @@ impl Hyper {
             "num_updates_per_train_iter" => {
                 self.num_updates_per_train_iter = positive(key, num(key, value)?)?;
             }
+            "precision" => self.precision = Precision::parse(value.trim())?,
             "hidden" => {
                 let widths: Result<Vec<usize>, String> = value
                     .split(',')

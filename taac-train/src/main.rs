@@ -137,7 +137,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Time one gradient update beside the bound from its FLOPs and this machine's GEMM speed.
+    /// Time one gradient update on each matrix backend beside the bound from its FLOPs and that backend's peak.
     Bench {
         /// SAC updates to time (the median is reported; TAAC's, 4x larger, a quarter as many).
         #[arg(long, default_value_t = 200)]
@@ -448,10 +448,18 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
             csv = text;
         }
         println!("resuming {} at frame {}", out.display(), trainer.frames);
+        let now = trainer.backend.name();
+        if let Some(before) = args.backend.as_deref().filter(|b| *b != now) {
+            println!("note: this run's updates ran on {before} until now; they continue on {now}");
+        }
     } else {
         if let Err(e) = std::fs::create_dir_all(out) {
             return bad_input(format!("cannot create {}: {e}", out.display()));
         }
+        let args = RunArgs {
+            backend: Some(trainer.backend.name().into()),
+            ..args.clone()
+        };
         if let Err(e) = taac_train::checkpoint::save(&config_path, &args) {
             return bad_input(e);
         }
@@ -532,6 +540,7 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         seconds,
         frames_per_second: (trainer.frames - frames_at_start) as f64 / seconds.max(1e-9),
         warmup: trainer.warmup(),
+        backend: Some(trainer.backend.name().into()),
     };
     if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
         return bad_input(e);
@@ -593,6 +602,7 @@ fn main() -> ExitCode {
                 frames: budget.frames,
                 preset: budget.preset,
                 overrides: budget.set,
+                backend: None,
             };
             train(args, &out, resume)
         }
@@ -633,49 +643,11 @@ fn main() -> ExitCode {
                 eprintln!("error: --updates must be at least 1");
                 return ExitCode::from(2);
             }
-            let gemm = bench::gemm_flops_per_second();
-            let rows = [
-                bench::sac_update(gemm, updates),
-                bench::taac_update(gemm, updates),
-            ];
+            let measured = bench::measure(updates);
             if json {
-                let rows: Vec<_> = rows
-                    .iter()
-                    .map(|r| {
-                        serde_json::json!({
-                            "name": r.name,
-                            "seconds_per_update": r.seconds,
-                            "updates_per_second": r.per_second(),
-                            "flops": r.flops,
-                            "bound_seconds": r.bound_seconds,
-                            "efficiency": r.efficiency(),
-                        })
-                    })
-                    .collect();
-                println!(
-                    "{}",
-                    serde_json::json!({"gemm_gflops": gemm / 1e9, "rows": rows})
-                );
+                println!("{}", bench::json(&measured));
             } else {
-                println!(
-                    "GEMM 256x256x256, f32, one thread: {:.1} GFLOP/s\n",
-                    gemm / 1e9
-                );
-                println!(
-                    "| work | ms per update | updates/s | GFLOP | bound ms | share of bound |"
-                );
-                println!("|---|---|---|---|---|---|");
-                for r in &rows {
-                    println!(
-                        "| {} | {:.3} | {:.0} | {:.3} | {:.3} | {:.0}% |",
-                        r.name,
-                        r.seconds * 1e3,
-                        r.per_second(),
-                        r.flops / 1e9,
-                        r.bound_seconds * 1e3,
-                        100.0 * r.efficiency()
-                    );
-                }
+                print!("{}", bench::markdown(&measured));
             }
             ExitCode::SUCCESS
         }

@@ -579,6 +579,7 @@ mod tests {
                 frames: 100,
                 preset: "simple-control".into(),
                 overrides: vec![],
+                backend: None,
             },
             rows: returns
                 .iter()
@@ -609,6 +610,7 @@ mod tests {
             seconds: 1.0,
             frames_per_second: 100.0,
             warmup: (1, 0),
+            backend: None,
         });
         let records = vec![
             record("Pendulum-v1", "sac", 0, &[-900.0]),

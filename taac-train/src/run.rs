@@ -14,6 +14,7 @@ use crate::entropy;
 use crate::ez::{self, Explorer};
 use crate::hybrid::{Hybrid, HybridConfig, HybridState};
 use crate::learner::Common;
+use crate::nn::gemm::{self, Backend};
 use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
@@ -61,11 +62,13 @@ impl Learner {
         mode: Mode,
         rng: &mut impl rand::Rng,
     ) -> Choice {
-        match self {
+        // acting runs the f32 forward pass an exported file runs, whatever the
+        // backend of the updates
+        gemm::exact_f32(|| match self {
             Learner::Taac(t) => actor.taac(t, obs, prev, mode, rng),
             Learner::Sac(s) => actor.sac(s, obs, mode, rng),
             Learner::Hybrid(h) => actor.hybrid(h, obs, prev, mode, rng),
-        }
+        })
     }
 
     fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) {
@@ -209,6 +212,8 @@ pub struct Trainer {
     pending: usize,
     /// Episodes finished during the initial collection, and how many succeeded.
     warmup: (u64, u64),
+    /// Where the updates' matrix products run.
+    pub backend: Backend,
 }
 
 impl Trainer {
@@ -217,6 +222,8 @@ impl Trainer {
     /// # Errors
     /// An unknown plant.
     pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, String> {
+        let backend = Backend::resolve(hyper.precision)?;
+        gemm::select(backend);
         let eval_env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
         let spec = eval_env.spec().clone();
         let (o, a) = (spec.obs_dim, spec.act_dim());
@@ -318,6 +325,7 @@ impl Trainer {
             rollout_repeats: (0, 0),
             pending: 0,
             warmup: (0, 0),
+            backend,
         })
     }
 

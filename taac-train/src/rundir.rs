@@ -22,6 +22,10 @@ pub struct RunArgs {
     pub preset: String,
     /// `key=value` overrides of the preset, in order.
     pub overrides: Vec<String>,
+    /// The matrix backend the run started on ([`crate::nn::gemm::Backend::name`]);
+    /// absent in runs of before it was recorded, all of which ran on f32.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backend: Option<String>,
 }
 
 impl RunArgs {
@@ -60,6 +64,10 @@ pub struct Summary {
     /// plant's success criterion (absent in runs of before).
     #[serde(default)]
     pub warmup: (u64, u64),
+    /// The matrix backend of the run's (last session's) updates; absent in runs of
+    /// before it was recorded, all of which ran on f32.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backend: Option<String>,
 }
 
 /// `config.json` of the run in `dir`.
@@ -111,6 +119,7 @@ mod tests {
             frames: 100,
             preset: "simple-control".into(),
             overrides: vec!["lr=1e-3".into()],
+            backend: Some("f32-faer".into()),
         };
         for dir in ["a/sac-2", "b/c/taac-0", "d"] {
             let dir = root.join(dir);

@@ -87,6 +87,7 @@ impl Plan {
                             frames: self.frames,
                             preset: self.preset.clone(),
                             overrides: self.overrides.clone(),
+                            backend: None,
                         },
                         dir: root.join(&plant_dir).join(&name),
                         log: root.join("logs").join(format!("{plant_dir}-{name}.log")),

@@ -7,9 +7,9 @@
 //! product runs with `Par::Seq`: faer's threading costs more than it gains below
 //! 256 x 256 x 256 on two cores; the second core is used at a coarser grain.
 
-use faer::linalg::matmul::matmul;
+use super::gemm::product;
 use faer::reborrow::ReborrowMut as _;
-use faer::{Accum, Mat, MatMut, MatRef, Par};
+use faer::{Accum, Mat, MatMut, MatRef};
 use rand::RngExt as _;
 
 /// How a layer's weights are initialised (biases start at zero).
@@ -73,14 +73,7 @@ impl Linear {
 
     /// `y = x W + b` for the `x.nrows()` rows of the batch.
     pub fn forward(&self, x: MatRef<'_, f32>, mut y: MatMut<'_, f32>) {
-        matmul(
-            y.rb_mut(),
-            Accum::Replace,
-            x,
-            self.w.as_ref(),
-            1.0,
-            Par::Seq,
-        );
+        product(y.rb_mut(), Accum::Replace, x, self.w.as_ref());
         for (j, &b) in self.b.iter().enumerate() {
             for v in column_mut(y.rb_mut(), j) {
                 *v += b;
@@ -97,14 +90,7 @@ impl Linear {
         dx: Option<MatMut<'_, f32>>,
         accum: Accum,
     ) {
-        matmul(
-            self.grad_w.as_mut(),
-            accum,
-            x.transpose(),
-            dy,
-            1.0,
-            Par::Seq,
-        );
+        product(self.grad_w.as_mut(), accum, x.transpose(), dy);
         for (j, g) in self.grad_b.iter_mut().enumerate() {
             let sum: f32 = column(dy, j).iter().sum();
             *g = match accum {
@@ -120,7 +106,7 @@ impl Linear {
     /// `dL/dx = dy W^T` only, leaving the parameter gradients alone (for a loss whose
     /// gradient must reach this layer's input but not its parameters).
     pub fn input_grad(&self, dy: MatRef<'_, f32>, dx: MatMut<'_, f32>) {
-        matmul(dx, Accum::Replace, dy, self.w.transpose(), 1.0, Par::Seq);
+        product(dx, Accum::Replace, dy, self.w.transpose());
     }
 
     /// Multiply-adds of a forward pass over `rows` rows (for FLOP bounds).

@@ -181,10 +181,9 @@ impl Mlp {
                 let act = cache.acts[l - 1].as_ref().subrows(0, n);
                 let mut g = below[l - 1].as_mut().subrows_mut(0, n);
                 for j in 0..act.ncols() {
+                    // a select rather than a branch, so that the loop vectorises
                     for (g, &a) in column_mut(g.rb_mut(), j).iter_mut().zip(column(act, j)) {
-                        if a <= 0.0 {
-                            *g = 0.0;
-                        }
+                        *g = if a <= 0.0 { 0.0 } else { *g };
                     }
                 }
             }

@@ -1,0 +1,241 @@
+//! The AMX bf16 products against an f64 reference and faer's f32, with an error bound
+//! derived from bf16 rounding, on ragged shapes, transposed operands, zeros, huge
+//! values and non-finite inputs; and the f32 path chosen when asked.
+//!
+//! On a machine without AMX the tile tests say so on stderr and in their result line
+//! ("skipped: no AMX"); with `TAAC_REQUIRE_AMX=1` (CI on an AMX machine) they fail.
+
+use faer::{Accum, Mat, MatRef};
+use rand::{RngExt as _, SeedableRng};
+use taac_train::nn::amx::Amx;
+use taac_train::nn::gemm::{self, Backend, Precision};
+use taac_train::nn::pack;
+
+/// The token, or `None` after saying why the test does nothing here.
+fn amx_or_skip(test: &str) -> Option<Amx> {
+    let amx = Amx::get();
+    if amx.is_none() {
+        assert!(
+            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
+            "{test}: TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
+        );
+        eprintln!("{test}: skipped: no AMX on this machine");
+    }
+    amx
+}
+
+fn random(rows: usize, cols: usize, scale: f32, rng: &mut impl rand::Rng) -> Mat<f32> {
+    Mat::from_fn(rows, cols, |_, _| rng.random_range(-scale..scale))
+}
+
+/// Unit roundoff of bf16 (8 significant bits, round to nearest).
+const U_BF16: f64 = 1.0 / 256.0;
+/// Unit roundoff of f32.
+const U_F32: f64 = 1.0 / 16_777_216.0;
+
+/// `|c - a b|` against the bound `(2u + u^2) S + k u_f32 S` per entry, `S = sum |a||b|`:
+/// each product of two rounded operands is off by at most `2u + u^2` of `|a||b|`, and
+/// the f32 sum of `k` terms adds at most `k u_f32` (to first order) of the sum of
+/// magnitudes. `slack` adds faer's own f32 error when `reference` is faer's result.
+fn check(
+    what: &str,
+    c: MatRef<'_, f32>,
+    base: Option<MatRef<'_, f32>>,
+    a: MatRef<'_, f32>,
+    b: MatRef<'_, f32>,
+) {
+    let k = a.ncols();
+    for i in 0..c.nrows() {
+        for j in 0..c.ncols() {
+            let (mut exact, mut mag) = (0.0f64, 0.0f64);
+            for l in 0..k {
+                let p = f64::from(a[(i, l)]) * f64::from(b[(l, j)]);
+                exact += p;
+                mag += p.abs();
+            }
+            if let Some(base) = base {
+                exact += f64::from(base[(i, j)]);
+                mag += f64::from(base[(i, j)]).abs();
+            }
+            let bound =
+                (2.0 * U_BF16 + U_BF16 * U_BF16) * mag + (k + 1) as f64 * U_F32 * mag + 1e-37;
+            let err = (f64::from(c[(i, j)]) - exact).abs();
+            assert!(
+                err <= bound,
+                "{what}: entry ({i}, {j}) is {} where a b = {exact}: error {err:e} over the bound {bound:e}",
+                c[(i, j)]
+            );
+        }
+    }
+}
+
+#[test]
+fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
+    let Some(amx) = amx_or_skip("amx ragged shapes") else {
+        return;
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+    // (m, n, k): whole tiles, ragged edges in every dimension, one tile, many tiles
+    let shapes = [
+        (16, 16, 16),
+        (32, 32, 32),
+        (17, 33, 31),
+        (100, 47, 258),
+        (1024, 256, 256),
+        (256, 256, 1024),
+        (61, 300, 19),
+        (1, 5, 3),
+    ];
+    for &(m, n, k) in &shapes {
+        for transpose_a in [false, true] {
+            for transpose_b in [false, true] {
+                let a_store = if transpose_a {
+                    random(k, m, 1.0, &mut rng)
+                } else {
+                    random(m, k, 1.0, &mut rng)
+                };
+                let b_store = if transpose_b {
+                    random(n, k, 1.0, &mut rng)
+                } else {
+                    random(k, n, 1.0, &mut rng)
+                };
+                let a = if transpose_a {
+                    a_store.as_ref().transpose()
+                } else {
+                    a_store.as_ref()
+                };
+                let b = if transpose_b {
+                    b_store.as_ref().transpose()
+                } else {
+                    b_store.as_ref()
+                };
+                let what = format!("{m}x{n}x{k}, a^T {transpose_a}, b^T {transpose_b}");
+                let mut c = Mat::<f32>::from_fn(m, n, |_, _| f32::NAN);
+                gemm::amx_product(amx, c.as_mut(), Accum::Replace, a, b);
+                check(&what, c.as_ref(), None, a, b);
+                // and against faer's f32, which is itself within k u_f32 of exact
+                let mut f = Mat::<f32>::zeros(m, n);
+                faer::linalg::matmul::matmul(f.as_mut(), Accum::Replace, a, b, 1.0, faer::Par::Seq);
+                check(&format!("{what} (faer)"), f.as_ref(), None, a, b);
+                // accumulation adds onto what is there
+                let base = random(m, n, 1.0, &mut rng);
+                let mut acc = base.clone();
+                gemm::amx_product(amx, acc.as_mut(), Accum::Add, a, b);
+                check(
+                    &format!("{what}, accumulated"),
+                    acc.as_ref(),
+                    Some(base.as_ref()),
+                    a,
+                    b,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_vector_packers_lay_out_what_the_reference_packers_do() {
+    let Some(amx) = amx_or_skip("amx packers") else {
+        return;
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(6);
+    for &(r, c) in &[(1, 1), (16, 32), (17, 33), (33, 17), (100, 258), (257, 31)] {
+        let m = random(r, c, 3.0, &mut rng);
+        let t = random(c, r, 3.0, &mut rng);
+        for src in [
+            m.as_ref(),
+            t.as_ref().transpose(),
+            m.as_ref().reverse_rows(),
+        ] {
+            let (mut fast, mut reference) = (vec![7u16; 3], Vec::new());
+            amx.pack_rows(src, &mut fast);
+            pack::rows(src, &mut reference);
+            assert_eq!(fast, reference, "rows layout of {r}x{c}");
+            amx.pack_vnni(src, &mut fast);
+            pack::vnni(src, &mut reference);
+            assert_eq!(fast, reference, "VNNI layout of {r}x{c}");
+        }
+    }
+}
+
+#[test]
+fn amx_products_of_zeros_huge_and_non_finite_values() {
+    let Some(amx) = amx_or_skip("amx special values") else {
+        return;
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+    let (m, n, k) = (40, 24, 70);
+    // zeros give exact zeros
+    let zero_a = Mat::<f32>::zeros(m, k);
+    let b = random(k, n, 1.0, &mut rng);
+    let mut c = Mat::<f32>::from_fn(m, n, |_, _| 5.0);
+    gemm::amx_product(amx, c.as_mut(), Accum::Replace, zero_a.as_ref(), b.as_ref());
+    assert!(c.col_iter().all(|col| col.iter().all(|&v| v == 0.0)));
+    // huge operands, products near f32's top: the bound is relative, so it holds
+    let a = random(m, k, 1e18, &mut rng);
+    let b = random(k, n, 1e18, &mut rng);
+    gemm::amx_product(amx, c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
+    check("huge", c.as_ref(), None, a.as_ref(), b.as_ref());
+    // a NaN or an infinity in one row of a reaches that row of c and no other
+    let mut a = random(m, k, 1.0, &mut rng);
+    a[(3, 10)] = f32::NAN;
+    a[(7, 0)] = f32::INFINITY;
+    gemm::amx_product(amx, c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
+    for j in 0..n {
+        assert!(c[(3, j)].is_nan(), "NaN lost in column {j}");
+        assert!(!c[(7, j)].is_finite(), "infinity lost in column {j}");
+        assert!(
+            c[(0, j)].is_finite() && c[(8, j)].is_finite(),
+            "a NaN leaked across rows"
+        );
+    }
+}
+
+#[test]
+fn f32_is_faer_exactly_when_chosen_or_when_acting() {
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+    let (a, b) = (random(64, 48, 1.0, &mut rng), random(48, 80, 1.0, &mut rng));
+    let mut want = Mat::<f32>::zeros(64, 80);
+    faer::linalg::matmul::matmul(
+        want.as_mut(),
+        Accum::Replace,
+        a.as_ref(),
+        b.as_ref(),
+        1.0,
+        faer::Par::Seq,
+    );
+    let run = || {
+        let mut c = Mat::<f32>::zeros(64, 80);
+        gemm::product(c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
+        c
+    };
+    // this test alone selects backends in this binary (the selection is per process)
+    assert_eq!(Backend::resolve(Precision::F32), Ok(Backend::F32));
+    gemm::select(Backend::F32);
+    assert_eq!(run(), want, "forced f32 is faer bit for bit");
+    match Backend::resolve(Precision::Bf16) {
+        Ok(backend) => {
+            assert_eq!(backend, Backend::AmxBf16);
+            assert_eq!(Backend::resolve(Precision::Auto), Ok(Backend::AmxBf16));
+            gemm::select(backend);
+            assert_ne!(run(), want, "bf16 products round their operands");
+            assert_eq!(
+                gemm::exact_f32(run),
+                want,
+                "acting stays f32 under bf16 training"
+            );
+            gemm::select(Backend::F32);
+        }
+        Err(e) => {
+            assert!(e.contains("precision=f32 or auto"), "{e}");
+            assert_eq!(Backend::resolve(Precision::Auto), Ok(Backend::F32));
+            let _ = amx_or_skip("bf16 selection");
+        }
+    }
+    assert_eq!(Precision::parse("bf16"), Ok(Precision::Bf16));
+    assert!(
+        Precision::parse("fp8")
+            .unwrap_err()
+            .contains("f32, bf16, auto")
+    );
+}
