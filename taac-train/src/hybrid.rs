@@ -240,23 +240,27 @@ impl Hybrid {
             *v = StandardNormal.sample(rng);
         }
         let actor = &self.actor;
-        std::thread::scope(|scope| {
-            let (cache, x, samples, probs, noise) = (
-                &mut b.next_cache,
-                &b.x_next,
-                &mut b.next_samples,
-                &mut b.next_probs,
-                &b.noise[0],
-            );
-            scope.spawn(move || {
+        let (cache, x, samples, probs, noise) = (
+            &mut b.next_cache,
+            &b.x_next,
+            &mut b.next_samples,
+            &mut b.next_probs,
+            &b.noise,
+        );
+        let (actor_cache, x_actor, own_samples, own_probs) =
+            (&mut b.actor_cache, &b.x_actor, &mut b.samples, &mut b.probs);
+        crate::learner::pair(
+            || {
                 let out = actor.forward(x.as_ref(), cache);
-                sample_rows(out.subcols(0, 2 * a), range, samples, noise);
+                sample_rows(out.subcols(0, 2 * a), range, samples, &noise[0]);
                 switch_rows(out, a, probs);
-            });
-            let out = actor.forward(b.x_actor.as_ref(), &mut b.actor_cache);
-            sample_rows(out.subcols(0, 2 * a), range, &mut b.samples, &b.noise[1]);
-            switch_rows(out, a, &mut b.probs);
-        });
+            },
+            || {
+                let out = actor.forward(x_actor.as_ref(), actor_cache);
+                sample_rows(out.subcols(0, 2 * a), range, own_samples, &noise[1]);
+                switch_rows(out, a, own_probs);
+            },
+        );
         // critic inputs [x_actor or x_next, a_hat]
         b.x.fill(
             (b.x_actor.as_ref(), b.x_next.as_ref()),

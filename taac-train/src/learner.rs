@@ -37,11 +37,19 @@ where
     F: Fn(&mut Mlp, &mut Mlp, &mut B) + Sync,
 {
     let ([c0, c1], [t0, t1], [b0, b1]) = (critics, targets, bufs);
-    std::thread::scope(|scope| {
-        let f = &f;
-        scope.spawn(move || f(c1, t1, b1));
-        f(c0, t0, b0);
-    });
+    let f = &f;
+    pair(|| f(c0, t0, b0), || f(c1, t1, b1));
+}
+
+/// Runs `first` and `second` at once on the process's two worker threads (rayon's
+/// pool, started once: a thread spawned per call cost tens of microseconds, and each
+/// new thread's first tile instruction a trap into the kernel).
+pub fn pair<A, B>(first: impl FnOnce() -> A + Send, second: impl FnOnce() -> B + Send) -> (A, B)
+where
+    A: Send,
+    B: Send,
+{
+    rayon::join(first, second)
 }
 
 /// Samples the squashed Gaussian whose `(mu, raw log-std)` are the first and second

@@ -257,28 +257,30 @@ impl Sac {
         }
         let actor = &self.actor;
         let noise = &b.noise;
-        std::thread::scope(|scope| {
-            let (next_cache, next_samples, noise0) =
-                (&mut b.next_cache, &mut b.next_samples, &noise[0]);
-            scope.spawn(move || {
+        let (next_cache, next_samples) = (&mut b.next_cache, &mut b.next_samples);
+        let (actor_cache, samples) = (&mut b.actor_cache, &mut b.samples);
+        crate::learner::pair(
+            || {
                 sample_actor(
                     actor,
                     next_cache,
                     batch.next_obs.as_ref(),
                     range,
                     next_samples,
-                    noise0,
+                    &noise[0],
                 );
-            });
-            sample_actor(
-                actor,
-                &mut b.actor_cache,
-                batch.obs.as_ref(),
-                range,
-                &mut b.samples,
-                &noise[1],
-            );
-        });
+            },
+            || {
+                sample_actor(
+                    actor,
+                    actor_cache,
+                    batch.obs.as_ref(),
+                    range,
+                    samples,
+                    &noise[1],
+                );
+            },
+        );
         b.x.fill(
             (batch.obs.as_ref(), batch.next_obs.as_ref()),
             batch.action.as_ref(),

@@ -147,8 +147,12 @@ impl Amx {
             tb.len() >= col_pairs * 2 * span,
             "TB shorter than its blocks"
         );
-        let direct = c.row_stride() == 1 && c.col_stride() > 0;
-        let mut d = [0.0f32; 1024];
+        // two buffers: block b's tiles are stored into one while block b - 1's are
+        // copied out of the other, so the copy overlaps the tile unit's work instead of
+        // waiting for its last store (measured: 3.4 TFLOP/s without any copy, 0.5 with
+        // the copy after each block's store)
+        let mut bufs = [[0.0f32; 1024]; 2];
+        let mut pending: Option<(usize, usize, usize)> = None;
         // SAFETY: the token proves the CPU has AMX-TILE and the kernel granted the tile
         // state to this process; CONFIG is a valid palette-1 configuration in a live,
         // 64-byte-aligned static.
@@ -161,43 +165,23 @@ impl Amx {
         }
         // j outer: a pair of TB's column blocks stays in L1 while TA (the smaller
         // operand in the networks' products) streams past it
+        let mut count = 0;
         for j in 0..col_pairs {
             let b = &tb[2 * j * span..(2 * j + 2) * span];
             for i in 0..row_pairs {
                 let a = &ta[2 * i * span..(2 * i + 2) * span];
-                let inside = 32 * (i + 1) <= n && 32 * (j + 1) <= m;
+                let slot = count % 2;
+                count += 1;
                 // SAFETY: the configuration is loaded above; `a` and `b` are two blocks'
                 // spans each.
-                unsafe { block(a, b, kblocks, &mut d) };
-                if direct && inside {
-                    let cs = c.col_stride();
-                    let base = c.rb_mut().as_ptr_mut();
-                    for col in 0..32 {
-                        let (r, rr) = (col / 16, col % 16);
-                        // rows 32 j.. of column 32 i + col: tiles (r, 0) and (r, 1), row rr
-                        let dst = base
-                            .wrapping_add(32 * j)
-                            .wrapping_offset((32 * i + col) as isize * cs);
-                        for t in 0..2 {
-                            let src = &d[(2 * r + t) * 256 + rr * 16..][..16];
-                            // SAFETY: the block lies inside c (checked above), whose columns
-                            // are contiguous (row stride 1) and `cs` floats apart: rows
-                            // 32 j + 16 t .. + 16 of this column are c's own elements,
-                            // borrowed mutably through `c`, and `src` is 16 floats of `d`.
-                            let dst =
-                                unsafe { std::slice::from_raw_parts_mut(dst.add(16 * t), 16) };
-                            match accum {
-                                Accum::Replace => dst.copy_from_slice(src),
-                                Accum::Add => {
-                                    dst.iter_mut().zip(src).for_each(|(d, s)| *d += s);
-                                }
-                            }
-                        }
-                    }
-                } else {
-                    scatter(&d, i, j, c.rb_mut(), accum);
+                unsafe { block(a, b, kblocks, &mut bufs[slot]) };
+                if let Some((pi, pj, ps)) = pending.replace((i, j, slot)) {
+                    write_block(&bufs[ps], pi, pj, c.rb_mut(), accum);
                 }
             }
+        }
+        if let Some((pi, pj, ps)) = pending {
+            write_block(&bufs[ps], pi, pj, c.rb_mut(), accum);
         }
         // SAFETY: releases the tile state of this thread (tiles back to their initial,
         // unconfigured state, so context switches need not save them); no operands.
@@ -264,6 +248,37 @@ unsafe fn block(a: &[u16], b: &[u16], kblocks: usize, d: &mut [f32; 1024]) {
             stride = in(reg) 64usize,
             options(nostack),
         );
+    }
+}
+
+/// Writes (or adds) block `(i, j)` of `D = c^T`, held in `d` as four 16 x 16 tiles,
+/// into `c`: sixteen floats at a time where the block lies inside a column-major `c`,
+/// else value by value ([`scatter`]).
+fn write_block(d: &[f32; 1024], i: usize, j: usize, c: MatMut<'_, f32>, accum: Accum) {
+    let (m, n) = (c.nrows(), c.ncols());
+    let inside = 32 * (i + 1) <= n && 32 * (j + 1) <= m;
+    if !(inside && c.row_stride() == 1 && c.col_stride() > 0) {
+        return scatter(d, i, j, c, accum);
+    }
+    let cs = c.col_stride();
+    let base = c.as_ptr_mut();
+    for col in 0..32 {
+        let (r, rr) = (col / 16, col % 16);
+        // rows 32 j.. of column 32 i + col: tiles (r, 0) and (r, 1), row rr
+        let dst = base
+            .wrapping_add(32 * j)
+            .wrapping_offset((32 * i + col) as isize * cs);
+        for t in 0..2 {
+            let src = &d[(2 * r + t) * 256 + rr * 16..][..16];
+            // SAFETY: the block lies inside c (checked above), whose columns are
+            // contiguous (row stride 1) and `cs` floats apart: rows 32 j + 16 t .. + 16
+            // of this column are c's own elements, borrowed mutably through `c`.
+            let dst = unsafe { std::slice::from_raw_parts_mut(dst.add(16 * t), 16) };
+            match accum {
+                Accum::Replace => dst.copy_from_slice(src),
+                Accum::Add => dst.iter_mut().zip(src).for_each(|(d, s)| *d += s),
+            }
+        }
     }
 }
 

@@ -10,7 +10,7 @@
 //! [`exact_f32`], so a run's greedy evaluation uses the f32 forward pass that its
 //! exported file will run on the target, whatever the training backend.
 
-use super::amx::Amx;
+use super::amx::{Amx, BLOCK};
 use super::pack;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
@@ -163,10 +163,48 @@ pub fn amx_product(
     let (m, n, k) = (a.nrows(), b.ncols(), a.ncols());
     assert_eq!(b.nrows(), k, "inner dimensions differ");
     assert_eq!((c.nrows(), c.ncols()), (m, n), "output has the wrong shape");
+    let halves = m * n * k >= SPLIT_MACS;
     PACKED.with(|packed| {
         let (ta, tb) = &mut *packed.borrow_mut();
-        amx.pack_rows(b.transpose(), ta);
-        amx.pack_vnni(a.transpose(), tb);
-        amx.product(ta, tb, pack::kblocks(k), c, accum);
+        if halves {
+            rayon::join(
+                || amx.pack_rows(b.transpose(), ta),
+                || amx.pack_vnni(a.transpose(), tb),
+            );
+        } else {
+            amx.pack_rows(b.transpose(), ta);
+            amx.pack_vnni(a.transpose(), tb);
+        }
+        let kblocks = pack::kblocks(k);
+        let span = 2 * kblocks * BLOCK; // one pair of blocks
+        let (row_pairs, col_pairs) = (pack::block_pairs(n), pack::block_pairs(m));
+        if halves && col_pairs >= 2 {
+            // rows of c (TB's column pairs) in two halves
+            let left = col_pairs.div_ceil(2);
+            let (top, bottom) = c.split_at_row_mut(32 * left);
+            let (tb_top, tb_bottom) = tb.split_at(left * span);
+            rayon::join(
+                || amx.product(ta, tb_top, kblocks, top, accum),
+                || amx.product(ta, tb_bottom, kblocks, bottom, accum),
+            );
+        } else if halves && row_pairs >= 2 {
+            // columns of c (TA's row pairs) in two halves
+            let left = row_pairs.div_ceil(2);
+            let (first, second) = c.split_at_col_mut(32 * left);
+            let (ta_first, ta_second) = ta.split_at(left * span);
+            rayon::join(
+                || amx.product(ta_first, tb, kblocks, first, accum),
+                || amx.product(ta_second, tb, kblocks, second, accum),
+            );
+        } else {
+            amx.product(ta, tb, kblocks, c, accum);
+        }
     });
 }
+
+/// Multiply-adds from which a product is packed and multiplied in two halves at once,
+/// on the process's two worker threads ([`crate::learner::pair`]): each element of `c`
+/// is computed as it would be whole, so the result is the same bit for bit. Below this,
+/// the hand-off costs more than it saves. Inside the halves of an update that already
+/// run at once (the critic replicas), the second half simply runs on the same core.
+pub const SPLIT_MACS: usize = 1 << 22;

@@ -71,12 +71,16 @@ impl Linear {
         self.w.ncols()
     }
 
-    /// `y = x W + b` for the `x.nrows()` rows of the batch.
-    pub fn forward(&self, x: MatRef<'_, f32>, mut y: MatMut<'_, f32>) {
+    /// `y = x W + b` for the `x.nrows()` rows of the batch, through a ReLU when `relu`
+    /// (in the same pass over `y` as the bias).
+    pub fn forward(&self, x: MatRef<'_, f32>, mut y: MatMut<'_, f32>, relu: bool) {
         product(y.rb_mut(), Accum::Replace, x, self.w.as_ref());
         for (j, &b) in self.b.iter().enumerate() {
-            for v in column_mut(y.rb_mut(), j) {
-                *v += b;
+            let column = column_mut(y.rb_mut(), j);
+            if relu {
+                column.iter_mut().for_each(|v| *v = (*v + b).max(0.0));
+            } else {
+                column.iter_mut().for_each(|v| *v += b);
             }
         }
     }
@@ -92,7 +96,7 @@ impl Linear {
     ) {
         product(self.grad_w.as_mut(), accum, x.transpose(), dy);
         for (j, g) in self.grad_b.iter_mut().enumerate() {
-            let sum: f32 = column(dy, j).iter().sum();
+            let sum = sum_lanes(column(dy, j));
             *g = match accum {
                 Accum::Replace => sum,
                 Accum::Add => *g + sum,
@@ -126,6 +130,23 @@ impl Linear {
             *d = (1.0 - tau) * *d + tau * s;
         }
     }
+}
+
+/// The sum of `values`, kept in 16 running sums (one per AVX-512 lane) that are added
+/// up at the end: a single running sum is one dependent chain of adds, which does not
+/// vectorise and took a tenth of an update's time.
+pub fn sum_lanes(values: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 16];
+    let mut chunks = values.chunks_exact(16);
+    for chunk in &mut chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *l += v;
+        }
+    }
+    for (l, v) in lanes.iter_mut().zip(chunks.remainder()) {
+        *l += v;
+    }
+    lanes.iter().sum()
 }
 
 /// Column `j` of a column-major view as a slice (the caches and batches are owned

@@ -124,15 +124,7 @@ impl Mlp {
             } else {
                 done[l - 1].as_ref().subrows(0, n)
             };
-            let mut out = rest[0].as_mut().subrows_mut(0, n);
-            layer.forward(input, out.rb_mut());
-            if l < last {
-                for j in 0..out.ncols() {
-                    for v in column_mut(out.rb_mut(), j) {
-                        *v = v.max(0.0);
-                    }
-                }
-            }
+            layer.forward(input, rest[0].as_mut().subrows_mut(0, n), l < last);
         }
         cache.acts[last].as_ref().subrows(0, n)
     }
