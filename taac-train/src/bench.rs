@@ -220,7 +220,7 @@ pub fn sac_update(peak: f64, updates: usize) -> Row {
     let mut batch = replay.batch(256, 1);
     let seconds = median_time(10, updates, || {
         replay.sample(&mut batch, &mut rng);
-        std::hint::black_box(sac.update(&batch, &mut rng));
+        crate::learner::on_workers(|| std::hint::black_box(sac.update(&batch, &mut rng)));
     });
     let flops = sac.update_flops();
     Row {
@@ -258,7 +258,7 @@ pub fn taac_update(peak: f64, updates: usize) -> Row {
     let mut batch = replay.batch(256, 4);
     let seconds = median_time(3, updates.div_ceil(4).max(1), || {
         replay.sample(&mut batch, &mut rng);
-        std::hint::black_box(taac.update(&batch, &mut rng));
+        crate::learner::on_workers(|| std::hint::black_box(taac.update(&batch, &mut rng)));
     });
     let flops = taac.update_flops();
     Row {

@@ -41,6 +41,13 @@ where
     pair(|| f(c0, t0, b0), || f(c1, t1, b1));
 }
 
+/// Runs `f` (a whole update) on one of the process's worker threads, so that the
+/// [`pair`]s inside it hand work to the other worker through its queue rather than
+/// each waking the pool from outside (measured: 0.3 ms of an update's 7.5 on AMX).
+pub fn on_workers<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// Runs `first` and `second` at once on the process's two worker threads (rayon's
 /// pool, started once: a thread spawned per call cost tens of microseconds, and each
 /// new thread's first tile instruction a trap into the kernel).

@@ -72,7 +72,7 @@ impl Learner {
     }
 
     fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) {
-        match self {
+        crate::learner::on_workers(|| match self {
             Learner::Taac(t) => {
                 t.update(batch, rng);
             }
@@ -82,7 +82,7 @@ impl Learner {
             Learner::Hybrid(h) => {
                 h.update(batch, rng);
             }
-        }
+        });
     }
 }
 

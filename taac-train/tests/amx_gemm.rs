@@ -8,7 +8,7 @@
 use faer::{Accum, Mat, MatRef};
 use rand::{RngExt as _, SeedableRng};
 use taac_train::nn::amx::Amx;
-use taac_train::nn::gemm::{self, Backend, Precision};
+use taac_train::nn::gemm::{self, Backend, Epilogue, Precision};
 use taac_train::nn::pack;
 
 /// The token, or `None` after saying why the test does nothing here.
@@ -111,7 +111,7 @@ fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
                 };
                 let what = format!("{m}x{n}x{k}, a^T {transpose_a}, b^T {transpose_b}");
                 let mut c = Mat::<f32>::from_fn(m, n, |_, _| f32::NAN);
-                gemm::amx_product(amx, c.as_mut(), Accum::Replace, a, b);
+                gemm::amx_product(amx, c.as_mut(), Accum::Replace, a, b, Epilogue::None);
                 check(&what, c.as_ref(), None, a, b);
                 // and against faer's f32, which is itself within k u_f32 of exact
                 let mut f = Mat::<f32>::zeros(m, n);
@@ -120,7 +120,7 @@ fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
                 // accumulation adds onto what is there
                 let base = random(m, n, 1.0, &mut rng);
                 let mut acc = base.clone();
-                gemm::amx_product(amx, acc.as_mut(), Accum::Add, a, b);
+                gemm::amx_product(amx, acc.as_mut(), Accum::Add, a, b, Epilogue::None);
                 check(
                     &format!("{what}, accumulated"),
                     acc.as_ref(),
@@ -159,6 +159,60 @@ fn the_vector_packers_lay_out_what_the_reference_packers_do() {
 }
 
 #[test]
+fn epilogues_give_the_values_of_a_separate_pass_bit_for_bit() {
+    let Some(amx) = amx_or_skip("amx epilogues") else {
+        return;
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(10);
+    // (m, n, k): ragged edges (the value-by-value path), and a product large enough to
+    // be packed and multiplied in halves on the two workers, both ways of splitting
+    for &(m, n, k) in &[(50, 40, 70), (1024, 256, 256), (32, 2048, 128)] {
+        let (a, b) = (random(m, k, 1.0, &mut rng), random(k, n, 1.0, &mut rng));
+        let bias: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let gate = random(m, n, 1.0, &mut rng);
+        let epilogues = [
+            Epilogue::Bias {
+                bias: &bias,
+                relu: true,
+            },
+            Epilogue::Bias {
+                bias: &bias,
+                relu: false,
+            },
+            Epilogue::Gate(gate.as_ref()),
+        ];
+        for epilogue in epilogues {
+            let mut separate = Mat::<f32>::zeros(m, n);
+            gemm::amx_product(
+                amx,
+                separate.as_mut(),
+                Accum::Replace,
+                a.as_ref(),
+                b.as_ref(),
+                Epilogue::None,
+            );
+            for j in 0..n {
+                let mut col: Vec<f32> = (0..m).map(|i| separate[(i, j)]).collect();
+                epilogue.apply(&mut col, 0, j);
+                for (i, v) in col.into_iter().enumerate() {
+                    separate[(i, j)] = v;
+                }
+            }
+            let mut fused = Mat::<f32>::from_fn(m, n, |_, _| f32::NAN);
+            gemm::amx_product(
+                amx,
+                fused.as_mut(),
+                Accum::Replace,
+                a.as_ref(),
+                b.as_ref(),
+                epilogue,
+            );
+            assert_eq!(fused, separate, "{m}x{n}x{k}, {epilogue:?}");
+        }
+    }
+}
+
+#[test]
 fn amx_products_of_zeros_huge_and_non_finite_values() {
     let Some(amx) = amx_or_skip("amx special values") else {
         return;
@@ -169,18 +223,39 @@ fn amx_products_of_zeros_huge_and_non_finite_values() {
     let zero_a = Mat::<f32>::zeros(m, k);
     let b = random(k, n, 1.0, &mut rng);
     let mut c = Mat::<f32>::from_fn(m, n, |_, _| 5.0);
-    gemm::amx_product(amx, c.as_mut(), Accum::Replace, zero_a.as_ref(), b.as_ref());
+    gemm::amx_product(
+        amx,
+        c.as_mut(),
+        Accum::Replace,
+        zero_a.as_ref(),
+        b.as_ref(),
+        Epilogue::None,
+    );
     assert!(c.col_iter().all(|col| col.iter().all(|&v| v == 0.0)));
     // huge operands, products near f32's top: the bound is relative, so it holds
     let a = random(m, k, 1e18, &mut rng);
     let b = random(k, n, 1e18, &mut rng);
-    gemm::amx_product(amx, c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
+    gemm::amx_product(
+        amx,
+        c.as_mut(),
+        Accum::Replace,
+        a.as_ref(),
+        b.as_ref(),
+        Epilogue::None,
+    );
     check("huge", c.as_ref(), None, a.as_ref(), b.as_ref());
     // a NaN or an infinity in one row of a reaches that row of c and no other
     let mut a = random(m, k, 1.0, &mut rng);
     a[(3, 10)] = f32::NAN;
     a[(7, 0)] = f32::INFINITY;
-    gemm::amx_product(amx, c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref());
+    gemm::amx_product(
+        amx,
+        c.as_mut(),
+        Accum::Replace,
+        a.as_ref(),
+        b.as_ref(),
+        Epilogue::None,
+    );
     for j in 0..n {
         assert!(c[(3, j)].is_nan(), "NaN lost in column {j}");
         assert!(!c[(7, j)].is_finite(), "infinity lost in column {j}");

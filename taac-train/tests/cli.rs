@@ -462,3 +462,73 @@ fn a_sweep_runs_resumes_and_reports() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn precision_is_chosen_recorded_and_refused_where_the_machine_lacks_it() {
+    let dir = scratch("precision");
+    let amx = taac_train::nn::amx::Amx::get().is_some();
+    if !amx {
+        assert!(
+            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
+            "TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
+        );
+        eprintln!("precision: no AMX here; bf16 is checked to be refused");
+    }
+    let bf16 = amx.then_some("bf16-amx");
+    let cases = [
+        ("f32", Some("f32-faer")),
+        ("auto", Some(bf16.unwrap_or("f32-faer"))),
+        ("bf16", bf16),
+    ];
+    for (precision, backend) in cases {
+        let out = dir.join(precision);
+        let set = format!("precision={precision}");
+        // layers wide enough (64) and a batch tall enough (32 rows) for the tiles
+        let run = taac_train(&[
+            "train",
+            "--plant",
+            "Pendulum-v1",
+            "--frames",
+            "300",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "hidden=64,64",
+            "--set",
+            "mini_batch_size=32",
+            "--set",
+            "initial_collect_steps=100",
+            "--set",
+            "eval_interval=300",
+            "--set",
+            "eval_episodes=1",
+            "--set",
+            &set,
+        ]);
+        let Some(backend) = backend else {
+            assert_bad_input(&run, "precision=bf16 needs AMX-BF16");
+            assert!(!out.exists(), "a refused run leaves no directory");
+            continue;
+        };
+        let text = ok(&run);
+        // export's parity check runs the f32 forward pass against taac-infer
+        assert!(text.contains("taac-infer agrees"), "{text}");
+        let config = std::fs::read_to_string(out.join("config.json")).unwrap();
+        let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let recorded = format!("\"backend\":\"{backend}\"");
+        assert!(config.contains(&recorded), "{precision}: {config}");
+        assert!(summary.contains(&recorded), "{precision}: {summary}");
+    }
+    assert_bad_input(
+        &taac_train(&[
+            "train",
+            "--plant",
+            "Pendulum-v1",
+            "--out",
+            dir.join("x").to_str().unwrap(),
+            "--set",
+            "precision=fp8",
+        ]),
+        "unknown precision 'fp8' (known: f32, bf16, auto)",
+    );
+}

@@ -49,7 +49,9 @@ fn unsafe_stays_in_amx() {
         if line.contains("unsafe {") || line.trim_start().starts_with("unsafe fn") {
             let above = &lines[n.saturating_sub(12)..n];
             assert!(
-                above.iter().any(|l| l.contains("SAFETY:") || l.contains("# Safety")),
+                above
+                    .iter()
+                    .any(|l| l.contains("SAFETY:") || l.contains("# Safety")),
                 "nn/amx.rs:{}: an unsafe block without a SAFETY comment above it",
                 n + 1
             );

@@ -22,6 +22,7 @@
 
 #![allow(unsafe_code)]
 
+use super::gemm::Epilogue;
 use super::pack;
 use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, MatMut, MatRef};
@@ -134,6 +135,7 @@ impl Amx {
         kblocks: usize,
         mut c: MatMut<'_, f32>,
         accum: Accum,
+        epilogue: Epilogue<'_>,
     ) {
         let (m, n) = (c.nrows(), c.ncols());
         let (row_pairs, col_pairs) = (pack::block_pairs(n), pack::block_pairs(m));
@@ -176,12 +178,12 @@ impl Amx {
                 // spans each.
                 unsafe { block(a, b, kblocks, &mut bufs[slot]) };
                 if let Some((pi, pj, ps)) = pending.replace((i, j, slot)) {
-                    write_block(&bufs[ps], pi, pj, c.rb_mut(), accum);
+                    write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
                 }
             }
         }
         if let Some((pi, pj, ps)) = pending {
-            write_block(&bufs[ps], pi, pj, c.rb_mut(), accum);
+            write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
         }
         // SAFETY: releases the tile state of this thread (tiles back to their initial,
         // unconfigured state, so context switches need not save them); no operands.
@@ -254,11 +256,18 @@ unsafe fn block(a: &[u16], b: &[u16], kblocks: usize, d: &mut [f32; 1024]) {
 /// Writes (or adds) block `(i, j)` of `D = c^T`, held in `d` as four 16 x 16 tiles,
 /// into `c`: sixteen floats at a time where the block lies inside a column-major `c`,
 /// else value by value ([`scatter`]).
-fn write_block(d: &[f32; 1024], i: usize, j: usize, c: MatMut<'_, f32>, accum: Accum) {
+fn write_block(
+    d: &[f32; 1024],
+    i: usize,
+    j: usize,
+    c: MatMut<'_, f32>,
+    accum: Accum,
+    epilogue: &Epilogue<'_>,
+) {
     let (m, n) = (c.nrows(), c.ncols());
     let inside = 32 * (i + 1) <= n && 32 * (j + 1) <= m;
     if !(inside && c.row_stride() == 1 && c.col_stride() > 0) {
-        return scatter(d, i, j, c, accum);
+        return scatter(d, i, j, c, accum, epilogue);
     }
     let cs = c.col_stride();
     let base = c.as_ptr_mut();
@@ -278,13 +287,21 @@ fn write_block(d: &[f32; 1024], i: usize, j: usize, c: MatMut<'_, f32>, accum: A
                 Accum::Replace => dst.copy_from_slice(src),
                 Accum::Add => dst.iter_mut().zip(src).for_each(|(d, s)| *d += s),
             }
+            epilogue.apply(dst, 32 * j + 16 * t, 32 * i + col);
         }
     }
 }
 
 /// Writes (or adds) the part of block `(i, j)` of `D = c^T`, held in `d` as four
 /// 16 x 16 tiles, that lies inside `c`.
-fn scatter(d: &[f32; 1024], i: usize, j: usize, mut c: MatMut<'_, f32>, accum: Accum) {
+fn scatter(
+    d: &[f32; 1024],
+    i: usize,
+    j: usize,
+    mut c: MatMut<'_, f32>,
+    accum: Accum,
+    epilogue: &Epilogue<'_>,
+) {
     let (m, n) = (c.nrows(), c.ncols());
     for r in 0..2 {
         for rr in 0..16 {
@@ -304,6 +321,7 @@ fn scatter(d: &[f32; 1024], i: usize, j: usize, mut c: MatMut<'_, f32>, accum: A
                         Accum::Replace => v,
                         Accum::Add => *e + v,
                     };
+                    epilogue.apply(std::slice::from_mut(e), row, col);
                 }
             }
         }

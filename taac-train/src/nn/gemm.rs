@@ -13,6 +13,7 @@
 use super::amx::{Amx, BLOCK};
 use super::pack;
 use faer::linalg::matmul::matmul;
+use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, MatMut, MatRef, Par};
 use std::cell::{Cell, RefCell};
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -138,15 +139,112 @@ pub fn exact_f32<R>(f: impl FnOnce() -> R) -> R {
 /// output heads stay on faer).
 pub const AMX_MIN_DIM: usize = 16;
 
+/// What a product does to each value on its way into `c`: fused into the AMX path's
+/// copy out of the tiles, so that the output is written once (with f32 products, a pass
+/// after the product). Both give the same values as the separate pass would.
+#[derive(Clone, Copy, Debug)]
+pub enum Epilogue<'a> {
+    /// `c = a b`.
+    None,
+    /// `c = a b + bias` (one bias per column), through a ReLU when `relu`.
+    Bias {
+        /// One per column of `c`.
+        bias: &'a [f32],
+        /// Whether `max(0, .)` follows.
+        relu: bool,
+    },
+    /// `c = a b` where `gate > 0`, else 0: the gradient through a ReLU whose output was
+    /// `gate` (the shape of `c`).
+    Gate(MatRef<'a, f32>),
+}
+
+impl<'a> Epilogue<'a> {
+    /// The epilogue of the rows of `c` from `row0` on (a product's lower half).
+    pub fn rows(self, row0: usize) -> Self {
+        match self {
+            Epilogue::Gate(gate) => Epilogue::Gate(gate.subrows(row0, gate.nrows() - row0)),
+            other => other,
+        }
+    }
+
+    /// The epilogue of the columns of `c` from `col0` on (a product's right half).
+    pub fn cols(self, col0: usize) -> Self {
+        match self {
+            Epilogue::None => Epilogue::None,
+            Epilogue::Bias { bias, relu } => Epilogue::Bias {
+                bias: &bias[col0..],
+                relu,
+            },
+            Epilogue::Gate(gate) => Epilogue::Gate(gate.subcols(col0, gate.ncols() - col0)),
+        }
+    }
+
+    /// Applies `self` to `values`, rows `row0..` of column `col` of `c`, in place.
+    pub fn apply(&self, values: &mut [f32], row0: usize, col: usize) {
+        match *self {
+            Epilogue::None => {}
+            Epilogue::Bias { bias, relu: true } => {
+                let b = bias[col];
+                values.iter_mut().for_each(|v| *v = (*v + b).max(0.0));
+            }
+            Epilogue::Bias { bias, relu: false } => {
+                let b = bias[col];
+                values.iter_mut().for_each(|v| *v += b);
+            }
+            Epilogue::Gate(gate) => {
+                let gate = gate.col(col).subrows(row0, values.len());
+                match gate.try_as_col_major() {
+                    Some(g) => {
+                        for (v, &g) in values.iter_mut().zip(g.as_slice()) {
+                            // a select rather than a branch, so that the loop vectorises
+                            *v = if g <= 0.0 { 0.0 } else { *v };
+                        }
+                    }
+                    None => {
+                        for (i, v) in values.iter_mut().enumerate() {
+                            *v = if gate[i] <= 0.0 { 0.0 } else { *v };
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// `c = a b` (`Accum::Replace`) or `c += a b` (`Accum::Add`), on this thread's backend.
 pub fn product(c: MatMut<'_, f32>, accum: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
+    product_with(c, accum, a, b, Epilogue::None);
+}
+
+/// [`product`], each value passed through `epilogue` (which needs `Accum::Replace`).
+///
+/// # Panics
+/// If an epilogue is asked for with `Accum::Add`.
+pub fn product_with(
+    mut c: MatMut<'_, f32>,
+    accum: Accum,
+    a: MatRef<'_, f32>,
+    b: MatRef<'_, f32>,
+    epilogue: Epilogue<'_>,
+) {
+    assert!(
+        matches!(epilogue, Epilogue::None) || matches!(accum, Accum::Replace),
+        "an epilogue follows a product that replaces c"
+    );
     let large = a.nrows().min(a.ncols()).min(b.ncols()) >= AMX_MIN_DIM;
     let amx = (selected() == Backend::AmxBf16 && large && EXACT.with(Cell::get) == 0)
         .then(Amx::get)
         .flatten();
     match amx {
-        Some(amx) => amx_product(amx, c, accum, a, b),
-        None => matmul(c, accum, a, b, 1.0, Par::Seq),
+        Some(amx) => amx_product(amx, c, accum, a, b, epilogue),
+        None => {
+            matmul(c.rb_mut(), accum, a, b, 1.0, Par::Seq);
+            if !matches!(epilogue, Epilogue::None) {
+                for j in 0..c.ncols() {
+                    epilogue.apply(super::linear::column_mut(c.rb_mut(), j), 0, j);
+                }
+            }
+        }
     }
 }
 
@@ -159,6 +257,7 @@ pub fn amx_product(
     accum: Accum,
     a: MatRef<'_, f32>,
     b: MatRef<'_, f32>,
+    epilogue: Epilogue<'_>,
 ) {
     let (m, n, k) = (a.nrows(), b.ncols(), a.ncols());
     assert_eq!(b.nrows(), k, "inner dimensions differ");
@@ -184,8 +283,17 @@ pub fn amx_product(
             let (top, bottom) = c.split_at_row_mut(32 * left);
             let (tb_top, tb_bottom) = tb.split_at(left * span);
             rayon::join(
-                || amx.product(ta, tb_top, kblocks, top, accum),
-                || amx.product(ta, tb_bottom, kblocks, bottom, accum),
+                || amx.product(ta, tb_top, kblocks, top, accum, epilogue.rows(0)),
+                || {
+                    amx.product(
+                        ta,
+                        tb_bottom,
+                        kblocks,
+                        bottom,
+                        accum,
+                        epilogue.rows(32 * left),
+                    )
+                },
             );
         } else if halves && row_pairs >= 2 {
             // columns of c (TA's row pairs) in two halves
@@ -193,11 +301,20 @@ pub fn amx_product(
             let (first, second) = c.split_at_col_mut(32 * left);
             let (ta_first, ta_second) = ta.split_at(left * span);
             rayon::join(
-                || amx.product(ta_first, tb, kblocks, first, accum),
-                || amx.product(ta_second, tb, kblocks, second, accum),
+                || amx.product(ta_first, tb, kblocks, first, accum, epilogue.cols(0)),
+                || {
+                    amx.product(
+                        ta_second,
+                        tb,
+                        kblocks,
+                        second,
+                        accum,
+                        epilogue.cols(32 * left),
+                    )
+                },
             );
         } else {
-            amx.product(ta, tb, kblocks, c, accum);
+            amx.product(ta, tb, kblocks, c, accum, epilogue);
         }
     });
 }

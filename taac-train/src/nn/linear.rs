@@ -7,7 +7,7 @@
 //! product runs with `Par::Seq`: faer's threading costs more than it gains below
 //! 256 x 256 x 256 on two cores; the second core is used at a coarser grain.
 
-use super::gemm::product;
+use super::gemm::{Epilogue, product, product_with};
 use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, Mat, MatMut, MatRef};
 use rand::RngExt as _;
@@ -74,24 +74,22 @@ impl Linear {
     /// `y = x W + b` for the `x.nrows()` rows of the batch, through a ReLU when `relu`
     /// (in the same pass over `y` as the bias).
     pub fn forward(&self, x: MatRef<'_, f32>, mut y: MatMut<'_, f32>, relu: bool) {
-        product(y.rb_mut(), Accum::Replace, x, self.w.as_ref());
-        for (j, &b) in self.b.iter().enumerate() {
-            let column = column_mut(y.rb_mut(), j);
-            if relu {
-                column.iter_mut().for_each(|v| *v = (*v + b).max(0.0));
-            } else {
-                column.iter_mut().for_each(|v| *v += b);
-            }
-        }
+        let epilogue = Epilogue::Bias {
+            bias: &self.b,
+            relu,
+        };
+        product_with(y.rb_mut(), Accum::Replace, x, self.w.as_ref(), epilogue);
     }
 
     /// Given `dy = dL/dy` for input `x`: sets the parameter gradients (`Accum::Replace`)
-    /// or adds to them (`Accum::Add`), and writes `dL/dx` into `dx` when asked.
+    /// or adds to them (`Accum::Add`), and writes `dL/dx` into `dx` when asked, through
+    /// the ReLU that produced `x` when `relu_input` (zero where `x <= 0`).
     pub fn backward(
         &mut self,
         x: MatRef<'_, f32>,
         dy: MatRef<'_, f32>,
         dx: Option<MatMut<'_, f32>>,
+        relu_input: bool,
         accum: Accum,
     ) {
         product(self.grad_w.as_mut(), accum, x.transpose(), dy);
@@ -103,14 +101,21 @@ impl Linear {
             };
         }
         if let Some(dx) = dx {
-            self.input_grad(dy, dx);
+            self.input_grad(dy, dx, relu_input.then_some(x));
         }
     }
 
     /// `dL/dx = dy W^T` only, leaving the parameter gradients alone (for a loss whose
-    /// gradient must reach this layer's input but not its parameters).
-    pub fn input_grad(&self, dy: MatRef<'_, f32>, dx: MatMut<'_, f32>) {
-        product(dx, Accum::Replace, dy, self.w.transpose());
+    /// gradient must reach this layer's input but not its parameters); zero where
+    /// `gate <= 0` when given (the input's ReLU).
+    pub fn input_grad(
+        &self,
+        dy: MatRef<'_, f32>,
+        dx: MatMut<'_, f32>,
+        gate: Option<MatRef<'_, f32>>,
+    ) {
+        let epilogue = gate.map_or(Epilogue::None, Epilogue::Gate);
+        product_with(dx, Accum::Replace, dy, self.w.transpose(), epilogue);
     }
 
     /// Multiply-adds of a forward pass over `rows` rows (for FLOP bounds).

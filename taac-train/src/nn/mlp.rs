@@ -2,8 +2,7 @@
 //! activations and gradients sized once for the largest batch, so that forward and
 //! backward passes allocate nothing.
 
-use super::linear::{Init, Linear, column, column_mut};
-use faer::reborrow::ReborrowMut as _;
+use super::linear::{Init, Linear};
 use faer::{Accum, Mat, MatMut, MatRef};
 
 /// Which gradients a backward pass computes.
@@ -160,22 +159,14 @@ impl Mlp {
                 Some(below[l - 1].as_mut().subrows_mut(0, n))
             };
             let layer = &mut self.layers[l];
+            // a hidden layer's input came out of a ReLU (it is that ReLU's output), so
+            // its gradient goes back through it
+            let relu_input = l > 0;
             match grads {
-                Grads::Params(accum) => layer.backward(input, dy, target, accum),
+                Grads::Params(accum) => layer.backward(input, dy, target, relu_input, accum),
                 Grads::InputOnly => {
                     if let Some(t) = target {
-                        layer.input_grad(dy, t);
-                    }
-                }
-            }
-            if l > 0 {
-                // through the ReLU that produced layer l's input
-                let act = cache.acts[l - 1].as_ref().subrows(0, n);
-                let mut g = below[l - 1].as_mut().subrows_mut(0, n);
-                for j in 0..act.ncols() {
-                    // a select rather than a branch, so that the loop vectorises
-                    for (g, &a) in column_mut(g.rb_mut(), j).iter_mut().zip(column(act, j)) {
-                        *g = if a <= 0.0 { 0.0 } else { *g };
+                        layer.input_grad(dy, t, relu_input.then_some(input));
                     }
                 }
             }

@@ -1,0 +1,52 @@
+//! A policy trained with bf16 products on AMX exports the f32 master weights, and the
+//! trainer's own evaluation runs the f32 forward pass the file runs: the loop gives the
+//! trainer's returns and repeat ratio. Its own process (a test binary of its own),
+//! since a process trains in one precision.
+
+use firmware_sim::sil;
+use taac_train::config::{Hyper, Method};
+use taac_train::nn::amx::Amx;
+use taac_train::nn::gemm::Backend;
+use taac_train::run::Trainer;
+
+#[test]
+fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
+    if Amx::get().is_none() {
+        assert!(
+            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
+            "TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
+        );
+        eprintln!("bf16 in the loop: skipped: no AMX on this machine");
+        return;
+    }
+    let mut h = Hyper::preset("simple-control").unwrap();
+    // wide enough layers and a tall enough batch (16 segments of 4 rows) for the tiles
+    for s in [
+        "hidden=64,64",
+        "mini_batch_size=16",
+        "initial_collect_steps=200",
+        "precision=bf16",
+    ] {
+        h.set(s).unwrap();
+    }
+    for method in [Method::Taac, Method::Sac] {
+        let mut t = Trainer::new("Pendulum-v1", method, h.clone(), 5).unwrap();
+        assert_eq!(t.backend, Backend::AmxBf16);
+        while t.frames < 700 {
+            t.step().unwrap();
+        }
+        let (bytes, parity) =
+            taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 3).unwrap();
+        assert!(parity.passed(), "{method:?}: {parity:?}");
+        let mut env = firmware_sim::make("Pendulum-v1").unwrap();
+        let report = sil::run(&bytes, env.as_mut(), 4, 100).unwrap();
+        let eval = t.evaluate_from(100, 4).unwrap();
+        for (sil, ours) in report.returns.iter().zip(&eval.returns) {
+            assert!(
+                (sil - ours).abs() <= 1e-3 * ours.abs().max(1.0),
+                "{method:?}: SIL {sil} vs trainer {ours}"
+            );
+        }
+        assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-3);
+    }
+}
