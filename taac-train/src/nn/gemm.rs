@@ -263,8 +263,12 @@ pub fn amx_product(
     assert_eq!(b.nrows(), k, "inner dimensions differ");
     assert_eq!((c.nrows(), c.ncols()), (m, n), "output has the wrong shape");
     let halves = m * n * k >= SPLIT_MACS;
-    PACKED.with(|packed| {
-        let (ta, tb) = &mut *packed.borrow_mut();
+    // the buffers are taken out of the thread's cell, not borrowed from it: a thread
+    // waiting in a join may run another product (stolen work), which then packs into
+    // buffers of its own
+    let (mut ta, mut tb) = PACKED.with(|p| std::mem::take(&mut *p.borrow_mut()));
+    {
+        let (ta, tb) = (&mut ta, &mut tb);
         if halves {
             rayon::join(
                 || amx.pack_rows(b.transpose(), ta),
@@ -316,7 +320,8 @@ pub fn amx_product(
         } else {
             amx.product(ta, tb, kblocks, c, accum, epilogue);
         }
-    });
+    }
+    PACKED.with(|p| *p.borrow_mut() = (ta, tb));
 }
 
 /// Multiply-adds from which a product is packed and multiplied in two halves at once,
