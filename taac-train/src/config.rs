@@ -112,8 +112,9 @@ pub struct Hyper {
     pub unroll_length: usize,
     /// Gradient steps per training iteration, each on a fresh mini-batch.
     pub num_updates_per_train_iter: usize,
-    /// SAC-EZ: frames over which epsilon falls from 1 to 0.01 (`train` makes it a tenth
-    /// of the run's frames unless it is set).
+    /// SAC-EZ: frames over which epsilon falls from 1 to 0.01, counted from the end of
+    /// the initial collection (`train` makes it a tenth of the run's frames unless it is
+    /// set).
     pub ez_epsilon_frames: usize,
     /// Precision of the updates' matrix products ([`crate::nn::gemm`]).
     pub precision: Precision,

@@ -336,13 +336,22 @@ impl Trainer {
 
     /// SAC-EZ: replaces the policy's `choice` on stream `e` by an exploratory option's
     /// action when one runs or starts (a continued option counts as a repeat).
+    ///
+    /// Epsilon's schedule starts where the policy starts acting, at the end of the
+    /// initial collection: the collection is uniform exploration already, and a schedule
+    /// counted from frame 0 would be at its floor by then whenever the collection is as
+    /// long as the annealing (as in simple-control: 1e4 frames each).
     fn explore(&mut self, e: usize, choice: &mut Choice) {
         let spec = self.eval_env.spec();
         let (cap, act_dim) = (spec.max_steps, spec.act_dim());
         let anneal = self.hyper.ez_epsilon_frames as u64;
+        // SAC-EZ holds nothing, so each collected frame stored one row
+        let since = self
+            .frames
+            .saturating_sub(self.hyper.initial_collect_steps as u64);
         let step = self.streams[e]
             .explorer
-            .step(self.frames, anneal, cap, act_dim, &mut self.rng);
+            .step(since, anneal, cap, act_dim, &mut self.rng);
         if let ez::Step::Explore { action, continued } = step {
             choice.action = action;
             choice.switched = !continued;

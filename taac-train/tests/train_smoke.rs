@@ -201,3 +201,43 @@ fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
     let why = taac_train::export::supported(&short).unwrap_err();
     assert!(why.contains("longer than its observation"), "{why}");
 }
+
+#[test]
+fn sac_ez_explores_from_the_end_of_the_collection_as_its_schedule_says() {
+    // a collection as long as the annealing, as in simple-control (1e4 frames each):
+    // 1 000 frames, then epsilon from 1 to 0.01 over the next 1 000
+    let mut h = tiny();
+    h.set("initial_collect_steps=1000").unwrap();
+    h.set("ez_epsilon_frames=1000").unwrap();
+    let mut t = Trainer::new("Pendulum-v1", Method::SacEz, h, 4).unwrap();
+    let mut window = |t: &mut Trainer, until: u64| {
+        t.take_rollout_repeat_ratio();
+        while t.frames < until {
+            t.step().unwrap();
+        }
+        t.take_rollout_repeat_ratio()
+    };
+    window(&mut t, 1000);
+    // epsilon 1 to 0.8: nearly every step is in an option of zeta(2) length (mean about
+    // 4 frames at Pendulum's 200-frame cap), so about 3 steps in 4 continue one (fewer
+    // where an episode's end cuts an option short); a schedule already at its floor
+    // gives 0 here
+    let early = window(&mut t, 1200);
+    // epsilon at its 0.01 floor: SAC's own policy, which switches at every step, acts
+    // almost always (about 3 % of steps continue an option; a window of 4 000 frames,
+    // since one long option of the heavy tail alone moves a short one by 0.05)
+    window(&mut t, 2000);
+    let late = window(&mut t, 6000);
+    assert!(
+        early > 0.4,
+        "rollout repeat ratio {early} with epsilon near 1"
+    );
+    assert!(
+        late < 0.12,
+        "rollout repeat ratio {late} with epsilon at 0.01"
+    );
+    // the policy's own steps never repeat: SAC (without EZ) shows the floor
+    let mut sac = Trainer::new("Pendulum-v1", Method::Sac, tiny(), 4).unwrap();
+    window(&mut sac, 200);
+    assert_eq!(window(&mut sac, 400), 0.0);
+}
