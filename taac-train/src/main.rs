@@ -452,12 +452,18 @@ fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
         if let Some(before) = args.backend.as_deref().filter(|b| *b != now) {
             println!("note: this run's updates ran on {before} until now; they continue on {now}");
         }
+        let this = rundir::trainer();
+        let started = args.trainer.as_deref().unwrap_or("a trainer of numerics 1");
+        if started != this {
+            println!("note: this run was started by {started}; it continues on {this}");
+        }
     } else {
         if let Err(e) = std::fs::create_dir_all(out) {
             return bad_input(format!("cannot create {}: {e}", out.display()));
         }
         let args = RunArgs {
             backend: Some(trainer.backend.name().into()),
+            trainer: Some(rundir::trainer()),
             ..args.clone()
         };
         if let Err(e) = taac_train::checkpoint::save(&config_path, &args) {
@@ -603,6 +609,7 @@ fn main() -> ExitCode {
                 preset: budget.preset,
                 overrides: budget.set,
                 backend: None,
+                trainer: None,
             };
             train(args, &out, resume)
         }

@@ -580,6 +580,7 @@ mod tests {
                 preset: "simple-control".into(),
                 overrides: vec![],
                 backend: None,
+                trainer: None,
             },
             rows: returns
                 .iter()

@@ -26,6 +26,26 @@ pub struct RunArgs {
     /// absent in runs of before it was recorded, all of which ran on f32.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub backend: Option<String>,
+    /// The trainer that started the run ([`trainer`]); absent in runs of before it was
+    /// recorded (numerics 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trainer: Option<String>,
+}
+
+/// The version of what a run computes: bumped with every change that makes a run of the
+/// same settings and seed train differently, so that records of one comparison can be
+/// told to come from one trainer. 1: everything before it was recorded; 2: the bias
+/// gradients' summation order (16 running sums), SAC-EZ's schedule from the end of the
+/// collection, and the bf16 backend.
+pub const NUMERICS: u32 = 2;
+
+/// This build's trainer as `config.json` records it: the crate's version and
+/// [`NUMERICS`].
+pub fn trainer() -> String {
+    format!(
+        "taac-train {}, numerics {NUMERICS}",
+        env!("CARGO_PKG_VERSION")
+    )
 }
 
 impl RunArgs {
@@ -120,6 +140,7 @@ mod tests {
             preset: "simple-control".into(),
             overrides: vec!["lr=1e-3".into()],
             backend: Some("f32-faer".into()),
+            trainer: Some(trainer()),
         };
         for dir in ["a/sac-2", "b/c/taac-0", "d"] {
             let dir = root.join(dir);

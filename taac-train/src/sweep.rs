@@ -88,6 +88,7 @@ impl Plan {
                             preset: self.preset.clone(),
                             overrides: self.overrides.clone(),
                             backend: None,
+                            trainer: None,
                         },
                         dir: root.join(&plant_dir).join(&name),
                         log: root.join("logs").join(format!("{plant_dir}-{name}.log")),
