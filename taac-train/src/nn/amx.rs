@@ -127,7 +127,8 @@ impl Amx {
     /// that cross `c`'s edge, or a `c` of another layout, go through a 4 KB buffer.
     ///
     /// # Panics
-    /// If `ta` or `tb` is shorter than its blocks, or `kblocks` is zero.
+    /// If `ta` or `tb` is shorter than its blocks, `kblocks` is zero, or an epilogue
+    /// comes with `Accum::Add`.
     pub fn product(
         self,
         ta: &[u16],
@@ -140,6 +141,10 @@ impl Amx {
         let (m, n) = (c.nrows(), c.ncols());
         let (row_pairs, col_pairs) = (pack::block_pairs(n), pack::block_pairs(m));
         assert!(kblocks > 0, "an AMX product needs at least one k block");
+        assert!(
+            matches!(epilogue, Epilogue::None) || matches!(accum, Accum::Replace),
+            "an epilogue follows a product that replaces c"
+        );
         let span = kblocks * BLOCK;
         assert!(
             ta.len() >= row_pairs * 2 * span,

@@ -180,6 +180,7 @@ impl<'a> Epilogue<'a> {
     }
 
     /// Applies `self` to `values`, rows `row0..` of column `col` of `c`, in place.
+    #[inline]
     pub fn apply(&self, values: &mut [f32], row0: usize, col: usize) {
         match *self {
             Epilogue::None => {}
