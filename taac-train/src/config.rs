@@ -116,7 +116,8 @@ pub struct Hyper {
     /// the initial collection (`train` makes it a tenth of the run's frames unless it is
     /// set).
     pub ez_epsilon_frames: usize,
-    /// Precision of the updates' matrix products ([`crate::nn::gemm`]).
+    /// Precision of the updates' matrix products ([`crate::nn::gemm`]): `auto` in every
+    /// preset (bf16 on AMX where the machine has it, f32 elsewhere).
     pub precision: Precision,
 }
 
@@ -150,7 +151,7 @@ impl Hyper {
             ez_epsilon_frames: 10_000,
             unroll_length: 1,
             num_updates_per_train_iter: 1,
-            precision: Precision::F32,
+            precision: Precision::Auto,
         };
         match preset {
             "simple-control" => Ok(simple),
