@@ -259,11 +259,54 @@ impl Hyper {
             }
             other => return Err(format!("unknown key '{other}' for --set")),
         }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return Err("gamma must be in (0, 1]".into());
+        self.check_ranges()
+    }
+
+    /// The range of every value that has one by itself (each `--set` is checked
+    /// against these as it is applied).
+    fn check_ranges(&self) -> Result<(), String> {
+        let within = |ok: bool, what: &str| if ok { Ok(()) } else { Err(what.to_string()) };
+        within(
+            self.gamma > 0.0 && self.gamma <= 1.0,
+            "gamma must be in (0, 1]",
+        )?;
+        within(self.lr > 0.0 && self.lr.is_finite(), "lr must be positive")?;
+        within(self.tau > 0.0 && self.tau <= 1.0, "tau must be in (0, 1]")?;
+        within(
+            self.entropy_delta > 0.0 && self.entropy_delta <= 1.0,
+            "entropy_delta must be in (0, 1]",
+        )?;
+        within(
+            self.beta_entropy_delta > 0.0 && self.beta_entropy_delta < 1.0,
+            "beta_entropy_delta must be in (0, 1)",
+        )?;
+        within(
+            self.reward_clip >= 0.0 && self.reward_clip.is_finite(),
+            "reward_clip must be 0 (off) or positive",
+        )?;
+        within(
+            self.log_std_min.is_finite() && self.log_std_max.is_finite(),
+            "log_std_min and log_std_max must be finite",
+        )
+    }
+
+    /// Checks what depends on several values together, once all `--set`s are applied.
+    ///
+    /// # Errors
+    /// A message naming the values that do not fit together.
+    pub fn validate(&self) -> Result<(), String> {
+        self.check_ranges()?;
+        if self.log_std_min >= self.log_std_max {
+            return Err(format!(
+                "log_std_min ({}) must be below log_std_max ({})",
+                self.log_std_min, self.log_std_max
+            ));
         }
-        if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return Err("lr must be positive".into());
+        if self.replay_size < self.mini_batch_length {
+            return Err(format!(
+                "replay_size ({}) must hold at least one segment of mini_batch_length ({})",
+                self.replay_size, self.mini_batch_length
+            ));
         }
         Ok(())
     }
@@ -299,6 +342,33 @@ mod tests {
         assert_eq!(h.set("nope=1").unwrap_err(), "unknown key 'nope' for --set");
         assert_eq!(h.set("gamma=x").unwrap_err(), "bad value 'x' for gamma");
         assert!(h.set("gamma=2").is_err());
+        // every value with a range of its own, at its invalid values
+        for bad in [
+            "tau=-1",
+            "tau=nan",
+            "tau=2",
+            "entropy_delta=nan",
+            "entropy_delta=0",
+            "beta_entropy_delta=1",
+            "reward_clip=-1",
+            "reward_clip=inf",
+            "log_std_min=nan",
+            "lr=-1e-3",
+        ] {
+            let mut h = Hyper::preset("simple-control").unwrap();
+            let key = bad.split('=').next().unwrap();
+            let err = h.set(bad).unwrap_err();
+            assert!(err.contains(key), "{bad}: {err}");
+        }
+        // values that must fit together are checked once all are set
+        let mut h = Hyper::preset("simple-control").unwrap();
+        h.set("log_std_min=5").unwrap();
+        h.set("log_std_max=-5").unwrap();
+        assert!(h.validate().unwrap_err().contains("log_std_min (5)"));
+        h.set("log_std_max=6").unwrap();
+        assert_eq!(h.validate(), Ok(()));
+        h.set("replay_size=2").unwrap();
+        assert!(h.validate().unwrap_err().contains("replay_size (2)"));
         assert!(h.set("mini_batch_length=1").is_err());
         assert!(
             Hyper::preset("driving")

@@ -18,12 +18,15 @@ struct Cli {
     command: Command,
 }
 
+/// The frame budget of a run when `--frames` is not given.
+const DEFAULT_FRAMES: u64 = 100_000;
+
 /// The budget and hyperparameters of a run (of every run, in a sweep).
 #[derive(clap::Args)]
 struct Budget {
-    /// Environment frames to train for.
-    #[arg(long, default_value_t = 100_000)]
-    frames: u64,
+    /// Environment frames to train for [default: 100000; a resumed run keeps its own].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    frames: Option<u64>,
     /// Table 6 preset: simple-control, locomotion, terrain, manipulation.
     #[arg(long, default_value = "simple-control")]
     preset: String,
@@ -216,6 +219,12 @@ fn tolerance(text: &str) -> Result<f32, String> {
 }
 
 fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> ExitCode {
+    if let Some(name) = run_file(dir, out) {
+        return bad_input(format!(
+            "--out {} is the run's own {name}; choose another file",
+            out.display()
+        ));
+    }
     match load_run(dir) {
         Ok((args, trainer)) => match export::supported(&trainer.learner) {
             Err(why) => bad_input(format!("cannot export {}: {why}", dir.display())),
@@ -223,6 +232,29 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> E
         },
         Err(e) => bad_input(e),
     }
+}
+
+/// The name of the run directory `dir`'s own file that `out` would overwrite (the
+/// run's policy file excepted, which export is meant to write), if any.
+fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str> {
+    const OWN: [&str; 4] = [
+        "config.json",
+        "checkpoint.json",
+        "metrics.csv",
+        "summary.json",
+    ];
+    let (Ok(dir), Some(parent), Some(name)) = (dir.canonicalize(), out.parent(), out.file_name())
+    else {
+        return None;
+    };
+    // an --out with no directory part is in the current directory
+    let parent = if parent.as_os_str().is_empty() {
+        std::path::Path::new(".")
+    } else {
+        parent
+    };
+    let same_dir = parent.canonicalize().is_ok_and(|p| p == dir);
+    OWN.into_iter().find(|own| same_dir && name == *own)
 }
 
 /// Exports `learner` to `path` after the parity check on `plant`, and says so.
@@ -403,16 +435,28 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
     ExitCode::SUCCESS
 }
 
-fn train(args: RunArgs, out: &std::path::Path, resume: bool) -> ExitCode {
+/// `train`: a fresh run into `out`, or with `resume` the run there continued; `frames`
+/// is `--frames` as given (a resumed run keeps its own budget unless it is given).
+fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool) -> ExitCode {
     let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
     let args = if resume {
         let stored = match rundir::read_args(out) {
             Ok(a) => a,
             Err(e) => return bad_input(format!("cannot resume: {e}")),
         };
-        // a resumed run keeps its configuration; only the frame budget may change
+        // a resumed run keeps its configuration; only the frame budget may change, and
+        // only when asked
+        let budget = frames.map_or(stored.frames, |f| f.max(stored.frames));
+        if let Some(done) = rundir::read_summary(out).filter(|s| s.frames >= budget) {
+            println!(
+                "{} finished at {} frames; nothing to do (a larger --frames extends it)",
+                out.display(),
+                done.frames
+            );
+            return ExitCode::SUCCESS;
+        }
         RunArgs {
-            frames: args.frames.max(stored.frames),
+            frames: budget,
             ..stored
         }
     } else {
@@ -605,13 +649,13 @@ fn main() -> ExitCode {
                 plant: plant.unwrap_or_default(),
                 method,
                 seed,
-                frames: budget.frames,
+                frames: budget.frames.unwrap_or(DEFAULT_FRAMES),
                 preset: budget.preset,
                 overrides: budget.set,
                 backend: None,
                 trainer: None,
             };
-            train(args, &out, resume)
+            train(args, budget.frames, &out, resume)
         }
         Command::Eval {
             run,
@@ -638,7 +682,7 @@ fn main() -> ExitCode {
                 methods,
                 plants,
                 seeds,
-                frames: budget.frames,
+                frames: budget.frames.unwrap_or(DEFAULT_FRAMES),
                 preset: budget.preset,
                 overrides: budget.set,
             };

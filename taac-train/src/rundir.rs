@@ -61,6 +61,7 @@ impl RunArgs {
         for s in &self.overrides {
             hyper.set(s)?;
         }
+        hyper.validate()?;
         Ok((method, hyper))
     }
 }

@@ -237,6 +237,47 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     assert!(resumed.contains("resuming"), "{resumed}");
     let rows = taac_train::metrics::read(&run).unwrap();
     assert_eq!(rows.last().unwrap().frame, 450);
+    // resuming a finished run without a larger budget changes nothing (it used to train
+    // on toward --frames's default and rewrite every file)
+    let files = [
+        "config.json",
+        "metrics.csv",
+        "summary.json",
+        "checkpoint.json",
+        "policy.taac",
+    ];
+    let before: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(run.join(f)).unwrap())
+        .collect();
+    for extra in [&[][..], &["--frames", "450"][..], &["--frames", "300"][..]] {
+        let mut args = vec!["train", "--resume", "--out", run.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let said = ok(&taac_train(&args));
+        assert!(
+            said.contains("finished at 450 frames; nothing to do"),
+            "{said}"
+        );
+    }
+    // nor can export write over the run's own files
+    for own in [
+        "checkpoint.json",
+        "config.json",
+        "metrics.csv",
+        "summary.json",
+    ] {
+        let target = run.join(own);
+        let (r, t) = (run.to_str().unwrap(), target.to_str().unwrap());
+        assert_bad_input(
+            &taac_train(&["export", "--run", r, "--out", t]),
+            &format!("the run's own {own}"),
+        );
+    }
+    let after: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(run.join(f)).unwrap())
+        .collect();
+    assert!(before == after, "a finished run's files were rewritten");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -259,6 +300,21 @@ fn bad_input_is_one_line_and_exit_status_2() {
     assert_bad_input(&train_with(&["--set", "warp=9"]), "warp");
     assert_bad_input(&train_with(&["--set", "lr=fast"]), "lr");
     assert_bad_input(&train_with(&["--set", "gamma"]), "gamma");
+    // values out of range, alone or together, before any work
+    for (set, needle) in [
+        ("tau=-1", "tau"),
+        ("tau=2", "tau"),
+        ("tau=nan", "tau"),
+        ("entropy_delta=nan", "entropy_delta"),
+        ("reward_clip=-1", "reward_clip"),
+        (
+            "log_std_max=-25",
+            "log_std_min (-20) must be below log_std_max (-25)",
+        ),
+    ] {
+        assert_bad_input(&train_with(&["--set", set]), needle);
+    }
+    assert_bad_input(&train_with(&["--frames", "0"]), "--frames");
     assert!(!out.exists(), "nothing is written for a bad command");
     let missing = dir.join("missing");
     let m = missing.to_str().unwrap();

@@ -210,7 +210,7 @@ fn sac_ez_explores_from_the_end_of_the_collection_as_its_schedule_says() {
     h.set("initial_collect_steps=1000").unwrap();
     h.set("ez_epsilon_frames=1000").unwrap();
     let mut t = Trainer::new("Pendulum-v1", Method::SacEz, h, 4).unwrap();
-    let mut window = |t: &mut Trainer, until: u64| {
+    let window = |t: &mut Trainer, until: u64| {
         t.take_rollout_repeat_ratio();
         while t.frames < until {
             t.step().unwrap();
