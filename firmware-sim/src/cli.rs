@@ -27,3 +27,14 @@ pub fn parse<C: clap::Parser>() -> Result<C, ExitCode> {
         }
     })
 }
+
+/// `println!` for the commands' output that survives a closed standard output (`| head
+/// -1`, a reader that went away): the text is dropped and the command goes on to finish
+/// its work (a training run its checkpoint), where `println!` would panic.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::writeln!(::std::io::stdout(), $($arg)*);
+    }};
+}

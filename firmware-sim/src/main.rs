@@ -174,10 +174,10 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         "switching": m.switching.to_string(),
     });
     if json {
-        println!("{info}");
+        firmware_sim::say!("{info}");
     } else if let Some(map) = info.as_object() {
         for (k, v) in map {
-            println!("{k:16} {v}");
+            firmware_sim::say!("{k:16} {v}");
         }
     }
     ExitCode::SUCCESS
@@ -259,7 +259,7 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         return bad_input(e);
     }
     if args.json {
-        println!(
+        firmware_sim::say!(
             "{}",
             serde_json::json!({
                 "plant": plant, "episodes": episodes, "seed": seed,
@@ -274,25 +274,25 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
             })
         );
     } else {
-        println!("plant              {plant}, {episodes} episodes from seed {seed}");
-        println!("mean return        {:.3}", report.mean_return());
-        println!(
+        firmware_sim::say!("plant              {plant}, {episodes} episodes from seed {seed}");
+        firmware_sim::say!("mean return        {:.3}", report.mean_return());
+        firmware_sim::say!(
             "success rate       {:.3} ({})",
             report.success_rate(),
             report.success_criterion
         );
-        println!("repeat ratio       {:.3}", report.repeat_ratio);
-        println!("switches/s         {:.2}", report.switches_per_second);
-        println!("fallbacks          {}", report.fallbacks);
-        println!(
+        firmware_sim::say!("repeat ratio       {:.3}", report.repeat_ratio);
+        firmware_sim::say!("switches/s         {:.2}", report.switches_per_second);
+        firmware_sim::say!("fallbacks          {}", report.fallbacks);
+        firmware_sim::say!(
             "multiply-adds      {} per decision",
             report.multiply_adds_per_decision
         );
-        println!("ns per decision    {:.0} (host)", report.ns_per_decision);
-        println!("flash bytes        {}", report.flash_bytes);
-        println!("activation bytes   {}", report.activation_bytes);
+        firmware_sim::say!("ns per decision    {:.0} (host)", report.ns_per_decision);
+        firmware_sim::say!("flash bytes        {}", report.flash_bytes);
+        firmware_sim::say!("activation bytes   {}", report.activation_bytes);
         if let Some(dir) = args.trace {
-            println!(
+            firmware_sim::say!(
                 "traces             {}/episode-NNN.{{csv,png}}",
                 dir.display()
             );
@@ -325,10 +325,10 @@ fn main() -> ExitCode {
                     .iter()
                     .map(|(n, d)| serde_json::json!({"name": n, "description": d}))
                     .collect();
-                println!("{}", serde_json::Value::Array(list));
+                firmware_sim::say!("{}", serde_json::Value::Array(list));
             } else {
                 for (name, description) in plants {
-                    println!("{name:28} {description}");
+                    firmware_sim::say!("{name:28} {description}");
                 }
             }
             ExitCode::SUCCESS

@@ -164,3 +164,40 @@ fn bad_input_is_one_line_and_exit_status_2() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_closed_standard_output_ends_a_command_normally() {
+    // `firmware-sim inspect FILE | head -0` and `run ... | head -0`: no panic
+    let dir = scratch("pipe");
+    let policy = mcc_policy(&dir);
+    let p = policy.to_str().unwrap();
+    let commands: [&[&str]; 3] = [
+        &["inspect", p],
+        &["inspect", p, "--json"],
+        &[
+            "run",
+            "--policy",
+            p,
+            "--plant",
+            "MountainCarContinuous-v0",
+            "--episodes",
+            "1",
+        ],
+    ];
+    for args in commands {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let done = child.wait_with_output().unwrap();
+        assert!(
+            done.status.success(),
+            "{args:?}: status {:?}: {}",
+            done.status,
+            String::from_utf8_lossy(&done.stderr)
+        );
+    }
+}

@@ -190,13 +190,13 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
         Err(err) => return failed(format!("evaluation stopped: {err}")),
     };
     if json {
-        println!(
+        firmware_sim::say!(
             "{}",
             serde_json::json!({"plant": args.plant, "method": args.method, "frames": trainer.frames,
                 "sampled": sampled, "mean_return": e.mean(), "returns": e.returns, "repeat_ratio": e.repeat_ratio})
         );
     } else {
-        println!(
+        firmware_sim::say!(
             "{} on {} at frame {}: {} return {:.2} over {} episodes, repeat ratio {:.3}",
             args.method,
             args.plant,
@@ -270,7 +270,7 @@ fn export_file(
             if let Err(e) = export::write_atomically(path, &bytes) {
                 return bad_input(format!("cannot write {}: {e}", path.display()));
             }
-            println!(
+            firmware_sim::say!(
                 "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
                 path.display(),
                 bytes.len(),
@@ -313,7 +313,7 @@ fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>)
     if let Err(e) = metrics::plot(&curves, &title, out) {
         return bad_input(e);
     }
-    println!("wrote {} ({} runs)", out.display(), curves.len());
+    firmware_sim::say!("wrote {} ({} runs)", out.display(), curves.len());
     ExitCode::SUCCESS
 }
 
@@ -354,14 +354,14 @@ fn sweep(
         return bad_input("--parallel must be at least 1");
     }
     let start = std::time::Instant::now();
-    let print = |line: &str| println!("{:>7.0} s  {line}", start.elapsed().as_secs_f64());
+    let print = |line: &str| firmware_sim::say!("{:>7.0} s  {line}", start.elapsed().as_secs_f64());
     let outcomes = match taac_train::sweep::run(plan, out, parallel, &exe, &print) {
         Ok(o) => o,
         Err(e) => return bad_input(e),
     };
     let failures = outcomes.iter().filter(|o| o.error.is_some()).count();
     let skipped = outcomes.iter().filter(|o| o.skipped).count();
-    println!(
+    firmware_sim::say!(
         "sweep {}: {} runs, {} finished before, {} failed; summarise with: taac-train report {} --out {}/report",
         out.display(),
         outcomes.len(),
@@ -414,11 +414,11 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
                 })
             })
             .collect();
-        println!("{}", serde_json::Value::Array(rows));
+        firmware_sim::say!("{}", serde_json::Value::Array(rows));
     } else {
         for t in &tasks {
             for l in &t.lines {
-                println!(
+                firmware_sim::say!(
                     "{:28} {:10} {} seeds  final {:9.2} ± {:7.2}  n-score {:5.2}  repeat {:.2}",
                     t.plant,
                     l.method,
@@ -430,7 +430,7 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
                 );
             }
         }
-        println!("wrote {}", path.display());
+        firmware_sim::say!("wrote {}", path.display());
     }
     ExitCode::SUCCESS
 }
@@ -448,7 +448,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         // only when asked
         let budget = frames.map_or(stored.frames, |f| f.max(stored.frames));
         if let Some(done) = rundir::read_summary(out).filter(|s| s.frames >= budget) {
-            println!(
+            firmware_sim::say!(
                 "{} finished at {} frames; nothing to do (a larger --frames extends it)",
                 out.display(),
                 done.frames
@@ -491,15 +491,17 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         if let Ok(text) = std::fs::read_to_string(out.join("metrics.csv")) {
             csv = text;
         }
-        println!("resuming {} at frame {}", out.display(), trainer.frames);
+        firmware_sim::say!("resuming {} at frame {}", out.display(), trainer.frames);
         let now = trainer.backend.name();
         if let Some(before) = args.backend.as_deref().filter(|b| *b != now) {
-            println!("note: this run's updates ran on {before} until now; they continue on {now}");
+            firmware_sim::say!(
+                "note: this run's updates ran on {before} until now; they continue on {now}"
+            );
         }
         let this = rundir::trainer();
         let started = args.trainer.as_deref().unwrap_or("a trainer of numerics 1");
         if started != this {
-            println!("note: this run was started by {started}; it continues on {this}");
+            firmware_sim::say!("note: this run was started by {started}; it continues on {this}");
         }
     } else {
         if let Err(e) = std::fs::create_dir_all(out) {
@@ -533,7 +535,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         }
         if collecting && !trainer.collecting() {
             collecting = false;
-            bar.suspend(|| println!("{}", warmup_line(&trainer)));
+            bar.suspend(|| firmware_sim::say!("{}", warmup_line(&trainer)));
         }
         bar.set_position(trainer.frames);
         if trainer.frames >= next_eval || trainer.frames >= frames {
@@ -573,7 +575,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         Err(err) => return stopped(out, trainer.frames, &err),
     };
     let seconds = start.elapsed().as_secs_f64();
-    println!(
+    firmware_sim::say!(
         "{} on {plant}, seed {seed}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
         method.name(),
         eval.mean(),
@@ -596,7 +598,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         return bad_input(e);
     }
     if let Err(why) = export::supported(&trainer.learner) {
-        println!("no policy file: {why}");
+        firmware_sim::say!("no policy file: {why}");
         return ExitCode::SUCCESS;
     }
     let file = out.join("policy.taac");
@@ -696,9 +698,9 @@ fn main() -> ExitCode {
             }
             let measured = bench::measure(updates);
             if json {
-                println!("{}", bench::json(&measured));
+                firmware_sim::say!("{}", bench::json(&measured));
             } else {
-                print!("{}", bench::markdown(&measured));
+                firmware_sim::say!("{}", bench::markdown(&measured).trim_end());
             }
             ExitCode::SUCCESS
         }

@@ -588,3 +588,45 @@ fn precision_is_chosen_recorded_and_refused_where_the_machine_lacks_it() {
         "unknown precision 'fp8' (known: f32, bf16, auto)",
     );
 }
+
+#[test]
+fn a_closed_standard_output_does_not_stop_a_run() {
+    // `taac-train train ... | head -1`: the reader goes away before the first line
+    let dir = scratch("pipe");
+    let out = dir.join("run");
+    let mut args = vec![
+        "train",
+        "--plant",
+        "Pendulum-v1",
+        "--frames",
+        "300",
+        "--out",
+    ];
+    args.push(out.to_str().unwrap());
+    args.extend_from_slice(&TOY);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_taac-train"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let done = child.wait_with_output().unwrap();
+    assert!(
+        done.status.success(),
+        "status {:?}: {}",
+        done.status,
+        String::from_utf8_lossy(&done.stderr)
+    );
+    assert!(out.join("summary.json").is_file(), "the run finished");
+    assert!(out.join("policy.taac").is_file(), "and exported");
+    // and eval into a closed pipe ends normally too
+    let mut child = Command::new(env!("CARGO_BIN_EXE_taac-train"))
+        .args(["eval", "--run", out.to_str().unwrap(), "--episodes", "1"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    assert!(child.wait().unwrap().success());
+    std::fs::remove_dir_all(dir).unwrap();
+}
