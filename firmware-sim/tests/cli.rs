@@ -185,14 +185,7 @@ fn a_closed_standard_output_ends_a_command_normally() {
         ],
     ];
     for args in commands {
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-            .args(args)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        drop(child.stdout.take());
-        let done = child.wait_with_output().unwrap();
+        let done = cli::run_with_closed_stdout(env!("CARGO_BIN_EXE_firmware-sim"), args);
         assert!(
             done.status.success(),
             "{args:?}: status {:?}: {}",

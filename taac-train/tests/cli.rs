@@ -604,14 +604,7 @@ fn a_closed_standard_output_does_not_stop_a_run() {
     ];
     args.push(out.to_str().unwrap());
     args.extend_from_slice(&TOY);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_taac-train"))
-        .args(&args)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let done = child.wait_with_output().unwrap();
+    let done = cli::run_with_closed_stdout(env!("CARGO_BIN_EXE_taac-train"), &args);
     assert!(
         done.status.success(),
         "status {:?}: {}",
@@ -621,12 +614,8 @@ fn a_closed_standard_output_does_not_stop_a_run() {
     assert!(out.join("summary.json").is_file(), "the run finished");
     assert!(out.join("policy.taac").is_file(), "and exported");
     // and eval into a closed pipe ends normally too
-    let mut child = Command::new(env!("CARGO_BIN_EXE_taac-train"))
-        .args(["eval", "--run", out.to_str().unwrap(), "--episodes", "1"])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    assert!(child.wait().unwrap().success());
+    let eval = ["eval", "--run", out.to_str().unwrap(), "--episodes", "1"];
+    let done = cli::run_with_closed_stdout(env!("CARGO_BIN_EXE_taac-train"), &eval);
+    assert!(done.status.success(), "eval: status {:?}", done.status);
     std::fs::remove_dir_all(dir).unwrap();
 }

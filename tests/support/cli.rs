@@ -53,3 +53,16 @@ pub fn python_stand_in(dir: &Path, script: &Path) -> PathBuf {
     Command::new("chmod").arg("+x").arg(&path).status().unwrap();
     path
 }
+
+/// Runs `bin` with `args` and the read end of its standard output closed at once, as
+/// when the reader of `| head` has gone (stderr captured).
+pub fn run_with_closed_stdout(bin: &str, args: &[&str]) -> Output {
+    let mut child = Command::new(bin)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("the binary ends")
+}
