@@ -60,13 +60,38 @@ impl Fault {
                 .parse()
                 .map_err(|_| format!("fault '{text}': '{}' is not a tick count", parts[i]))
         };
+        let takes_value = matches!(parts.first().copied(), Some("range" | "authority"));
+        if parts.len() > if takes_value { 4 } else { 3 } {
+            return Err(format!(
+                "fault '{text}' has too many fields: KIND:START:END{}",
+                if takes_value {
+                    ":VALUE"
+                } else {
+                    " (this kind takes no value)"
+                }
+            ));
+        }
         let fault = match parts.first().copied() {
             Some("dropout") => Fault::Dropout,
             Some("nan") => Fault::Nan,
             Some("inf") => Fault::Inf,
-            Some("range") => Fault::OutOfRange(num(3)?),
+            Some("range") => match num(3)? {
+                v if v.is_finite() => Fault::OutOfRange(v),
+                _ => {
+                    return Err(format!(
+                        "fault '{text}': the value must be finite (nan and inf are faults of their own)"
+                    ));
+                }
+            },
             Some("stuck") => Fault::Stuck,
-            Some("authority") => Fault::LossOfAuthority(num(3)?),
+            Some("authority") => match num(3)? {
+                v if (0.0..=1.0).contains(&v) => Fault::LossOfAuthority(v),
+                _ => {
+                    return Err(format!(
+                        "fault '{text}': the fraction of authority left must be in [0, 1]"
+                    ));
+                }
+            },
             _ => {
                 return Err(format!(
                     "unknown fault '{text}' (dropout, nan, inf, range, stuck, authority)"
@@ -82,7 +107,7 @@ impl Fault {
 }
 
 /// Sensor and actuator models and the fault schedule of a run.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Conditions {
     /// Quantisation: `bits` over `[-range, range]` per reading.
     pub quantize: Option<(u32, f32)>,
@@ -90,7 +115,7 @@ pub struct Conditions {
     pub noise: f32,
     /// Constant sensor bias.
     pub bias: f32,
-    /// New readings every this many ticks (0 or 1: every tick).
+    /// New readings every this many ticks (1: every tick).
     pub hold: u32,
     /// Saturation of the delivered command, `|a| <= saturation`.
     pub saturation: Option<f32>,
@@ -102,6 +127,77 @@ pub struct Conditions {
     pub faults: Vec<FaultWindow>,
     /// Seed of the sensor noise.
     pub seed: u64,
+}
+
+impl Default for Conditions {
+    /// A perfect sensor and actuator, no faults: the plain SIL loop.
+    fn default() -> Self {
+        Self {
+            quantize: None,
+            noise: 0.0,
+            bias: 0.0,
+            hold: 1,
+            saturation: None,
+            rate_limit: None,
+            delay: 0,
+            faults: Vec::new(),
+            seed: 0,
+        }
+    }
+}
+
+/// The longest actuator delay [`Conditions::validate`] accepts, in ticks: far beyond any
+/// episode, and small enough that the delay line it allocates stays a few megabytes.
+pub const MAX_DELAY: usize = 100_000;
+
+impl Conditions {
+    /// Checks every setting before a run, so that a bad one is a message instead of a
+    /// panic in a clamp or an allocation of the delay line; each message names the
+    /// `firmware-sim run` flag that sets the value.
+    ///
+    /// # Errors
+    /// The first value out of its range.
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some((bits, range)) = self.quantize {
+            if !(1..=24).contains(&bits) {
+                return Err(format!(
+                    "--sensor-bits must be between 1 and 24, not {bits}"
+                ));
+            }
+            if !(range.is_finite() && range > 0.0) {
+                return Err(format!(
+                    "--sensor-range must be positive and finite, not {range}"
+                ));
+            }
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return Err(format!(
+                "--sensor-noise must be finite and not negative, not {}",
+                self.noise
+            ));
+        }
+        if !self.bias.is_finite() {
+            return Err(format!("--sensor-bias must be finite, not {}", self.bias));
+        }
+        if self.hold == 0 {
+            return Err("--sample-hold must be at least 1 (1: a new reading every tick)".into());
+        }
+        if let Some(s) = self.saturation.filter(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(format!(
+                "--act-saturation must be positive and finite, not {s}"
+            ));
+        }
+        if let Some(r) = self.rate_limit.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(format!("--act-rate must be positive and finite, not {r}"));
+        }
+        if self.delay > MAX_DELAY {
+            return Err(format!(
+                "--act-delay must be at most {MAX_DELAY} ticks, not {}",
+                self.delay
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The per-episode state of [`Conditions`].

@@ -12,6 +12,7 @@ pub mod conditions;
 pub mod env;
 pub mod plants;
 pub mod plot;
+pub mod policy_file;
 pub mod registry;
 pub mod sil;
 pub mod trace;

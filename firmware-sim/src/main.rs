@@ -66,22 +66,22 @@ struct ConditionArgs {
     #[arg(long)]
     sensor_bits: Option<u32>,
     /// Range of the quantiser.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     sensor_range: f32,
     /// Standard deviation of Gaussian sensor noise.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     sensor_noise: f32,
     /// Constant sensor bias.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     sensor_bias: f32,
     /// New readings every this many ticks.
     #[arg(long, default_value_t = 1)]
     sample_hold: u32,
     /// Saturate the delivered command at this magnitude (network units, 1 = full range).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     act_saturation: Option<f32>,
     /// Largest change of the delivered command per tick (network units).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     act_rate: Option<f32>,
     /// Ticks between a command and its delivery.
     #[arg(long, default_value_t = 0)]
@@ -101,16 +101,15 @@ impl ConditionArgs {
             .iter()
             .map(|f| firmware_sim::conditions::Fault::parse(f))
             .collect::<Result<_, _>>()?;
-        if self
-            .sensor_bits
-            .is_some_and(|bits| !(1..=24).contains(&bits))
-        {
-            return Err("--sensor-bits must be between 1 and 24".into());
+        // used only with --sensor-bits, and checked without it too: a bad value given
+        // is a mistake either way
+        if !(self.sensor_range.is_finite() && self.sensor_range > 0.0) {
+            return Err(format!(
+                "--sensor-range must be positive and finite, not {}",
+                self.sensor_range
+            ));
         }
-        if !(self.sensor_range > 0.0 && self.sensor_noise >= 0.0 && self.sensor_bias.is_finite()) {
-            return Err("--sensor-range must be positive and --sensor-noise not negative".into());
-        }
-        Ok(firmware_sim::conditions::Conditions {
+        let conditions = firmware_sim::conditions::Conditions {
             quantize: self.sensor_bits.map(|b| (b, self.sensor_range)),
             noise: self.sensor_noise,
             bias: self.sensor_bias,
@@ -120,7 +119,9 @@ impl ConditionArgs {
             delay: self.act_delay,
             faults,
             seed: self.noise_seed,
-        })
+        };
+        conditions.validate()?;
+        Ok(conditions)
     }
 }
 
@@ -141,8 +142,14 @@ fn hint(e: &taac_infer::FormatError) -> &'static str {
     }
 }
 
+/// The policy file at `path`, read no further than its header allows; a header or
+/// size that is not a policy's is said as the decoder would say it.
 fn read(path: &std::path::Path) -> Result<Vec<u8>, String> {
-    std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+    use firmware_sim::policy_file::{ReadError, read_policy};
+    read_policy(path).map_err(|e| match e {
+        ReadError::Io { .. } => e.to_string(),
+        ReadError::Format(f) => format!("{}: {f}{}", path.display(), hint(&f)),
+    })
 }
 
 fn inspect(path: &std::path::Path, json: bool) -> ExitCode {

@@ -82,6 +82,9 @@ pub enum SilError {
         /// The plant.
         plant: &'static str,
     },
+    /// A sensor, actuator or fault setting out of its range ([`Conditions::validate`]).
+    #[error("{0}")]
+    Conditions(String),
     /// The environment failed (a bridged one's process died or hung).
     #[error("the plant failed: {0}")]
     Env(#[from] EnvError),
@@ -164,6 +167,7 @@ fn closed_loop(
     conditions: &Conditions,
     mut traces: Option<&mut Vec<Trace>>,
 ) -> Result<Report, SilError> {
+    conditions.validate().map_err(SilError::Conditions)?;
     let policy = Policy::from_bytes(bytes)?;
     check_fit(&policy, env)?;
     let m = policy.model();

@@ -101,6 +101,14 @@ pub enum Field {
     /// A count rule over zero, or over more than
     /// [`crate::format::MAX_HOLD_COUNTS`], hold counts ([`crate::format::Switching::Count`]).
     HoldCounts(u8),
+    /// The switching rule came in a later format version than the file's header says
+    /// (a version-2 file cannot hold a `Hold` rule, which version 3 added).
+    SwitchingVersion {
+        /// The version the file's header gives.
+        file: u16,
+        /// The first version with the file's rule.
+        needs: u16,
+    },
 }
 
 /// Why a policy file could not be loaded (or written).
@@ -273,6 +281,10 @@ impl fmt::Display for Field {
                 f,
                 "a choice among {n} hold counts (1 to {} allowed)",
                 crate::format::MAX_HOLD_COUNTS
+            ),
+            Field::SwitchingVersion { file, needs } => write!(
+                f,
+                "a version-{file} file with a switching rule of version {needs} and later"
             ),
         }
     }

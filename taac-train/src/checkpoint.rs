@@ -1,7 +1,8 @@
 //! Checkpoints of a training run: every learned parameter, optimiser moment, normaliser
 //! statistic, stored transition and the generator's state, as one JSON document written
-//! atomically (a temporary file, then a rename), so that an interrupted run resumes
-//! from its last checkpoint and a crash mid-write loses nothing.
+//! atomically and durably, so that an interrupted run resumes from its last checkpoint
+//! and a crash mid-write loses nothing; and read back trusting nothing in it
+//! ([`load_checked`]).
 //!
 //! An episode in progress at the checkpoint is not kept: a resumed run starts fresh
 //! episodes, and the counts of frames and updates go on from the checkpoint.
@@ -54,23 +55,271 @@ pub mod mat {
     }
 }
 
-/// Writes `value` as JSON to `path` atomically.
+/// Writes `value` as JSON to `path` atomically and durably
+/// ([`crate::rundir::write_atomically`]).
 ///
 /// # Errors
-/// Any I/O or serialisation error; a half-written temporary file is removed.
+/// Any I/O or serialisation error; `path` is then unchanged.
 pub fn save<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), String> {
     let text =
         serde_json::to_vec(value).map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
-    crate::export::write_atomically(path, &text)
+    crate::rundir::write_atomically(path, &text)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-/// Reads a checkpoint written by [`save`].
+/// Reads a small JSON file written by [`save`] (a run's configuration or summary).
 ///
 /// # Errors
-/// An unreadable or malformed file, named.
+/// An unreadable, oversized or malformed file, named.
 pub fn load<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T, String> {
-    let text = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    serde_json::from_slice(&text)
-        .map_err(|e| format!("{} is not a valid checkpoint: {e}", path.display()))
+    let text = read_bounded(path, SMALL_FILE_BYTES)?;
+    serde_json::from_slice(&text).map_err(|e| format!("{} is not valid: {e}", path.display()))
+}
+
+/// The largest configuration or summary [`load`] reads: far above any real one (a few
+/// hundred bytes), far below what would hurt.
+const SMALL_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads a checkpoint of the run that `fresh` (a just-built trainer's state, of the
+/// same configuration) is the start of, trusting none of it: the file may be no larger
+/// than such a checkpoint can be, and its JSON must have `fresh`'s structure, the
+/// same length for every array (every weight matrix, bias, optimiser moment and replay
+/// column), the same value for every setting the configuration fixes ([`FIXED`]), and
+/// numbers that fit in an `f32` where `fresh` has a fraction. What the structure cannot
+/// say (replay positions, counters, the generator) the trainer checks on restore.
+///
+/// # Errors
+/// A message naming the file and the first place where it differs from `fresh`.
+pub fn load_checked<T, F>(path: &std::path::Path, fresh: &F) -> Result<T, String>
+where
+    T: for<'de> Deserialize<'de>,
+    F: Serialize,
+{
+    let expected = serde_json::to_value(fresh)
+        .map_err(|e| format!("cannot serialise the run's state: {e}"))?;
+    let fresh_len = serde_json::to_vec(&expected).map_or(0, |v| v.len() as u64);
+    // a learned float takes at most ~16 characters where a fresh zero takes 3
+    let text = read_bounded(path, 8 * fresh_len + SMALL_FILE_BYTES)?;
+    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
+    let found: serde_json::Value = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
+    same_structure(&expected, &found, &mut String::from("checkpoint")).map_err(bad)?;
+    serde_json::from_value(found).map_err(|e| bad(e.to_string()))
+}
+
+/// Settings that a run's configuration determines and a checkpoint repeats: sizes of
+/// matrices and buffers, and the optimisers' and normaliser's constants.
+pub const FIXED: [&str; 11] = [
+    "rows", "cols", "capacity", "obs_dim", "act_dim", "lr", "beta1", "beta2", "eps", "xi", "clip",
+];
+
+/// Lists whose length a run's state does not fix (the returns of the last few training
+/// episodes): any short list of numbers will do.
+pub const VARIABLE: [&str; 1] = ["recent_returns"];
+
+/// `found` is a list of at most 1 000 finite numbers.
+fn numbers(found: &serde_json::Value, at: &str) -> Result<(), String> {
+    let ok = found.as_array().is_some_and(|a| {
+        a.len() <= 1000 && a.iter().all(|x| x.as_f64().is_some_and(f64::is_finite))
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("{at} is not a short list of numbers"))
+    }
+}
+
+/// Checks `found` against `expected` (see [`load_checked`]); `at` is the path so far.
+fn same_structure(
+    expected: &serde_json::Value,
+    found: &serde_json::Value,
+    at: &mut String,
+) -> Result<(), String> {
+    use serde_json::Value;
+    match (expected, found) {
+        (Value::Object(e), Value::Object(f)) => {
+            if let Some(k) = f.keys().find(|k| !e.contains_key(*k)) {
+                return Err(format!("{at} has `{k}`, which this run's has not"));
+            }
+            for (k, v) in e {
+                // a missing field is one an older version did not write: its default
+                // (or serde's error, if it has none) decides
+                if let Some(w) = f.get(k) {
+                    let len = at.len();
+                    at.push('.');
+                    at.push_str(k);
+                    if VARIABLE.contains(&k.as_str()) {
+                        numbers(w, at)?;
+                        at.truncate(len);
+                        continue;
+                    }
+                    same_structure(v, w, at)?;
+                    if FIXED.contains(&k.as_str()) && v.is_number() && !same_number(v, w) {
+                        return Err(format!(
+                            "{at} is {}; this run's configuration says {}",
+                            show(w),
+                            show(v)
+                        ));
+                    }
+                    at.truncate(len);
+                }
+            }
+            Ok(())
+        }
+        (Value::Array(e), Value::Array(f)) => {
+            if e.len() != f.len() {
+                return Err(format!(
+                    "{at} has {} entries where this run has {}",
+                    f.len(),
+                    e.len()
+                ));
+            }
+            for (i, (v, w)) in e.iter().zip(f).enumerate() {
+                let len = at.len();
+                at.push_str(&format!("[{i}]"));
+                same_structure(v, w, at)?;
+                at.truncate(len);
+            }
+            Ok(())
+        }
+        (Value::Number(e), Value::Number(f)) => {
+            let fits = f.as_f64().is_some_and(|x| (x as f32).is_finite());
+            if e.is_f64() && !fits {
+                return Err(format!("{at} is {f}, which no f32 holds"));
+            }
+            Ok(())
+        }
+        (Value::String(e), Value::String(f)) if e != f => {
+            Err(format!("{at} is {f:?}; this run's is {e:?}"))
+        }
+        (Value::Null, Value::Null)
+        | (Value::Bool(_), Value::Bool(_))
+        | (Value::String(_), Value::String(_)) => Ok(()),
+        // an integer where a fraction is expected is a valid JSON number for it
+        (e, f) if std::mem::discriminant(e) != std::mem::discriminant(f) => Err(format!(
+            "{at} is {}, where this run has {}",
+            kind(f),
+            kind(e)
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Equal as integers, or as `f32` when either is a fraction: the fresh state's `f32`
+/// settings come widened to `f64` (0.8999999761581421) where the file has the `f32`'s
+/// shortest text (0.9).
+fn same_number(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    match (a.as_u64(), b.as_u64()) {
+        (Some(x), Some(y)) => x == y,
+        _ => match (a.as_f64(), b.as_f64()) {
+            (Some(x), Some(y)) => x as f32 == y as f32,
+            _ => false,
+        },
+    }
+}
+
+/// A number as its `f32` prints, or as its integer.
+fn show(v: &serde_json::Value) -> String {
+    match (v.as_u64(), v.as_f64()) {
+        (Some(i), _) => i.to_string(),
+        (None, Some(x)) => (x as f32).to_string(),
+        _ => v.to_string(),
+    }
+}
+
+fn kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "a list",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
+
+/// The bytes of `path`, refusing a file over `max` bytes before reading it (and reading
+/// no more than `max` from anything that is not a regular file).
+///
+/// # Errors
+/// An unreadable or oversized file, named.
+pub fn read_bounded(path: &std::path::Path, max: u64) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| format!("cannot read {}: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let too_big = || {
+        format!(
+            "{} is over {max} bytes, larger than any it can be",
+            path.display()
+        )
+    };
+    if file.metadata().map_err(cannot)?.len() > max {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    file.take(max + 1).read_to_end(&mut bytes).map_err(cannot)?;
+    if bytes.len() as u64 > max {
+        return Err(too_big());
+    }
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn check(expected: serde_json::Value, found: serde_json::Value) -> Result<(), String> {
+        same_structure(&expected, &found, &mut String::from("c"))
+    }
+
+    #[test]
+    fn the_structure_must_match_and_names_where_it_does_not() {
+        let fresh = json!({"w": {"rows": 2, "cols": 1, "data": [0.0, 0.0]}, "b": [0.0], "lr": 0.001, "t": 0});
+        let ok = json!({"w": {"rows": 2, "cols": 1, "data": [0.5, -1]}, "b": [3.0], "lr": 0.001, "t": 9});
+        assert_eq!(check(fresh.clone(), ok), Ok(()));
+        let cases = [
+            (json!({"b": []}), "c.b has 0 entries where this run has 1"),
+            (
+                json!({"w": {"rows": 1}}),
+                "c.w.rows is 1; this run's configuration says 2",
+            ),
+            (
+                json!({"lr": -0.001}),
+                "c.lr is -0.001; this run's configuration says 0.001",
+            ),
+            (json!({"b": [1e39]}), "c.b[0] is 1e+39, which no f32 holds"),
+            (
+                json!({"b": [null]}),
+                "c.b[0] is null, where this run has a number",
+            ),
+            (
+                json!({"extra": 1}),
+                "c has `extra`, which this run's has not",
+            ),
+            (
+                json!({"w": [1]}),
+                "c.w is a list, where this run has an object",
+            ),
+        ];
+        for (found, message) in cases {
+            assert_eq!(check(fresh.clone(), found).unwrap_err(), message);
+        }
+    }
+
+    #[test]
+    fn oversized_files_are_refused_unread() {
+        let path = std::env::temp_dir().join(format!("taac-bounded-{}", std::process::id()));
+        std::fs::write(&path, [b' '; 100]).unwrap();
+        assert!(
+            read_bounded(&path, 99)
+                .unwrap_err()
+                .contains("over 99 bytes")
+        );
+        assert_eq!(read_bounded(&path, 100).unwrap().len(), 100);
+        std::fs::remove_file(path).unwrap();
+        if std::path::Path::new("/dev/zero").exists() {
+            let e = read_bounded(std::path::Path::new("/dev/zero"), 1000).unwrap_err();
+            assert!(e.contains("over 1000 bytes"), "{e}");
+        }
+    }
 }

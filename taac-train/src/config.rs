@@ -71,7 +71,7 @@ impl Method {
 }
 
 /// Every hyperparameter a run uses.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Hyper {
     /// Adam learning rate.
     pub lr: f32,

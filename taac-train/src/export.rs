@@ -415,17 +415,3 @@ fn compare(
     }
     unreachable!("the episode loop only ends by returning")
 }
-
-/// Writes `bytes` to `path` through a temporary file in the same directory and a rename,
-/// so that a reader never sees a half-written file.
-///
-/// # Errors
-/// Any I/O error; the temporary file is removed on failure.
-pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("tmp");
-    let result = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}

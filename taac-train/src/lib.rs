@@ -7,6 +7,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod entropy;
+pub mod error;
 pub mod export;
 pub mod ez;
 pub mod hybrid;

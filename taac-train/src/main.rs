@@ -168,7 +168,15 @@ fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
     let args = rundir::read_args(dir)?;
     let (method, hyper) = args.resolve()?;
     let mut trainer = Trainer::new(&args.plant, method, hyper, args.seed)?;
-    trainer.restore(taac_train::checkpoint::load(&dir.join("checkpoint.json"))?)?;
+    let path = dir.join(rundir::CHECKPOINT);
+    if !path.exists() {
+        return Err(format!(
+            "{} has no checkpoint yet (resume it to write one)",
+            dir.display()
+        ));
+    }
+    let fresh = trainer.state();
+    trainer.restore(taac_train::checkpoint::load_checked(&path, &fresh)?)?;
     Ok((args, trainer))
 }
 
@@ -237,12 +245,6 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> E
 /// The name of the run directory `dir`'s own file that `out` would overwrite (the
 /// run's policy file excepted, which export is meant to write), if any.
 fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str> {
-    const OWN: [&str; 4] = [
-        "config.json",
-        "checkpoint.json",
-        "metrics.csv",
-        "summary.json",
-    ];
     let (Ok(dir), Some(parent), Some(name)) = (dir.canonicalize(), out.parent(), out.file_name())
     else {
         return None;
@@ -254,7 +256,9 @@ fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str
         parent
     };
     let same_dir = parent.canonicalize().is_ok_and(|p| p == dir);
-    OWN.into_iter().find(|own| same_dir && name == *own)
+    rundir::OWN_FILES
+        .into_iter()
+        .find(|own| same_dir && name == *own)
 }
 
 /// Exports `learner` to `path` after the parity check on `plant`, and says so.
@@ -267,7 +271,7 @@ fn export_file(
 ) -> ExitCode {
     match export::export_checked(learner, plant, 1000, seed) {
         Ok((bytes, parity)) if parity.passed_within(tolerance) => {
-            if let Err(e) = export::write_atomically(path, &bytes) {
+            if let Err(e) = rundir::write_atomically(path, &bytes) {
                 return bad_input(format!("cannot write {}: {e}", path.display()));
             }
             firmware_sim::say!(
@@ -318,7 +322,7 @@ fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>)
 }
 
 /// A run that an environment's failure interrupted: say where it can resume from.
-fn stopped(out: &std::path::Path, frame: u64, err: &firmware_sim::EnvError) -> ExitCode {
+fn stopped(out: &std::path::Path, frame: u64, err: &taac_train::error::StepError) -> ExitCode {
     let resume = match metrics::read(out)
         .ok()
         .and_then(|rows| rows.last().copied())
@@ -438,8 +442,18 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
 /// `train`: a fresh run into `out`, or with `resume` the run there continued; `frames`
 /// is `--frames` as given (a resumed run keeps its own budget unless it is given).
 fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool) -> ExitCode {
-    let (config_path, checkpoint_path) = (out.join("config.json"), out.join("checkpoint.json"));
-    let args = if resume {
+    use rundir::{CHECKPOINT, CONFIG, METRICS, POLICY, SUMMARY};
+    // the directory is locked before anything in it is read or written, and stays
+    // locked until this process ends
+    let held = if resume {
+        match rundir::RunDir::open(out) {
+            Ok(d) => Some(d),
+            Err(e) => return bad_input(e),
+        }
+    } else {
+        None
+    };
+    let args = if let Some(dir) = &held {
         let stored = match rundir::read_args(out) {
             Ok(a) => a,
             Err(e) => return bad_input(format!("cannot resume: {e}")),
@@ -453,7 +467,12 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
                 out.display(),
                 done.frames
             );
-            return ExitCode::SUCCESS;
+            return if dir.file(POLICY).exists() {
+                ExitCode::SUCCESS
+            } else {
+                // a kill between the summary and the export
+                export_finished(dir, &stored)
+            };
         }
         RunArgs {
             frames: budget,
@@ -466,31 +485,34 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         Ok(r) => r,
         Err(e) => return bad_input(e),
     };
-    if out.exists() && !resume {
-        return bad_input(format!(
-            "{} exists; choose a new run directory or pass --resume",
-            out.display()
-        ));
-    }
     let mut trainer = match Trainer::new(&args.plant, method, hyper.clone(), args.seed) {
         Ok(t) => t,
         Err(e) => return bad_input(e),
     };
-    let mut csv = format!("{}\n", metrics::HEADER);
-    if resume {
-        let state = match taac_train::checkpoint::load(&checkpoint_path) {
+    // a new run's directory is made once its settings and plant have been checked
+    let dir = match held.map_or_else(|| rundir::RunDir::create(out), Ok) {
+        Ok(d) => d,
+        Err(e) => return bad_input(e),
+    };
+    let mut rows: Vec<metrics::Row> = Vec::new();
+    // a directory killed before its first checkpoint starts again from its config
+    if resume && dir.file(CHECKPOINT).exists() {
+        let fresh = trainer.state();
+        let state = match taac_train::checkpoint::load_checked(&dir.file(CHECKPOINT), &fresh) {
             Ok(s) => s,
             Err(e) => return bad_input(format!("cannot resume: {e}")),
         };
         if let Err(e) = trainer.restore(state) {
             return bad_input(format!(
                 "cannot resume from {}: {e}",
-                checkpoint_path.display()
+                dir.file(CHECKPOINT).display()
             ));
         }
-        if let Ok(text) = std::fs::read_to_string(out.join("metrics.csv")) {
-            csv = text;
-        }
+        rows = match metrics::read(out) {
+            Ok(r) => r,
+            Err(_) if !dir.file(METRICS).exists() => Vec::new(),
+            Err(e) => return bad_input(format!("cannot resume: {e}")),
+        };
         firmware_sim::say!("resuming {} at frame {}", out.display(), trainer.frames);
         let now = trainer.backend.name();
         if let Some(before) = args.backend.as_deref().filter(|b| *b != now) {
@@ -503,22 +525,41 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         if started != this {
             firmware_sim::say!("note: this run was started by {started}; it continues on {this}");
         }
+    } else if resume {
+        firmware_sim::say!(
+            "{} has no checkpoint yet (its first was interrupted); starting it again",
+            out.display()
+        );
     } else {
-        if let Err(e) = std::fs::create_dir_all(out) {
-            return bad_input(format!("cannot create {}: {e}", out.display()));
-        }
         let args = RunArgs {
             backend: Some(trainer.backend.name().into()),
             trainer: Some(rundir::trainer()),
             ..args.clone()
         };
-        if let Err(e) = taac_train::checkpoint::save(&config_path, &args) {
+        if let Err(e) = taac_train::checkpoint::save(&dir.file(CONFIG), &args) {
             return bad_input(e);
         }
     }
+    // rows past the checkpoint are from a session killed between the two writes: the
+    // resumed run evaluates those frames again
+    let kept = rows.iter().filter(|r| r.frame <= trainer.frames).count();
+    if kept < rows.len() {
+        firmware_sim::say!(
+            "note: dropping {} metrics row(s) past the checkpoint at frame {} (written just before an interruption)",
+            rows.len() - kept,
+            trainer.frames
+        );
+        rows.truncate(kept);
+    }
+    let csv = |rows: &[metrics::Row]| -> String {
+        let mut text = format!("{}\n", metrics::HEADER);
+        rows.iter().for_each(|r| text.push_str(&r.to_line()));
+        text
+    };
+    if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
+        return bad_input(e);
+    }
     let (plant, seed, frames) = (args.plant.as_str(), args.seed, args.frames);
-    let write =
-        |name: &str, text: String| export::write_atomically(&out.join(name), text.as_bytes());
     let bar = indicatif::ProgressBar::new(frames);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} {msg}")
@@ -556,15 +597,17 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
                 eval_repeat_ratio: eval.repeat_ratio,
                 rollout_repeat_ratio: rollout,
             };
-            csv.push_str(&row.to_line());
+            rows.push(row);
             bar.set_message(format!(
                 "recent return {:.1}, greedy eval {:.1}, repeat {:.2}",
                 row.train_return, row.eval_return, row.eval_repeat_ratio
             ));
-            if let Err(e) = write("metrics.csv", csv.clone()) {
-                return bad_input(format!("cannot write into {}: {e}", out.display()));
+            // metrics first: a kill between the two leaves a row past the checkpoint,
+            // which the resume drops (the other order would lose the row)
+            if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
+                return bad_input(e);
             }
-            if let Err(e) = taac_train::checkpoint::save(&checkpoint_path, &trainer.state()) {
+            if let Err(e) = taac_train::checkpoint::save(&dir.file(CHECKPOINT), &trainer.state()) {
                 return bad_input(e);
             }
         }
@@ -594,21 +637,37 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         warmup: trainer.warmup(),
         backend: Some(trainer.backend.name().into()),
     };
-    if let Err(e) = taac_train::checkpoint::save(&out.join("summary.json"), &summary) {
+    if let Err(e) = taac_train::checkpoint::save(&dir.file(SUMMARY), &summary) {
         return bad_input(e);
     }
+    export_policy(&trainer, plant, seed, &dir)
+}
+
+/// Writes the run's `policy.taac` where its method exports (else says why not).
+fn export_policy(trainer: &Trainer, plant: &str, seed: u64, dir: &rundir::RunDir) -> ExitCode {
     if let Err(why) = export::supported(&trainer.learner) {
         firmware_sim::say!("no policy file: {why}");
         return ExitCode::SUCCESS;
     }
-    let file = out.join("policy.taac");
     export_file(
         &trainer.learner,
         plant,
         seed,
-        &file,
+        &dir.file(rundir::POLICY),
         export::ACTION_TOLERANCE,
     )
+}
+
+/// Exports a finished run that has no policy file (its process was killed between the
+/// summary and the export).
+fn export_finished(dir: &rundir::RunDir, args: &RunArgs) -> ExitCode {
+    match load_run(dir.path()) {
+        Ok((_, trainer)) => {
+            firmware_sim::say!("its policy file is missing; exporting it");
+            export_policy(&trainer, &args.plant, args.seed, dir)
+        }
+        Err(e) => bad_input(e),
+    }
 }
 
 /// What the initial collection found: the episodes that met the plant's success

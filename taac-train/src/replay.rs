@@ -117,6 +117,35 @@ impl Replay {
         }
     }
 
+    /// Checks what a checkpoint's structure cannot: every stream's position and fill
+    /// are inside its capacity and agree (a stream fills from slot 0, so until full its
+    /// next slot is its length), flags hold known bits only, and every stored row ran
+    /// at least one frame.
+    ///
+    /// # Errors
+    /// The first stream that breaks one, named.
+    pub fn check(&self) -> Result<(), String> {
+        let cap = self.capacity;
+        for (e, s) in self.streams.iter().enumerate() {
+            let placed = s.len <= cap && s.head < cap.max(1) && (s.len == cap || s.head == s.len);
+            let flags = s
+                .flags
+                .iter()
+                .all(|f| f & !(SWITCHED | TERMINATED | TRUNCATED) == 0);
+            let frames = s.frames.iter().take(s.len).all(|&f| f >= 1);
+            if !(placed && flags && frames) {
+                return Err(format!(
+                    "its replay stream {e} is inconsistent (next slot {}, {} rows of {cap}{}{})",
+                    s.head,
+                    s.len,
+                    if flags { "" } else { ", unknown flags" },
+                    if frames { "" } else { ", a row of zero frames" }
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Steps stored in all streams.
     pub fn len(&self) -> usize {
         self.streams.iter().map(|s| s.len).sum()

@@ -11,6 +11,7 @@
 use crate::act::{Actor, Choice, Mode};
 use crate::config::{Hyper, Method};
 use crate::entropy;
+use crate::error::{StepError, finite_obs, finite_reward};
 use crate::ez::{self, Explorer};
 use crate::hybrid::{Hybrid, HybridConfig, HybridState};
 use crate::learner::Common;
@@ -19,7 +20,7 @@ use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
 use crate::sac::{Sac, SacConfig, SacState};
 use crate::taac::{Taac, TaacConfig, TaacState, Target};
-use firmware_sim::{Env, EnvError};
+use firmware_sim::Env;
 use rand::SeedableRng;
 
 type Rng = rand_xoshiro::Xoshiro256PlusPlus;
@@ -71,18 +72,22 @@ impl Learner {
         })
     }
 
-    fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) {
+    /// One gradient step; its critic and actor losses.
+    fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) -> [f32; 2] {
         crate::learner::on_workers(|| match self {
             Learner::Taac(t) => {
-                t.update(batch, rng);
+                let s = t.update(batch, rng);
+                [s.critic_loss, s.actor_loss]
             }
-            Learner::Sac(s) => {
-                s.update(batch, rng);
+            Learner::Sac(l) => {
+                let s = l.update(batch, rng);
+                [s.critic_loss, s.actor_loss]
             }
             Learner::Hybrid(h) => {
-                h.update(batch, rng);
+                let s = h.update(batch, rng);
+                [s.critic_loss, s.actor_loss]
             }
-        });
+        })
     }
 }
 
@@ -113,6 +118,65 @@ pub struct TrainerState {
     rng: Rng,
     replay: Replay,
     learner: LearnerState,
+    /// What the run was built from, so that a configuration edited after the
+    /// checkpoint is refused rather than silently continued (absent in older ones).
+    #[serde(default)]
+    settings: Option<Settings>,
+}
+
+/// The plant, method, seed and resolved hyperparameters of a run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Settings {
+    plant: String,
+    method: String,
+    seed: u64,
+    hyper: Hyper,
+}
+
+impl Settings {
+    /// The first difference from `now` (the configuration a resume is built from), if
+    /// any. SAC-EZ's annealing length is left out: it follows the frame budget, which a
+    /// resume may extend.
+    fn differs(&self, now: &Settings) -> Option<String> {
+        let plain = |s: &Settings| {
+            let mut v = serde_json::to_value(s).unwrap_or_default();
+            if let Some(h) = v
+                .get_mut("hyper")
+                .and_then(serde_json::Value::as_object_mut)
+            {
+                h.remove("ez_epsilon_frames");
+            }
+            v
+        };
+        let (was, is) = (plain(self), plain(now));
+        let fields = |v: &serde_json::Value| -> Vec<(String, serde_json::Value)> {
+            let mut out = Vec::new();
+            if let Some(o) = v.as_object() {
+                for (k, x) in o {
+                    match x.as_object() {
+                        Some(inner) => {
+                            out.extend(inner.iter().map(|(k, y)| (k.clone(), y.clone())))
+                        }
+                        None => out.push((k.clone(), x.clone())),
+                    }
+                }
+            }
+            out
+        };
+        let now_fields = fields(&is);
+        fields(&was).into_iter().find_map(|(k, w)| {
+            let n = now_fields
+                .iter()
+                .find(|(kk, _)| *kk == k)
+                .map(|(_, v)| v.clone());
+            (n.as_ref() != Some(&w)).then(|| {
+                format!(
+                    "{k} was {w} when the checkpoint was written and is {} now",
+                    n.map_or_else(|| "absent".into(), |v| v.to_string())
+                )
+            })
+        })
+    }
 }
 
 /// The result of an evaluation.
@@ -200,6 +264,7 @@ pub struct Trainer {
     actor: Actor,
     rng: Rng,
     seed: u64,
+    plant: String,
     /// Environment frames so far (all environments).
     pub frames: u64,
     /// Returns of the most recent finished training episodes.
@@ -319,6 +384,7 @@ impl Trainer {
             actor,
             rng,
             seed,
+            plant: plant.to_owned(),
             frames: 0,
             recent_returns: Vec::new(),
             updates: 0,
@@ -364,7 +430,7 @@ impl Trainer {
     /// # Errors
     /// An environment that failed (only a bridged one can). The run in memory is then
     /// part-way through a step: resume it from its last checkpoint.
-    pub fn step(&mut self) -> Result<(), EnvError> {
+    pub fn step(&mut self) -> Result<(), StepError> {
         let collecting = self.collecting();
         let mode = if collecting {
             Mode::Uniform
@@ -391,6 +457,8 @@ impl Trainer {
             };
             let mut next = vec![0.0; s.obs.len()];
             let step = s.env.step(&hold.action, &mut next)?;
+            finite_obs(&next, self.frames)?;
+            finite_reward(step.reward, self.frames)?;
             hold.add(step.reward, gamma);
             s.episode_return += step.reward;
             self.frames += 1;
@@ -431,6 +499,7 @@ impl Trainer {
                 s.explorer.end_episode();
                 let seed = episode_seed(self.seed, e, s.episodes);
                 s.env.reset(seed, &mut s.obs)?;
+                finite_obs(&s.obs, self.frames)?;
             } else {
                 s.obs = next;
                 s.prev = action;
@@ -447,8 +516,17 @@ impl Trainer {
                 if !self.replay.sample(&mut self.batch, &mut self.rng) {
                     break;
                 }
-                self.learner.update(&self.batch, &mut self.rng);
+                let losses = self.learner.update(&self.batch, &mut self.rng);
                 self.updates += 1;
+                for (loss, value) in ["critic", "actor"].into_iter().zip(losses) {
+                    if !value.is_finite() {
+                        return Err(StepError::NonFiniteLoss {
+                            update: self.updates,
+                            loss,
+                            value,
+                        });
+                    }
+                }
             }
         }
         Ok(())
@@ -471,7 +549,58 @@ impl Trainer {
                 Learner::Sac(s) => LearnerState::Sac(Box::new(s.state())),
                 Learner::Hybrid(h) => LearnerState::Hybrid(Box::new(h.state())),
             },
+            settings: Some(self.settings()),
         }
+    }
+
+    fn settings(&self) -> Settings {
+        Settings {
+            plant: self.plant.clone(),
+            method: self.method.name().into(),
+            seed: self.seed,
+            hyper: self.hyper.clone(),
+        }
+    }
+
+    /// What a checkpoint's structure cannot show: it was made by this configuration,
+    /// its replay positions and counters agree with each other, and its generator can
+    /// draw (an all-zero xoshiro state gives zeros forever, and sampling would hang).
+    fn check(&self, s: &TrainerState) -> Result<(), String> {
+        if let Some(why) = s
+            .settings
+            .as_ref()
+            .and_then(|was| was.differs(&self.settings()))
+        {
+            return Err(format!(
+                "the run's configuration changed since: {why} (config.json was edited?)"
+            ));
+        }
+        s.replay.check()?;
+        let mut probe = s.rng.clone();
+        if (0..4).all(|_| rand::RngExt::random::<u64>(&mut probe) == 0) {
+            return Err("its generator state is all zeros".into());
+        }
+        let per_iteration = self.hyper.unroll_length * self.hyper.num_envs;
+        let consistent = s.frames > 0
+            && s.replay.len() as u64 <= s.frames
+            && s.updates
+                <= s.frames
+                    .saturating_mul(self.hyper.num_updates_per_train_iter as u64)
+            && s.pending < per_iteration.max(1)
+            && s.rollout_repeats.0 <= s.rollout_repeats.1
+            && s.warmup.1 <= s.warmup.0;
+        if !consistent {
+            return Err(format!(
+                "its counters disagree (frames {}, {} rows stored, updates {}, pending {}, rollout repeats {:?}, warm-up {:?})",
+                s.frames,
+                s.replay.len(),
+                s.updates,
+                s.pending,
+                s.rollout_repeats,
+                s.warmup
+            ));
+        }
+        Ok(())
     }
 
     /// Continues from a checkpoint of a run with the same configuration. Every stream
@@ -480,6 +609,7 @@ impl Trainer {
     /// # Errors
     /// A checkpoint of another method, plant or network shape.
     pub fn restore(&mut self, s: TrainerState) -> Result<(), String> {
+        self.check(&s)?;
         match (&mut self.learner, s.learner) {
             (Learner::Taac(t), LearnerState::Taac(state)) => t.restore(*state)?,
             (Learner::Sac(l), LearnerState::Sac(state)) => l.restore(*state)?,
@@ -544,7 +674,7 @@ impl Trainer {
     ///
     /// # Errors
     /// A failed (bridged) environment.
-    pub fn evaluate(&mut self, episodes: usize) -> Result<Evaluation, EnvError> {
+    pub fn evaluate(&mut self, episodes: usize) -> Result<Evaluation, StepError> {
         self.evaluate_from(u64::MAX - self.seed.wrapping_mul(1_000), episodes)
     }
 
@@ -557,7 +687,7 @@ impl Trainer {
         &mut self,
         first_seed: u64,
         episodes: usize,
-    ) -> Result<Evaluation, EnvError> {
+    ) -> Result<Evaluation, StepError> {
         self.evaluate_with(first_seed, episodes, Mode::Greedy)
     }
 
@@ -571,7 +701,7 @@ impl Trainer {
         first_seed: u64,
         episodes: usize,
         mode: Mode,
-    ) -> Result<Evaluation, EnvError> {
+    ) -> Result<Evaluation, StepError> {
         let spec = self.eval_env.spec().clone();
         let mut returns = Vec::with_capacity(episodes);
         let (mut repeats, mut steps) = (0u64, 0u64);
@@ -580,6 +710,7 @@ impl Trainer {
             let mut prev = vec![0.0; spec.act_dim()];
             let seed = first_seed.wrapping_add(i as u64);
             self.eval_env.reset(seed, &mut obs)?;
+            finite_obs(&obs, self.frames)?;
             let (mut total, mut left) = (0.0, 0);
             for t in 0.. {
                 let repeated = if left == 0 {
@@ -593,6 +724,8 @@ impl Trainer {
                 left -= 1;
                 let mut next = vec![0.0; spec.obs_dim];
                 let step = self.eval_env.step(&prev, &mut next)?;
+                finite_obs(&next, self.frames)?;
+                finite_reward(step.reward, self.frames)?;
                 if t > 0 {
                     repeats += u64::from(repeated);
                     steps += 1;

@@ -5,7 +5,200 @@
 
 use crate::config::{Hyper, Method};
 use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// What the run was started with ([`RunArgs`]).
+pub const CONFIG: &str = "config.json";
+/// Everything to resume from ([`crate::run::TrainerState`]), rewritten at every evaluation.
+pub const CHECKPOINT: &str = "checkpoint.json";
+/// One row per evaluation ([`crate::metrics::Row`]).
+pub const METRICS: &str = "metrics.csv";
+/// The final evaluation ([`Summary`]): present once the run has finished.
+pub const SUMMARY: &str = "summary.json";
+/// The exported policy, written when the run finishes.
+pub const POLICY: &str = "policy.taac";
+/// Held locked by the process training in the directory (its pid inside, for messages).
+pub const LOCK: &str = "run.lock";
+/// The run's own files, which nothing else may overwrite.
+pub const OWN_FILES: [&str; 5] = [CONFIG, CHECKPOINT, METRICS, SUMMARY, LOCK];
+
+/// Writes `bytes` to `path` so that neither a kill nor a power cut leaves a torn file:
+/// into a temporary file of this writer's own in the same directory, flushed to the
+/// disk, renamed over `path`, and the directory flushed so the rename itself is
+/// durable. A reader sees the old file or the new one, never a mixture.
+///
+/// The temporary name (`.NAME.PID.N.tmp`) is unique to the process and the call, so
+/// concurrent writers never write into each other's file; [`RunDir`] removes those
+/// left behind by a killed writer.
+///
+/// # Errors
+/// Any I/O error; the temporary file is removed on failure, and `path` is unchanged.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    static CALLS: AtomicU64 = AtomicU64::new(0);
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().map_or_else(
+        || std::borrow::Cow::Borrowed("file"),
+        |n| n.to_string_lossy(),
+    );
+    let tmp = dir.join(format!(
+        ".{name}.{}.{}{TEMP_SUFFIX}",
+        std::process::id(),
+        CALLS.fetch_add(1, Ordering::Relaxed)
+    ));
+    let result = (|| {
+        let mut file = File::options().write(true).create_new(true).open(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, path)?;
+        // the rename is durable once the directory is; a directory that cannot be
+        // opened for syncing (some file systems) still had the rename done
+        if let Ok(d) = File::open(dir) {
+            d.sync_all()?;
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// How temporary files of [`write_atomically`] end.
+const TEMP_SUFFIX: &str = ".tmp";
+
+/// A run directory held by this process: while it lives no other `taac-train` can
+/// train in the same directory (an advisory lock on [`LOCK`], released by the system
+/// when the process ends, however it ends).
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    _lock: File,
+}
+
+impl RunDir {
+    /// A new run directory at `path`: created (with its parents) if missing, or taken
+    /// if it exists and holds no run yet (nothing but an earlier lock file and
+    /// temporary files, which a start killed before its first write leaves).
+    ///
+    /// # Errors
+    /// The directory holds a run (resume it instead), is in use, or cannot be created.
+    pub fn create(path: &Path) -> Result<Self, String> {
+        std::fs::create_dir_all(path)
+            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let dir = Self::lock(path)?;
+        let held: Vec<String> = std::fs::read_dir(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != LOCK && !is_temp(n))
+            .collect();
+        if !held.is_empty() {
+            let what = if held.iter().any(|n| n == CONFIG) {
+                "holds a run; pass --resume to continue it, or choose a new --out"
+            } else {
+                "exists and is not empty; choose a new --out"
+            };
+            return Err(format!("{} {what}", path.display()));
+        }
+        Ok(dir)
+    }
+
+    /// The run directory at `path`, to continue, evaluate or export its run.
+    ///
+    /// # Errors
+    /// No run there (no [`CONFIG`]), or another process is training in it.
+    pub fn open(path: &Path) -> Result<Self, String> {
+        if !path.join(CONFIG).is_file() {
+            return Err(format!(
+                "{} holds no run (no {CONFIG}); start one with train --out",
+                path.display()
+            ));
+        }
+        Self::lock(path)
+    }
+
+    fn lock(path: &Path) -> Result<Self, String> {
+        let lock_path = path.join(LOCK);
+        let mut file = File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(|e| format!("cannot open {}: {e}", lock_path.display()))?;
+        if let Err(e) = file.try_lock() {
+            let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
+            return Err(match e {
+                std::fs::TryLockError::WouldBlock => format!(
+                    "{} is in use by another taac-train (pid {}); wait for it to finish or stop it",
+                    path.display(),
+                    holder.trim()
+                ),
+                std::fs::TryLockError::Error(e) => {
+                    format!("cannot lock {}: {e}", lock_path.display())
+                }
+            });
+        }
+        // who holds it, for the message above; the lock, not this text, is what counts
+        let _ = file
+            .set_len(0)
+            .and_then(|()| writeln!(file, "{}", std::process::id()));
+        let dir = Self {
+            path: path.to_path_buf(),
+            _lock: file,
+        };
+        dir.remove_temps();
+        Ok(dir)
+    }
+
+    /// Removes temporary files that killed writers left: ours, and the one name
+    /// (`checkpoint.tmp`) of the versions before each writer had its own.
+    fn remove_temps(&self) {
+        let Ok(entries) = std::fs::read_dir(&self.path) else {
+            return;
+        };
+        for entry in entries.filter_map(Result::ok) {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if is_temp(&name) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path of one of its files ([`CONFIG`], [`CHECKPOINT`], ...).
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Writes one of its files with [`write_atomically`].
+    ///
+    /// # Errors
+    /// The I/O error, naming the file.
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<(), String> {
+        let path = self.file(name);
+        write_atomically(&path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+}
+
+/// Whether `name` is a temporary file of [`write_atomically`] or of older versions.
+fn is_temp(name: &str) -> bool {
+    (name.starts_with('.') && name.ends_with(TEMP_SUFFIX))
+        || OWN_FILES
+            .iter()
+            .any(|own| Path::new(own).with_extension("tmp") == Path::new(name))
+}
 
 /// What a run was started with; `config.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -96,12 +289,12 @@ pub struct Summary {
 /// # Errors
 /// A missing or unreadable file.
 pub fn read_args(dir: &Path) -> Result<RunArgs, String> {
-    crate::checkpoint::load(&dir.join("config.json"))
+    crate::checkpoint::load(&dir.join(CONFIG))
 }
 
 /// `summary.json` of the run in `dir`, if it has finished.
 pub fn read_summary(dir: &Path) -> Option<Summary> {
-    crate::checkpoint::load(&dir.join("summary.json")).ok()
+    crate::checkpoint::load(&dir.join(SUMMARY)).ok()
 }
 
 /// Every run directory (one holding `config.json`) at or under `root`, sorted.
@@ -109,7 +302,7 @@ pub fn find_runs(root: &Path) -> Vec<PathBuf> {
     let mut found = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        if dir.join("config.json").is_file() {
+        if dir.join(CONFIG).is_file() {
             found.push(dir);
             continue;
         }

@@ -323,7 +323,7 @@ fn bad_input_is_one_line_and_exit_status_2() {
     assert_bad_input(&taac_train(&["plot", "--run", m, "--out", o]), "missing");
     assert_bad_input(
         &taac_train(&["train", "--resume", "--out", m]),
-        "cannot resume",
+        "holds no run (no config.json)",
     );
     // a run directory whose checkpoint is corrupt
     let broken = dir.join("broken");

@@ -232,8 +232,9 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     let path = dir.join("checkpoint.json");
     taac_train::checkpoint::save(&path, &t.state()).unwrap();
     let mut resumed = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
+    let fresh = resumed.state();
     resumed
-        .restore(taac_train::checkpoint::load(&path).unwrap())
+        .restore(taac_train::checkpoint::load_checked(&path, &fresh).unwrap())
         .unwrap();
     assert_eq!((resumed.frames, resumed.updates), (t.frames, t.updates));
     // the same networks: the same greedy evaluation
@@ -247,14 +248,21 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     }
     assert_eq!(resumed.updates, t.updates + 100);
     // a checkpoint of another method is refused
-    let mut sac = Trainer::new("Pendulum-v1", Method::Sac, h, 4).unwrap();
-    let err = sac
-        .restore(taac_train::checkpoint::load(&path).unwrap())
-        .unwrap_err();
-    assert_eq!(err, "the checkpoint is of another method");
+    let sac = Trainer::new("Pendulum-v1", Method::Sac, h, 4).unwrap();
+    let err = taac_train::checkpoint::load_checked::<taac_train::run::TrainerState, _>(
+        &path,
+        &sac.state(),
+    )
+    .unwrap_err();
+    assert!(
+        err.ends_with("checkpoint.learner has `Taac`, which this run's has not"),
+        "{err}"
+    );
     std::fs::write(&path, b"{ not json").unwrap();
-    let err = taac_train::checkpoint::load::<taac_train::run::TrainerState>(&path).unwrap_err();
-    assert!(err.contains("is not a valid checkpoint"), "{err}");
+    let err =
+        taac_train::checkpoint::load_checked::<taac_train::run::TrainerState, _>(&path, &fresh)
+            .unwrap_err();
+    assert!(err.contains("is not a checkpoint of this run"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -95,6 +95,15 @@ impl<'a> Policy<'a> {
             return Err(FormatError::Malformed);
         }
         validate(&model)?;
+        let needs = model.switching.since_version();
+        if needs > version {
+            return Err(FormatError::InvalidValue {
+                field: crate::error::Field::SwitchingVersion {
+                    file: version,
+                    needs,
+                },
+            });
+        }
         Ok(Self {
             model,
             version,
@@ -170,6 +179,36 @@ impl<'a> Policy<'a> {
         actor + critics
     }
 }
+
+/// The whole file's length as its first bytes declare it (magic, version and payload
+/// length; [`MAX_HEAD`] bytes are always enough), so that a host reads a policy without
+/// reading past it: a file of another kind is refused after four bytes, and no read is
+/// larger than the length the header declares.
+///
+/// # Errors
+/// [`FormatError::BadMagic`], [`FormatError::UnsupportedVersion`], or
+/// [`FormatError::Truncated`] when `head` ends inside the header.
+pub fn declared_len(head: &[u8]) -> Result<usize, FormatError> {
+    let (magic, rest) = head
+        .split_first_chunk::<4>()
+        .ok_or(FormatError::Truncated)?;
+    if *magic != MAGIC {
+        return Err(FormatError::BadMagic { found: *magic });
+    }
+    let (version, rest) = postcard::take_from_bytes::<u16>(rest).map_err(decode_error)?;
+    if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
+        return Err(FormatError::UnsupportedVersion { found: version });
+    }
+    let (payload, rest) = postcard::take_from_bytes::<u32>(rest).map_err(decode_error)?;
+    let header = head.len() - rest.len();
+    usize::try_from(payload)
+        .ok()
+        .and_then(|p| p.checked_add(header + 4))
+        .ok_or(FormatError::Malformed)
+}
+
+/// The most bytes [`declared_len`] needs to see.
+pub const HEAD_BYTES: usize = MAX_HEAD;
 
 /// Reports a hidden-layer count over [`MAX_HIDDEN_LAYERS`] as a capacity error rather
 /// than the generic `Malformed` the fixed-capacity list would give.

@@ -56,6 +56,16 @@ pub enum Switching<T> {
 }
 
 impl<T> Switching<T> {
+    /// The first format version with this rule: a file of an older version that holds it
+    /// is malformed ([`crate::error::Field::SwitchingVersion`]).
+    pub fn since_version(&self) -> u16 {
+        match self {
+            Switching::Critic | Switching::Always => 2,
+            Switching::Hold(_) => 3,
+            Switching::Count(_) | Switching::Gate(_) => 4,
+        }
+    }
+
     /// Outputs of each critic: `n` for `Count(n)`, two for `Gate`, else one value.
     pub fn critic_outputs(&self) -> usize {
         match self {
