@@ -28,6 +28,13 @@ pub const PREFIX: &str = "gym:";
 const MAGIC: &[u8; 4] = b"TGB1";
 /// Bounds at or beyond this magnitude stand for infinity (JSON has none).
 const INFINITE: f64 = 1e30;
+/// The longest handshake or error message a child may announce: far above any real one
+/// (a few hundred bytes), so that a child announcing gigabytes is a protocol error, not
+/// an allocation.
+const MAX_MESSAGE: usize = 1 << 20;
+/// The largest observation or action a handshake may describe (the policy file's
+/// dimensions are `u16`).
+const MAX_DIM: usize = u16::MAX as usize;
 /// Bytes of standard error kept to explain a crash.
 const STDERR_TAIL: usize = 2000;
 
@@ -286,6 +293,29 @@ impl GymBridge {
         {
             return Err(self.fail_protocol("inconsistent dimensions in the handshake".into()));
         }
+        if h.obs_dim > MAX_DIM || act_dim > MAX_DIM {
+            return Err(self.fail_protocol(format!(
+                "the handshake describes {} observations and {act_dim} actions, over the {MAX_DIM} allowed",
+                h.obs_dim
+            )));
+        }
+        let actions_ok = h
+            .action_low
+            .iter()
+            .zip(&h.action_high)
+            .all(|(l, u)| l.is_finite() && u.is_finite() && l < u);
+        let obs_ok = h.obs_low.iter().zip(&h.obs_high).all(|(l, u)| l <= u);
+        if !actions_ok || !obs_ok {
+            return Err(self.fail_protocol(
+                "the handshake's bounds are not low < high (finite, for actions)".into(),
+            ));
+        }
+        if !(h.dt.is_finite() && h.dt > 0.0) || h.max_steps == 0 {
+            return Err(self.fail_protocol(format!(
+                "the handshake's dt ({}) must be positive and its max_steps ({}) at least 1",
+                h.dt, h.max_steps
+            )));
+        }
         self.obs_dim = h.obs_dim;
         self.act_dim = act_dim;
         let bound = |v: &[f64]| -> Vec<f32> {
@@ -411,8 +441,13 @@ impl GymBridge {
     fn reply(&mut self, len: Option<usize>) -> Result<Vec<u8>, BridgeError> {
         let status = self.take(1)?[0];
         let sized = |this: &mut Self| -> Result<Vec<u8>, BridgeError> {
-            let n = u32::from_le_bytes(this.take(4)?.try_into().unwrap_or([0; 4]));
-            this.take(n as usize)
+            let n = u32::from_le_bytes(this.take(4)?.try_into().unwrap_or([0; 4])) as usize;
+            if n > MAX_MESSAGE {
+                return Err(this.fail_protocol(format!(
+                    "a message of {n} bytes announced, over the {MAX_MESSAGE} allowed"
+                )));
+            }
+            this.take(n)
         };
         match (status, len) {
             (0, Some(n)) => self.take(n),

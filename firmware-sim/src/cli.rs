@@ -1,5 +1,5 @@
-//! The command-line convention both binaries follow: a bad argument is one line on
-//! stderr and exit status 2; `--help` and `--version` print as clap prints them.
+//! The command-line convention both binaries follow: a bad argument is clap's message
+//! (the problem and the argument first) on stderr and exit status 2; `--help` and `--version` print as clap prints them.
 
 use std::process::ExitCode;
 
@@ -20,8 +20,9 @@ pub fn parse<C: clap::Parser>() -> Result<C, ExitCode> {
                 ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2))
             }
             _ => {
-                let text = e.to_string();
-                eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+                // clap's message whole: the problem and the argument on its first line,
+                // then its usage hint
+                eprint!("{e}");
                 ExitCode::from(2)
             }
         }

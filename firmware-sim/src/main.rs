@@ -42,10 +42,10 @@ enum Command {
         #[arg(long)]
         plant: String,
         /// Episodes.
-        #[arg(long, default_value_t = 10)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 10)]
         episodes: usize,
         /// Seed of the first episode's initial state (episode i uses seed + i).
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
         seed: u64,
         #[command(flatten)]
         conditions: ConditionArgs,
@@ -63,7 +63,7 @@ enum Command {
 #[derive(clap::Args)]
 struct ConditionArgs {
     /// Quantise readings to this many bits over [-sensor-range, sensor-range].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     sensor_bits: Option<u32>,
     /// Range of the quantiser.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
@@ -75,7 +75,7 @@ struct ConditionArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     sensor_bias: f32,
     /// New readings every this many ticks.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     sample_hold: u32,
     /// Saturate the delivered command at this magnitude (network units, 1 = full range).
     #[arg(long, allow_negative_numbers = true)]
@@ -84,13 +84,13 @@ struct ConditionArgs {
     #[arg(long, allow_negative_numbers = true)]
     act_rate: Option<f32>,
     /// Ticks between a command and its delivery.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     act_delay: usize,
     /// A fault KIND:START:END[:VALUE] (dropout, nan, inf, range, stuck, authority); repeatable.
     #[arg(long = "fault", value_name = "SPEC")]
     faults: Vec<String>,
     /// Seed of the sensor noise.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     noise_seed: u64,
 }
 

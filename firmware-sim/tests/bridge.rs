@@ -217,7 +217,7 @@ fn failing_children_are_reported_not_waited_for() {
 
     // a child that dies on its first request: the message carries its last words,
     // and every later call fails the same way at once
-    let crash = stand_in("crash.py");
+    let crash = cli::misbehaving_python("crash", 0);
     let (bridge, spec) =
         GymBridge::spawn_with(crash.to_str().unwrap(), quick, "Fake-v0", 1).unwrap();
     let mut env = GymEnv::handles(bridge, &spec).pop().unwrap();
@@ -268,4 +268,26 @@ fn failing_children_are_reported_not_waited_for() {
             "{text}"
         );
     }
+}
+
+#[test]
+fn handshakes_that_describe_no_sane_environment_are_refused() {
+    let quick = Duration::from_secs(5);
+    for (mode, needle) in [
+        ("huge-handshake", "4294967295 bytes announced"),
+        ("bad-bounds", "low < high"),
+        ("bad-dt", "dt (0) must be positive"),
+    ] {
+        let python = cli::misbehaving_python(mode, 0);
+        let err = GymBridge::spawn_with(python.to_str().unwrap(), quick, "Fake-v0", 1)
+            .err()
+            .unwrap();
+        assert!(
+            matches!(&err, BridgeError::Protocol { reason, .. } if reason.contains(needle)),
+            "{mode}: {err}"
+        );
+    }
+    let python = cli::misbehaving_python("none", 0);
+    let (_, spec) = GymBridge::spawn_with(python.to_str().unwrap(), quick, "Fake-v0", 1).unwrap();
+    assert_eq!((spec.obs_dim, spec.max_steps), (1, 10));
 }

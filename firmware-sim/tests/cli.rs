@@ -166,6 +166,63 @@ fn bad_input_is_one_line_and_exit_status_2() {
 }
 
 #[test]
+fn every_sensor_actuator_and_fault_flag_refuses_its_invalid_values() {
+    let dir = scratch("flags");
+    let policy = mcc_policy(&dir);
+    let p = policy.to_str().unwrap();
+    let cases: [(&str, &[&str]); 11] = [
+        ("--sensor-bits", &["0", "25", "-1", "x"]),
+        ("--sensor-range", &["0", "-1", "nan", "inf"]),
+        ("--sensor-noise", &["-1", "nan", "inf"]),
+        ("--sensor-bias", &["nan", "inf", "-inf"]),
+        ("--sample-hold", &["0", "-1"]),
+        ("--act-saturation", &["0", "-1", "nan", "inf"]),
+        ("--act-rate", &["0", "-0.5", "nan"]),
+        ("--act-delay", &["100001", "-1"]),
+        ("--noise-seed", &["-1", "x"]),
+        ("--episodes", &["0", "-1"]),
+        ("--seed", &["-1", "1.5"]),
+    ];
+    for (flag, values) in cases {
+        for value in values {
+            // `-1` also works as a separate word; `-inf` only joined to its flag
+            let given = format!("{flag}={value}");
+            let out = firmware_sim(&[
+                "run",
+                "--policy",
+                p,
+                "--plant",
+                "MountainCarContinuous-v0",
+                &given,
+            ]);
+            assert_bad_input(&out, flag.trim_start_matches('-'));
+        }
+    }
+    for (spec, needle) in [
+        ("melt:1:2", "unknown fault"),
+        ("nan:5:5", "END must be after START"),
+        ("nan:x:5", "not a tick count"),
+        ("range:1:2", "needs a value"),
+        ("range:1:2:nan", "must be finite"),
+        ("authority:1:2:1.5", "in [0, 1]"),
+        ("stuck:1:2:3", "too many fields"),
+        ("dropout:1", "KIND:START:END"),
+    ] {
+        let out = firmware_sim(&[
+            "run",
+            "--policy",
+            p,
+            "--plant",
+            "MountainCarContinuous-v0",
+            "--fault",
+            spec,
+        ]);
+        assert_bad_input(&out, needle);
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn a_closed_standard_output_ends_a_command_normally() {
     // `firmware-sim inspect FILE | head -0` and `run ... | head -0`: no panic
     let dir = scratch("pipe");

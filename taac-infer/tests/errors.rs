@@ -270,3 +270,52 @@ fn malformed_payload() {
     reseal(&mut bytes);
     assert_eq!(Policy::from_bytes(&bytes), Err(FormatError::Malformed));
 }
+
+#[test]
+fn a_header_older_than_its_switching_rule_is_refused() {
+    use taac_infer::format::Switching;
+    // version 4 bytes with each rule, relabelled as each older version and re-sealed
+    // (the version is one varint byte at offset 4)
+    let rule = |s: Switching<Vec<f32>>| {
+        let mut m = common::tiny();
+        m.switching = s;
+        m
+    };
+    for (m, since) in [
+        (rule(Switching::Hold(3)), 3u16),
+        (common::counted(), 4),
+        (common::gated(), 4),
+        (rule(Switching::Always), 2),
+    ] {
+        let good = common::bytes(&m);
+        for version in 2..FORMAT_VERSION {
+            let mut bytes = good.clone();
+            bytes[4] = version as u8;
+            reseal(&mut bytes);
+            let result = Policy::from_bytes(&bytes);
+            if version >= since {
+                assert!(
+                    result.is_ok(),
+                    "v{version} holds rule of v{since}: {result:?}"
+                );
+            } else {
+                let err = result.unwrap_err();
+                assert_eq!(
+                    err,
+                    FormatError::InvalidValue {
+                        field: Field::SwitchingVersion {
+                            file: version,
+                            needs: since
+                        }
+                    }
+                );
+                assert_eq!(
+                    err.to_string(),
+                    format!(
+                        "invalid value: a version-{version} file with a switching rule of version {since} and later"
+                    )
+                );
+            }
+        }
+    }
+}

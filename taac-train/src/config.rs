@@ -200,6 +200,31 @@ impl Hyper {
         }
     }
 
+    /// Every key [`Hyper::set`] takes.
+    pub const KEYS: [&'static str; 21] = [
+        "lr",
+        "gamma",
+        "num_envs",
+        "replay_size",
+        "mini_batch_size",
+        "mini_batch_length",
+        "initial_collect_steps",
+        "entropy_delta",
+        "beta_entropy_delta",
+        "tau",
+        "reward_clip",
+        "eval_interval",
+        "eval_episodes",
+        "advantage_clip",
+        "log_std_min",
+        "log_std_max",
+        "ez_epsilon_frames",
+        "unroll_length",
+        "num_updates_per_train_iter",
+        "precision",
+        "hidden",
+    ];
+
     /// Applies one `key=value` override.
     ///
     /// # Errors
@@ -287,6 +312,40 @@ impl Hyper {
         within(
             self.log_std_min.is_finite() && self.log_std_max.is_finite(),
             "log_std_min and log_std_max must be finite",
+        )?;
+        // sizes: beyond these a run would not fit in memory (or in a policy file), and
+        // the allocation would abort the process instead of saying so
+        let at_most = |v: usize, max: usize, key: &str| {
+            within(v <= max, &format!("{key} must be at most {max}, not {v}"))
+        };
+        at_most(self.num_envs, 1024, "num_envs")?;
+        at_most(self.replay_size, 10_000_000, "replay_size")?;
+        at_most(self.mini_batch_size, 1_000_000, "mini_batch_size")?;
+        at_most(self.mini_batch_length, 256, "mini_batch_length")?;
+        at_most(self.unroll_length, 100_000, "unroll_length")?;
+        at_most(
+            self.num_updates_per_train_iter,
+            10_000,
+            "num_updates_per_train_iter",
+        )?;
+        at_most(self.eval_episodes, 10_000, "eval_episodes")?;
+        let layers = taac_infer::format::MAX_HIDDEN_LAYERS;
+        within(
+            (1..=layers).contains(&self.hidden.len()),
+            &format!("hidden must list 1 to {layers} layer widths"),
+        )?;
+        for &w in &self.hidden {
+            at_most(w, 8192, "a hidden width")?;
+        }
+        at_most(
+            self.num_envs.saturating_mul(self.replay_size),
+            50_000_000,
+            "num_envs x replay_size",
+        )?;
+        at_most(
+            self.mini_batch_size.saturating_mul(self.mini_batch_length),
+            10_000_000,
+            "mini_batch_size x mini_batch_length",
         )
     }
 
@@ -328,6 +387,50 @@ impl fmt::Display for Hyper {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Values each key refuses, for every key: a key added without its line here fails.
+    const INVALID: [(&str, &[&str]); 21] = [
+        ("lr", &["-1e-3", "0", "nan", "inf", "x"]),
+        ("gamma", &["0", "1.5", "nan", "-1"]),
+        ("num_envs", &["0", "100000", "-1"]),
+        ("replay_size", &["0", "100000000000", "x"]),
+        ("mini_batch_size", &["0", "10000000"]),
+        ("mini_batch_length", &["0", "1", "1000"]),
+        ("initial_collect_steps", &["-1", "x"]),
+        ("entropy_delta", &["0", "nan", "2"]),
+        ("beta_entropy_delta", &["0", "1", "nan"]),
+        ("tau", &["-1", "0", "2", "nan"]),
+        ("reward_clip", &["-1", "inf", "nan"]),
+        ("eval_interval", &["0", "-5"]),
+        ("eval_episodes", &["0", "1000000"]),
+        ("advantage_clip", &["maybe", "1"]),
+        ("log_std_min", &["nan", "inf"]),
+        ("log_std_max", &["nan", "-inf"]),
+        ("ez_epsilon_frames", &["-1", "1.5"]),
+        ("unroll_length", &["0", "10000000"]),
+        ("num_updates_per_train_iter", &["0", "1000000"]),
+        ("precision", &["f16", ""]),
+        ("hidden", &["", "0", "64,0", "100000", "8,8,8,8,8", "a,b"]),
+    ];
+
+    #[test]
+    fn every_key_refuses_its_invalid_values_and_names_itself() {
+        let keys: Vec<&str> = INVALID.iter().map(|(k, _)| *k).collect();
+        assert_eq!(
+            keys,
+            Hyper::KEYS,
+            "one line of invalid values per key, in order"
+        );
+        for (key, values) in INVALID {
+            for value in values {
+                let mut h = Hyper::preset("simple-control").unwrap();
+                let set = format!("{key}={value}");
+                let err = h.set(&set).expect_err(&set);
+                let named = err.contains(key) || (key == "hidden" && err.contains("hidden width"));
+                assert!(named, "{set}: {err}");
+            }
+        }
+    }
 
     #[test]
     fn presets_and_overrides() {

@@ -549,16 +549,19 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
             rows.len() - kept,
             trainer.frames
         );
-        rows.truncate(kept);
     }
     let csv = |rows: &[metrics::Row]| -> String {
         let mut text = format!("{}\n", metrics::HEADER);
         rows.iter().for_each(|r| text.push_str(&r.to_line()));
         text
     };
-    if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
+    // a resume that fails before its first evaluation writes nothing
+    if (kept < rows.len() || !dir.file(METRICS).exists())
+        && let Err(e) = dir.write(METRICS, csv(&rows[..kept]).as_bytes())
+    {
         return bad_input(e);
     }
+    rows.truncate(kept);
     let (plant, seed, frames) = (args.plant.as_str(), args.seed, args.frames);
     let bar = indicatif::ProgressBar::new(frames);
     bar.set_style(

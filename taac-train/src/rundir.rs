@@ -38,6 +38,8 @@ pub const OWN_FILES: [&str; 5] = [CONFIG, CHECKPOINT, METRICS, SUMMARY, LOCK];
 /// Any I/O error; the temporary file is removed on failure, and `path` is unchanged.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     static CALLS: AtomicU64 = AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed) + 1;
+    crash_point(call, Stage::Before);
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -49,14 +51,18 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = dir.join(format!(
         ".{name}.{}.{}{TEMP_SUFFIX}",
         std::process::id(),
-        CALLS.fetch_add(1, Ordering::Relaxed)
+        call
     ));
     let result = (|| {
         let mut file = File::options().write(true).create_new(true).open(&tmp)?;
-        file.write_all(bytes)?;
+        let (first, second) = bytes.split_at(bytes.len() / 2);
+        file.write_all(first)?;
+        crash_point(call, Stage::Half);
+        file.write_all(second)?;
         file.sync_all()?;
         drop(file);
         std::fs::rename(&tmp, path)?;
+        crash_point(call, Stage::Renamed);
         // the rename is durable once the directory is; a directory that cannot be
         // opened for syncing (some file systems) still had the rename done
         if let Ok(d) = File::open(dir) {
@@ -68,6 +74,39 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// Where inside a write [`crash_point`] can stop the process.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// Before anything is written.
+    Before,
+    /// Half of the temporary file written.
+    Half,
+    /// Renamed into place, the directory not yet synced.
+    Renamed,
+}
+
+/// Fault injection for the durability tests: with `TAAC_CRASH_AT=N:STAGE` in the
+/// environment (STAGE `before`, `half` or `renamed`), the process aborts at that stage of
+/// its `N`-th [`write_atomically`] (counted from 1), as a kill or a power cut would stop
+/// it. Unset, this costs one read of a cached variable per write.
+fn crash_point(call: u64, stage: Stage) {
+    static AT: std::sync::OnceLock<Option<(u64, Stage)>> = std::sync::OnceLock::new();
+    let at = AT.get_or_init(|| {
+        let spec = std::env::var("TAAC_CRASH_AT").ok()?;
+        let (n, stage) = spec.split_once(':')?;
+        let stage = match stage {
+            "before" => Stage::Before,
+            "half" => Stage::Half,
+            "renamed" => Stage::Renamed,
+            _ => return None,
+        };
+        Some((n.parse().ok()?, stage))
+    });
+    if *at == Some((call, stage)) {
+        std::process::abort();
+    }
 }
 
 /// How temporary files of [`write_atomically`] end.

@@ -6,7 +6,7 @@
 mod cli;
 
 use cli::{assert_bad_input, ok, scratch};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn taac_train(args: &[&str]) -> Output {
@@ -366,14 +366,10 @@ fn bad_input_is_one_line_and_exit_status_2() {
 #[test]
 fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
     let dir = scratch("crash");
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/tests/bridge/crash.py");
-    let stand_in = cli::python_stand_in(&dir, &script);
     let run = dir.join("run");
-    let train = |crash_after: &str, extra: &[&str]| {
+    let train = |python: PathBuf, extra: &[&str]| {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_taac-train"));
-        cmd.env("TAAC_GYM_PYTHON", &stand_in)
-            .env("FAKE_CRASH_AFTER", crash_after)
+        cmd.env("TAAC_GYM_PYTHON", &python)
             .args(["train", "--out", run.to_str().unwrap(), "--frames", "400"])
             .args(extra);
         cmd.output().unwrap()
@@ -382,7 +378,7 @@ fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
     let mut args = vec!["--plant", "gym:Fake-v0"];
     args.extend_from_slice(&TOY);
     args.extend_from_slice(&["--set", "eval_interval=50"]);
-    let out = train("300", &args);
+    let out = train(cli::misbehaving_python("crash", 300), &args);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
@@ -392,7 +388,7 @@ fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
         "{stderr}"
     );
     // resumed with a healthy child, the run finishes
-    let text = ok(&train("100000", &["--resume"]));
+    let text = ok(&train(cli::misbehaving_python("none", 0), &["--resume"]));
     assert!(text.contains("resuming"), "{text}");
     let rows = taac_train::metrics::read(&run).unwrap();
     assert_eq!(rows.last().unwrap().frame, 400);
@@ -617,5 +613,24 @@ fn a_closed_standard_output_does_not_stop_a_run() {
     let eval = ["eval", "--run", out.to_str().unwrap(), "--episodes", "1"];
     let done = cli::run_with_closed_stdout(env!("CARGO_BIN_EXE_taac-train"), &eval);
     assert!(done.status.success(), "eval: status {:?}", done.status);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn every_set_key_refuses_nan_and_overflow_before_any_work() {
+    let dir = scratch("set-keys");
+    let out = dir.join("run");
+    let o = out.to_str().unwrap();
+    // NaN and a number past f32's range are invalid for every key (a count does not
+    // parse them, a real has a range that excludes them)
+    for key in taac_train::config::Hyper::KEYS {
+        for value in ["nan", "1e400"] {
+            let set = format!("{key}={value}");
+            let result =
+                taac_train(&["train", "--plant", "Pendulum-v1", "--set", &set, "--out", o]);
+            assert_bad_input(&result, key);
+            assert!(!out.exists(), "{set}: nothing is written");
+        }
+    }
     std::fs::remove_dir_all(dir).unwrap();
 }

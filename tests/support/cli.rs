@@ -21,13 +21,40 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// Exit status 2 and a single `error: ...` line that mentions `needle`.
+/// Exit status 2 and one `error: ...` line that mentions `needle` (followed, for an
+/// argument clap refuses, by clap's own usage lines, which are kept whole).
 pub fn assert_bad_input(out: &Output, needle: &str) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    assert!(stderr.contains(needle), "{stderr} should mention {needle}");
+    let mut lines = stderr.trim_end().lines();
+    let first = lines.next().unwrap_or_default();
+    assert!(first.starts_with("error: "), "{stderr}");
+    assert!(first.contains(needle), "{stderr} should mention {needle}");
+    let clap = ["", "Usage:", "For more information", "  tip:", "  "];
+    assert!(
+        lines.all(|l| clap.iter().any(|c| l.starts_with(c))),
+        "one line of ours, then only clap's: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// A stand-in bridge interpreter that runs `firmware-sim/tests/bridge/misbehave.py` in
+/// `mode` from step `after` on (see that file); written into a scratch directory.
+pub fn misbehaving_python(mode: &str, after: u32) -> PathBuf {
+    let dir = scratch(&format!("misbehave-{mode}-{after}"));
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/tests/bridge/misbehave.py");
+    let path = dir.join("python.sh");
+    std::fs::write(
+        &path,
+        format!(
+            "#!/bin/sh\nFAKE_MODE={mode} FAKE_AFTER={after} exec python3 {}\n",
+            script.display()
+        ),
+    )
+    .unwrap();
+    Command::new("chmod").arg("+x").arg(&path).status().unwrap();
+    path
 }
 
 /// The standard output of a run that must succeed.

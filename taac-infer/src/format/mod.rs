@@ -63,16 +63,7 @@ impl<'a> Policy<'a> {
     /// # Errors
     /// A [`FormatError`] naming the first problem; see the module docs for the order.
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, FormatError> {
-        let (magic, rest) = bytes
-            .split_first_chunk::<4>()
-            .ok_or(FormatError::Truncated)?;
-        if *magic != MAGIC {
-            return Err(FormatError::BadMagic { found: *magic });
-        }
-        let (version, rest) = postcard::take_from_bytes::<u16>(rest).map_err(decode_error)?;
-        if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
-            return Err(FormatError::UnsupportedVersion { found: version });
-        }
+        let (version, rest) = magic_and_version(bytes)?;
         let (payload, rest) = postcard::take_from_bytes::<&[u8]>(rest).map_err(decode_error)?;
         let (stored, rest) = rest
             .split_first_chunk::<4>()
@@ -181,7 +172,7 @@ impl<'a> Policy<'a> {
 }
 
 /// The whole file's length as its first bytes declare it (magic, version and payload
-/// length; [`MAX_HEAD`] bytes are always enough), so that a host reads a policy without
+/// length; [`HEAD_BYTES`] bytes are always enough), so that a host reads a policy without
 /// reading past it: a file of another kind is refused after four bytes, and no read is
 /// larger than the length the header declares.
 ///
@@ -189,7 +180,19 @@ impl<'a> Policy<'a> {
 /// [`FormatError::BadMagic`], [`FormatError::UnsupportedVersion`], or
 /// [`FormatError::Truncated`] when `head` ends inside the header.
 pub fn declared_len(head: &[u8]) -> Result<usize, FormatError> {
-    let (magic, rest) = head
+    let (_, rest) = magic_and_version(head)?;
+    let (payload, rest) = postcard::take_from_bytes::<u32>(rest).map_err(decode_error)?;
+    let header = head.len() - rest.len();
+    usize::try_from(payload)
+        .ok()
+        .and_then(|p| p.checked_add(header + 4))
+        .ok_or(FormatError::Malformed)
+}
+
+/// The version of a file that starts with [`MAGIC`] and a readable version, and the
+/// bytes after them.
+fn magic_and_version(bytes: &[u8]) -> Result<(u16, &[u8]), FormatError> {
+    let (magic, rest) = bytes
         .split_first_chunk::<4>()
         .ok_or(FormatError::Truncated)?;
     if *magic != MAGIC {
@@ -199,12 +202,7 @@ pub fn declared_len(head: &[u8]) -> Result<usize, FormatError> {
     if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(FormatError::UnsupportedVersion { found: version });
     }
-    let (payload, rest) = postcard::take_from_bytes::<u32>(rest).map_err(decode_error)?;
-    let header = head.len() - rest.len();
-    usize::try_from(payload)
-        .ok()
-        .and_then(|p| p.checked_add(header + 4))
-        .ok_or(FormatError::Malformed)
+    Ok((version, rest))
 }
 
 /// The most bytes [`declared_len`] needs to see.
