@@ -82,11 +82,14 @@ pub fn parse(text: &str) -> Result<Vec<Row>, String> {
 /// # Errors
 /// A message naming the file and what is wrong with it.
 pub fn read(dir: &Path) -> Result<Vec<Row>, String> {
-    let path = dir.join("metrics.csv");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let path = dir.join(crate::rundir::METRICS);
+    let bytes = crate::checkpoint::read_bounded(&path, MAX_BYTES)?;
+    let text = String::from_utf8(bytes).map_err(|_| format!("{} is not text", path.display()))?;
     parse(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
+
+/// The largest `metrics.csv` [`read`] takes: millions of rows (a row is about 60 bytes).
+const MAX_BYTES: u64 = 256 << 20;
 
 /// The first frame whose greedy evaluation return reached `threshold`.
 pub fn first_frame_at_least(rows: &[Row], threshold: f64) -> Option<u64> {

@@ -3,8 +3,8 @@
 //! run, not the sweep), several at once, all under one directory as
 //! `ROOT/PLANT/METHOD-sSEED/`, with each run's output in `ROOT/logs/`.
 //!
-//! Resumable: a run with a `summary.json` for the budget is skipped, one with a
-//! checkpoint is resumed, any other is started afresh.
+//! Resumable: a run with a `summary.json` for the budget is skipped, a
+//! started one (its `config.json` written) is resumed, any other is started afresh.
 
 use crate::rundir::{self, RunArgs};
 use std::collections::VecDeque;
@@ -34,7 +34,7 @@ pub struct Plan {
 pub enum State {
     /// `summary.json` shows the whole budget trained.
     Finished,
-    /// A checkpoint exists: `train --resume` continues it.
+    /// It has started (its `config.json` exists): `train --resume` continues it.
     Partial,
     /// Nothing usable yet.
     Fresh,
@@ -104,7 +104,8 @@ impl Plan {
 pub fn state(dir: &Path, frames: u64) -> State {
     match rundir::read_summary(dir) {
         Some(s) if s.frames >= frames => State::Finished,
-        _ if dir.join("checkpoint.json").is_file() => State::Partial,
+        // a run killed before its first checkpoint has its config: --resume restarts it
+        _ if dir.join(rundir::CONFIG).is_file() => State::Partial,
         _ => State::Fresh,
     }
 }
