@@ -38,6 +38,8 @@ pub enum State {
     Partial,
     /// Nothing usable yet.
     Fresh,
+    /// The directory holds a run of other settings, which the sweep leaves alone.
+    Other,
 }
 
 /// One run of a plan.
@@ -100,14 +102,42 @@ impl Plan {
     }
 }
 
-/// Where the run in `dir` stands against a budget of `frames`.
-pub fn state(dir: &Path, frames: u64) -> State {
-    match rundir::read_summary(dir) {
-        Some(s) if s.frames >= frames => State::Finished,
-        // a run killed before its first checkpoint has its config: --resume restarts it
-        _ if dir.join(rundir::CONFIG).is_file() => State::Partial,
-        _ => State::Fresh,
+/// Where the run of `job` stands: only a run of the job's own settings (plant, method,
+/// seed, preset and overrides) counts as the job's, finished once its summary covers
+/// the budget.
+pub fn state(job: &Job) -> State {
+    let dir = &job.dir;
+    let Ok(found) = rundir::read_args(dir) else {
+        return State::Fresh;
+    };
+    if other_settings(&found, &job.args).is_some() {
+        return State::Other;
     }
+    match rundir::read_summary(dir) {
+        Some(s) if s.frames >= job.args.frames => State::Finished,
+        // a run killed before its first checkpoint has its config: --resume restarts it
+        _ => State::Partial,
+    }
+}
+
+/// How the run `found` differs from what `want` asks for, if it does (the budget, the
+/// backend and the trainer aside).
+fn other_settings(found: &RunArgs, want: &RunArgs) -> Option<String> {
+    let fields = [
+        ("plant", found.plant.clone(), want.plant.clone()),
+        ("method", found.method.clone(), want.method.clone()),
+        ("seed", found.seed.to_string(), want.seed.to_string()),
+        ("preset", found.preset.clone(), want.preset.clone()),
+        (
+            "overrides",
+            found.overrides.join(" "),
+            want.overrides.join(" "),
+        ),
+    ];
+    fields
+        .into_iter()
+        .find(|(_, f, w)| f != w)
+        .map(|(name, f, w)| format!("its {name} is '{f}', the sweep's '{w}'"))
 }
 
 /// How one run of a sweep ended.
@@ -155,7 +185,17 @@ fn train_args(job: &Job, state: State) -> Vec<String> {
 
 /// Runs `job` with the `taac-train` program `exe`.
 fn run_one(exe: &Path, job: &Job) -> Result<(), String> {
-    let state = state(&job.dir, job.args.frames);
+    let state = state(job);
+    if state == State::Other {
+        let why = rundir::read_args(&job.dir)
+            .ok()
+            .and_then(|found| other_settings(&found, &job.args))
+            .unwrap_or_default();
+        return Err(format!(
+            "{} holds a run of other settings ({why}); the sweep leaves it alone: move it, or sweep into another --out",
+            job.dir.display()
+        ));
+    }
     if state == State::Fresh && job.dir.exists() {
         // started but stopped before its first checkpoint: nothing to keep
         std::fs::remove_dir_all(&job.dir)
@@ -224,7 +264,7 @@ pub fn run(
                         job.args.method,
                         job.args.seed
                     );
-                    let skipped = state(&job.dir, job.args.frames) == State::Finished;
+                    let skipped = state(&job) == State::Finished;
                     let error = if skipped {
                         report(&format!("{name}: finished before, skipped"));
                         None
@@ -287,6 +327,64 @@ mod tests {
         assert_eq!(args[args.len() - 2..], ["--set", "lr=1e-3"]);
         let args = train_args(&jobs[1], State::Partial);
         assert_eq!(args[..2], ["train", "--resume"]);
+    }
+
+    #[test]
+    fn only_a_run_of_the_same_settings_is_skipped_or_resumed() {
+        let root = std::env::temp_dir().join(format!("taac-sweep-state-{}", std::process::id()));
+        let job = plan().jobs(&root).remove(0);
+        assert_eq!(state(&job), State::Fresh);
+        std::fs::create_dir_all(&job.dir).unwrap();
+        let write_config = |args: &RunArgs| {
+            crate::checkpoint::save(&job.dir.join(rundir::CONFIG), args).unwrap();
+        };
+        write_config(&RunArgs {
+            backend: Some("bf16-amx".into()),
+            trainer: Some(rundir::trainer()),
+            ..job.args.clone()
+        });
+        assert_eq!(state(&job), State::Partial, "started, not finished");
+        let summary = rundir::Summary {
+            frames: 500,
+            final_return: -150.0,
+            final_returns: vec![-150.0],
+            repeat_ratio: 0.3,
+            seconds: 1.0,
+            frames_per_second: 500.0,
+            warmup: (1, 0),
+            backend: None,
+        };
+        crate::checkpoint::save(&job.dir.join(rundir::SUMMARY), &summary).unwrap();
+        assert_eq!(state(&job), State::Finished);
+        let longer = Job {
+            args: RunArgs {
+                frames: 600,
+                ..job.args.clone()
+            },
+            ..job.clone()
+        };
+        assert_eq!(state(&longer), State::Partial, "a larger budget extends it");
+        // the same directory with other overrides, seed or preset is not this job's
+        for other in [
+            RunArgs {
+                overrides: vec!["lr=3e-4".into()],
+                ..job.args.clone()
+            },
+            RunArgs {
+                seed: 9,
+                ..job.args.clone()
+            },
+            RunArgs {
+                preset: "locomotion".into(),
+                ..job.args.clone()
+            },
+        ] {
+            write_config(&other);
+            assert_eq!(state(&job), State::Other, "{other:?}");
+        }
+        let err = run_one(Path::new("/no/such/taac-train"), &job).unwrap_err();
+        assert!(err.contains("holds a run of other settings (its preset is 'locomotion', the sweep's 'simple-control')"), "{err}");
+        std::fs::remove_dir_all(root).unwrap();
     }
 
     #[test]

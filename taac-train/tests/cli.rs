@@ -634,3 +634,83 @@ fn every_set_key_refuses_nan_and_overflow_before_any_work() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_sweep_reports_a_failing_run_and_finishes_the_others() {
+    let dir = scratch("sweep-fail");
+    let root = dir.join("sweep");
+    let r = root.to_str().unwrap();
+    let crash = cli::misbehaving_python("crash", 50);
+    let sweep = |python: &Path| {
+        let mut args = vec![
+            "sweep",
+            "--methods",
+            "sac",
+            "--plants",
+            "Pendulum-v1,gym:Fake-v0",
+            "--seeds",
+            "0",
+            "--frames",
+            "300",
+            "--parallel",
+            "1",
+            "--out",
+            r,
+        ];
+        args.extend_from_slice(&TOY);
+        Command::new(env!("CARGO_BIN_EXE_taac-train"))
+            .args(&args)
+            .env("TAAC_GYM_PYTHON", python)
+            .output()
+            .unwrap()
+    };
+    let out = sweep(&crash);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("[1/2] Pendulum-v1 sac seed 0: finished"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("[2/2] gym:Fake-v0 sac seed 0: FAILED")
+            && stdout.contains("segmentation fault"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("2 runs, 0 finished before, 1 failed"),
+        "{stdout}"
+    );
+    // again, with a plant that behaves: the finished run is skipped, the failed resumed
+    let out = sweep(&cli::misbehaving_python("none", 0));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("Pendulum-v1 sac seed 0: finished before, skipped"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("2 runs, 1 finished before, 0 failed"),
+        "{stdout}"
+    );
+    // and with other settings, neither is taken for the sweep's
+    let mut args = vec![
+        "sweep",
+        "--methods",
+        "sac",
+        "--plants",
+        "Pendulum-v1",
+        "--seeds",
+        "0",
+        "--frames",
+        "300",
+        "--out",
+        r,
+    ];
+    args.extend_from_slice(&TOY);
+    args.extend_from_slice(&["--set", "lr=3e-4"]);
+    let out = taac_train(&args);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("holds a run of other settings"), "{stdout}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

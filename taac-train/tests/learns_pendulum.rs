@@ -73,7 +73,10 @@ fn taac_and_sac_learn_pendulum_and_taac_repeats() {
         );
         assert!(taac >= BAR, "TAAC seed {seed}: {taac:.1} < {BAR}");
         assert!(sac >= BAR, "SAC seed {seed}: {sac:.1} < {BAR}");
-        assert!(taac_repeat >= 0.1, "TAAC seed {seed} repeats {taac_repeat:.2}");
+        assert!(
+            taac_repeat >= 0.1,
+            "TAAC seed {seed} repeats {taac_repeat:.2}"
+        );
         assert!(taac_repeat > sac_repeat, "seed {seed}");
     }
 }
