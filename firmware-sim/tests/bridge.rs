@@ -6,6 +6,8 @@
 
 #[path = "../../tests/support/cli.rs"]
 mod cli;
+#[path = "../../tests/support/skip.rs"]
+mod skip;
 
 use firmware_sim::bridge::{BridgeError, GymBridge, GymEnv};
 use firmware_sim::{Env, EnvError, Step, Success};
@@ -18,11 +20,7 @@ fn gym_python() -> Option<String> {
     match firmware_sim::bridge::check() {
         Ok(_) => Some(firmware_sim::bridge::python()),
         Err(e) => {
-            assert!(
-                std::env::var_os("TAAC_REQUIRE_GYM").is_none(),
-                "TAAC_REQUIRE_GYM is set: {e}"
-            );
-            eprintln!("skipped: {e}");
+            skip::skip(&e.to_string(), "TAAC_REQUIRE_GYM");
             None
         }
     }

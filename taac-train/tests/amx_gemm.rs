@@ -5,6 +5,9 @@
 //! On a machine without AMX the tile tests say so on stderr and in their result line
 //! ("skipped: no AMX"); with `TAAC_REQUIRE_AMX=1` (CI on an AMX machine) they fail.
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use faer::{Accum, Mat, MatRef};
 use rand::{RngExt as _, SeedableRng};
 use taac_train::nn::amx::Amx;
@@ -15,11 +18,10 @@ use taac_train::nn::pack;
 fn amx_or_skip(test: &str) -> Option<Amx> {
     let amx = Amx::get();
     if amx.is_none() {
-        assert!(
-            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
-            "{test}: TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
+        skip::skip(
+            &format!("{test}: no AMX on this machine"),
+            "TAAC_REQUIRE_AMX",
         );
-        eprintln!("{test}: skipped: no AMX on this machine");
     }
     amx
 }

@@ -3,6 +3,9 @@
 //! trainer's returns and repeat ratio. Its own process (a test binary of its own),
 //! since a process trains in one precision.
 
+#[path = "../support/skip.rs"]
+mod skip;
+
 use firmware_sim::sil;
 use taac_train::config::{Hyper, Method};
 use taac_train::nn::amx::Amx;
@@ -12,11 +15,7 @@ use taac_train::run::Trainer;
 #[test]
 fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
     if Amx::get().is_none() {
-        assert!(
-            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
-            "TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
-        );
-        eprintln!("bf16 in the loop: skipped: no AMX on this machine");
+        skip::skip("no AMX on this machine", "TAAC_REQUIRE_AMX");
         return;
     }
     let mut h = Hyper::preset("simple-control").unwrap();

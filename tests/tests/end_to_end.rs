@@ -1,6 +1,9 @@
 //! Train briefly, export, inspect, run in the loop; and bad files rejected with the
 //! right error. Toy network sizes so that the whole file runs in seconds.
 
+#[path = "../support/skip.rs"]
+mod skip;
+
 use firmware_sim::sil::{self, SilError};
 use taac_infer::{FormatError, Policy};
 use taac_train::config::{Hyper, Method};
@@ -269,11 +272,7 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
 #[test]
 fn a_bridged_gymnasium_plant_trains_exports_and_runs_in_the_loop() {
     if let Err(e) = firmware_sim::bridge::check() {
-        assert!(
-            std::env::var_os("TAAC_REQUIRE_GYM").is_none(),
-            "TAAC_REQUIRE_GYM is set: {e}"
-        );
-        eprintln!("skipped: {e}");
+        skip::skip(&e.to_string(), "TAAC_REQUIRE_GYM");
         return;
     }
     let plant = "gym:Pendulum-v1";
