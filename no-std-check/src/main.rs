@@ -35,7 +35,17 @@ fn panic(_: &PanicInfo<'_>) -> ! {
 /// Decodes the policy and runs a few decisions; the exit status says how it went:
 /// 0 when the first greedy decision is the hand-computed one (switch, action 9.2414).
 fn run() -> i32 {
-    let Ok(mut decider) = Decider::<2, 1, 2>::from_bytes(POLICY, 1) else {
+    // the bytes pass through `black_box`, so the optimiser cannot read the file at
+    // compile time and fold away the paths its contents decide (and the panics on
+    // them): the link check then holds for any file, not for this one
+    let policy = core::hint::black_box(POLICY);
+    #[cfg(feature = "planted-panic")]
+    if policy.get(5).is_some_and(|&b| b == 0xff) {
+        // a panic on a path only the file's bytes decide: with the bytes hidden this
+        // must fail the link (CI builds it and requires the failure)
+        panic!("planted");
+    }
+    let Ok(mut decider) = Decider::<2, 1, 2>::from_bytes(policy, 1) else {
         return 1;
     };
     let Ok(first) = decider.decide(&[3.0, 0.25], Mode::Greedy) else {
@@ -50,7 +60,8 @@ fn run() -> i32 {
         }
     }
     for policy in RULES {
-        let Ok(mut decider) = Decider::<2, 1, 2>::from_bytes(policy, 1) else {
+        let Ok(mut decider) = Decider::<2, 1, 2>::from_bytes(core::hint::black_box(policy), 1)
+        else {
             return 5;
         };
         for mode in [Mode::Greedy, Mode::Sampled, Mode::Sampled, Mode::Greedy] {
