@@ -337,6 +337,23 @@ pub fn export_checked(
     Ok((bytes, parity))
 }
 
+/// The parity check of a policy file `bytes` against `learner`'s networks on `plant`,
+/// as [`export_checked`] runs it on the file it encodes: for checking a file that was
+/// written before (or changed since) against the run it came from.
+///
+/// # Errors
+/// An unknown plant, or bytes `taac-infer` refuses.
+pub fn check_parity(
+    learner: &Learner,
+    bytes: &[u8],
+    plant: &str,
+    decisions: usize,
+    seed: u64,
+) -> Result<Parity, String> {
+    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+    compare(learner, bytes, env.as_mut(), decisions, seed)
+}
+
 /// Decides greedy episodes with both the trainer's networks and the encoded `bytes`.
 fn compare(
     learner: &Learner,

@@ -186,6 +186,10 @@ pub struct Evaluation {
     pub returns: Vec<f64>,
     /// Share of steps that repeated the previous action, first steps excluded.
     pub repeat_ratio: f64,
+    /// Every tick of every episode: the action executed (network units) and whether it
+    /// repeated the previous one (a held frame does), for comparing a run with its
+    /// policy file in the loop action for action.
+    pub ticks: Vec<Vec<(Vec<f32>, bool)>>,
 }
 
 impl Evaluation {
@@ -704,8 +708,10 @@ impl Trainer {
     ) -> Result<Evaluation, StepError> {
         let spec = self.eval_env.spec().clone();
         let mut returns = Vec::with_capacity(episodes);
+        let mut ticks = Vec::with_capacity(episodes);
         let (mut repeats, mut steps) = (0u64, 0u64);
         for i in 0..episodes {
+            let mut episode = Vec::new();
             let mut obs = vec![0.0; spec.obs_dim];
             let mut prev = vec![0.0; spec.act_dim()];
             let seed = first_seed.wrapping_add(i as u64);
@@ -722,6 +728,7 @@ impl Trainer {
                     true // a held frame
                 };
                 left -= 1;
+                episode.push((prev.clone(), repeated));
                 let mut next = vec![0.0; spec.obs_dim];
                 let step = self.eval_env.step(&prev, &mut next)?;
                 finite_obs(&next, self.frames)?;
@@ -737,10 +744,12 @@ impl Trainer {
                 }
             }
             returns.push(total);
+            ticks.push(episode);
         }
         Ok(Evaluation {
             returns,
             repeat_ratio: repeats as f64 / steps.max(1) as f64,
+            ticks,
         })
     }
 }

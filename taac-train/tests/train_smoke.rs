@@ -241,3 +241,57 @@ fn sac_ez_explores_from_the_end_of_the_collection_as_its_schedule_says() {
     window(&mut sac, 200);
     assert_eq!(window(&mut sac, 400), 0.0);
 }
+
+/// A TAAC-family run of `method` on Pendulum, trained 300 frames.
+fn taac_run(method: Method, seed: u64) -> Trainer {
+    let mut t = Trainer::new("Pendulum-v1", method, tiny(), seed).unwrap();
+    while t.frames < 300 {
+        t.step().unwrap();
+    }
+    t
+}
+
+#[test]
+fn the_parity_check_fails_on_any_difference_between_file_and_networks() {
+    let plant = "Pendulum-v1";
+    let check = |t: &Trainer, bytes: &[u8]| {
+        taac_train::export::check_parity(&t.learner, bytes, plant, 1000, 7).unwrap()
+    };
+    // both ablations export, and their files pass
+    let one = taac_run(Method::Taac1td, 11);
+    let many = taac_run(Method::TaacNtd, 12);
+    let mut files = Vec::new();
+    for t in [&one, &many] {
+        let (bytes, parity) =
+            taac_train::export::export_checked(&t.learner, plant, 1000, 7).unwrap();
+        assert!(parity.passed(), "{:?}: {parity:?}", t.method);
+        assert_eq!(
+            check(t, &bytes),
+            parity,
+            "the check of the written file is the export's"
+        );
+        files.push(bytes);
+    }
+    // one run's file against the other run's networks (TAAC-1td's and TAAC-Ntd's
+    // swapped): fails both ways
+    assert!(!check(&one, &files[1]).passed());
+    assert!(!check(&many, &files[0]).passed());
+    // one weight of the file moved by 1e-3 (the file re-encoded, so re-sealed): fails
+    let spec = one.spec().clone();
+    let mut model = taac_train::export::to_model(&one.learner, &spec).unwrap();
+    model.actor.mean.weight[0] += 1e-3;
+    let moved = taac_infer::format::encode_to_vec(
+        &model.map(&|v: &Vec<f32>| taac_infer::format::F32Slice(v)),
+    )
+    .unwrap();
+    let parity = check(&one, &moved);
+    assert!(!parity.passed(), "a moved weight: {parity:?}");
+    // one bias of the trainer's actor moved after the export: fails
+    let mut changed = taac_run(Method::Taac1td, 11);
+    let Learner::Taac(taac) = &mut changed.learner else {
+        panic!("a TAAC learner")
+    };
+    taac.trunk.layers[0].b[0] += 1e-3;
+    let parity = check(&changed, &files[0]);
+    assert!(!parity.passed(), "a moved bias: {parity:?}");
+}

@@ -43,6 +43,30 @@ fn assert_same_returns(sil: &[f64], trainer: &[f64]) {
     }
 }
 
+/// Every tick of the loop's episodes is the trainer's: the same number of ticks, the
+/// same command (within f32 summation order) and the same decision to repeat or act.
+fn assert_same_ticks(traces: &[firmware_sim::trace::Trace], eval: &taac_train::run::Evaluation) {
+    assert_eq!(traces.len(), eval.ticks.len());
+    for (e, (trace, ticks)) in traces.iter().zip(&eval.ticks).enumerate() {
+        assert_eq!(trace.rows.len(), ticks.len(), "episode {e}: ticks");
+        for (row, (action, repeated)) in trace.rows.iter().zip(ticks) {
+            let step = row.step;
+            for (sil, ours) in row.command.iter().zip(action) {
+                assert!(
+                    (sil - ours).abs() <= 1e-5,
+                    "episode {e}, tick {step}: SIL {sil} vs trainer {ours}"
+                );
+            }
+            let switched = row.decision.map(|d| d.0);
+            assert_eq!(
+                switched,
+                Some(!repeated),
+                "episode {e}, tick {step}: the decision"
+            );
+        }
+    }
+}
+
 #[test]
 fn the_loop_reproduces_the_trainers_greedy_returns() {
     let (mut trainer, bytes) = trained("Pendulum-v1");
@@ -74,6 +98,8 @@ fn the_loop_reproduces_the_trainers_greedy_returns() {
             assert!(r.decision.is_some());
         }
     }
+    // and the trainer's episodes, action for action and switch for switch
+    assert_same_ticks(&traces, &eval);
     let later = || traces.iter().flat_map(|t| &t.rows[1..]);
     let repeats = later().filter(|r| r.decision.is_some_and(|d| !d.0)).count();
     let ratio = repeats as f64 / later().count() as f64;
@@ -92,6 +118,7 @@ fn in_the_loop(method: Method) -> (sil::Report, Vec<firmware_sim::trace::Trace>,
     let eval = trainer.evaluate_from(100, 3).unwrap();
     assert_same_returns(&report.returns, &eval.returns);
     assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-12);
+    assert_same_ticks(&traces, &eval);
     (report, traces, rule)
 }
 
