@@ -388,6 +388,17 @@ mod tests {
         let out: Vec<f32> = (0..6).map(|t| ch.actuate(t, &[1.0])[0]).collect();
         // nothing for two ticks, then +0.25 per tick up to the saturation
         assert_eq!(out, vec![0.0, 0.0, 0.25, 0.5, 0.6, 0.6]);
+        // a delay line, first in first out: each command two ticks later, in order
+        let c = Conditions {
+            delay: 2,
+            ..Conditions::default()
+        };
+        let mut ch = Channel::new(&c, 0, 1, 1);
+        let commands = [0.5, -0.25, 0.75, 0.0, -1.0, 0.125];
+        let out: Vec<f32> = (0..6)
+            .map(|t| ch.actuate(t, &[commands[t as usize]])[0])
+            .collect();
+        assert_eq!(out, vec![0.0, 0.0, 0.5, -0.25, 0.75, 0.0]);
     }
 
     #[test]

@@ -95,12 +95,17 @@ enum Replay {
 /// Replays every episode on a fresh plant (`state_len` elements of the recorded state are
 /// the plant's state) until `stop` says the reference entered a regime the plant does not
 /// model; returns the deviations before that point.
+/// Replays `name`'s recording on the plant `make` builds and returns the largest
+/// deviations, asserting that exactly `steps` steps were compared (so that a replay
+/// which stops early, or a recording that lost episodes, cannot pass by comparing
+/// little).
 fn replay<P: Plant>(
     name: &str,
     make: impl Fn() -> P,
     state_len: usize,
     mode: Replay,
     stop: impl Fn(&[f64]) -> bool,
+    steps: usize,
 ) -> Deviation {
     let mut dev = Deviation::default();
     for ep in load(name) {
@@ -138,6 +143,7 @@ fn replay<P: Plant>(
             "open loop"
         }
     );
+    assert_eq!(dev.steps, steps, "{name}: steps compared");
     dev
 }
 
@@ -153,17 +159,24 @@ fn mountain_car_is_bit_exact() {
         2,
         Replay::OpenLoop,
         never,
+        4102,
     );
     assert_eq!(
         (dev.obs, dev.reward, dev.state, dev.flags_differ),
         (0.0, 0.0, 0.0, 0)
     );
-    assert_eq!(dev.steps, 4102);
 }
 
 #[test]
 fn pendulum_is_bit_exact_in_observations() {
-    let dev = replay("Pendulum-v1", Pendulum::new, 2, Replay::OpenLoop, never);
+    let dev = replay(
+        "Pendulum-v1",
+        Pendulum::new,
+        2,
+        Replay::OpenLoop,
+        never,
+        1000,
+    );
     assert_eq!((dev.obs, dev.state, dev.flags_differ), (0.0, 0.0, 0));
     // NumPy's f32 u**2 is not always the correctly rounded u*u: an ulp of the reward
     assert!(dev.reward <= 4e-15, "{}", dev.reward);
@@ -204,19 +217,24 @@ fn cartpole_matches_dm_control() {
         ("cartpole-balance", Task::Balance),
     ] {
         let make = || Cartpole::new(task);
-        let dev = replay(name, make, 4, Replay::OneStep, |s| s[0].abs() > 1.7);
+        let (short, long) = if task == Task::Swingup {
+            (418, 3000)
+        } else {
+            (669, 2000)
+        };
+        let dev = replay(name, make, 4, Replay::OneStep, |s| s[0].abs() > 1.7, short);
         assert!(
             dev.state < 1e-12 && dev.obs < 1e-6 && dev.reward < 1e-12,
             "{name}: {dev:?}"
         );
         // at the rail, MuJoCo's soft limit is reproduced to a few parts per million
-        let dev = replay(name, make, 4, Replay::OneStep, never);
+        let dev = replay(name, make, 4, Replay::OneStep, never, long);
         assert!(
             dev.state < 1e-5 && dev.obs < 1e-5 && dev.reward < 1e-6,
             "{name}: {dev:?}"
         );
         // not chaotic under these pushes until the rail: open loop holds there too
-        let dev = replay(name, make, 4, Replay::OpenLoop, |s| s[0].abs() > 1.7);
+        let dev = replay(name, make, 4, Replay::OpenLoop, |s| s[0].abs() > 1.7, short);
         assert!(dev.state < 1e-6, "{name}: {dev:?}");
     }
 }
@@ -246,6 +264,7 @@ fn inverted_pendulum_matches_mujoco() {
         4,
         Replay::OneStep,
         hinge_free,
+        915,
     );
     assert!(
         dev.state < 1e-12 && dev.obs < 1e-6 && dev.flags_differ == 0,
@@ -261,6 +280,7 @@ fn inverted_double_pendulum_matches_mujoco() {
         6,
         Replay::OneStep,
         never,
+        101,
     );
     assert!(
         dev.state < 1e-12 && dev.obs < 1e-6 && dev.reward < 1e-9 && dev.flags_differ == 0,

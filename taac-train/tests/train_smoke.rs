@@ -31,10 +31,21 @@ fn every_method_runs_on_pendulum() {
         assert_eq!(t.frames, 400, "{name}");
         let eval = t.evaluate(2).unwrap();
         assert_eq!(eval.returns.len(), 2);
+        // Pendulum's reward is in [-(pi^2 + 0.1 * 8^2 + 0.001 * 2^2), 0] per step, and 0
+        // only upright, at rest, with no torque: 200 steps of it
+        let worst = -200.0 * (std::f64::consts::PI.powi(2) + 6.4 + 0.004);
         assert!(
-            eval.returns.iter().all(|r| r.is_finite() && *r <= 0.0),
-            "{name}: {eval:?}"
+            eval.returns.iter().all(|r| (worst..0.0).contains(r)),
+            "{name}: {:?}",
+            eval.returns
         );
+        assert_ne!(
+            eval.returns[0], eval.returns[1],
+            "{name}: two episode seeds"
+        );
+        // greedy evaluation is deterministic: the same episodes give the same returns
+        // and ticks, and evaluating changed nothing in the run
+        assert_eq!(t.evaluate(2).unwrap(), eval, "{name}");
         assert!((0.0..=1.0).contains(&eval.repeat_ratio));
         match method {
             Method::SacNrep => {
@@ -158,9 +169,31 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
         t.step().unwrap();
     }
     let rollout = t.take_rollout_repeat_ratio();
+    // the count policy at the start of an episode, sampled as the rollout samples it
+    let mut actor = t.learner.actor();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+    let mut counts = [0usize; 4];
+    let (obs, prev) = ([1.0f32, 0.0, 0.0], [0.0f32]);
+    for _ in 0..3000 {
+        let choice = t.learner.choose(
+            &mut actor,
+            &obs,
+            &prev,
+            taac_train::act::Mode::Sample,
+            &mut rng,
+        );
+        counts[choice.hold] += 1;
+    }
+    // near-equal values at first: counts 1, 2 and 3 a third each (5 standard
+    // deviations of 3 000 draws: +-0.043), so half the rollout's frames repeat (a hold
+    // of k frames repeats k - 1 of them; 2 of 4 on average)
+    for (k, &n) in counts.iter().enumerate().skip(1) {
+        let share = n as f64 / 3000.0;
+        assert!((0.29..0.377).contains(&share), "count {k}: {counts:?}");
+    }
     assert!(
-        (0.3..0.67).contains(&rollout),
-        "counts 1-3 about evenly at first: {rollout}"
+        (rollout - 0.5).abs() < 0.06,
+        "rollout repeat ratio {rollout}"
     );
     // and its file carries the count rule, with the count temperature
     let (bytes, parity) =
