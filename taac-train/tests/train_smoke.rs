@@ -186,7 +186,7 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
     }
     // near-equal values at first: counts 1, 2 and 3 a third each (5 standard
     // deviations of 3 000 draws: +-0.043), so half the rollout's frames repeat (a hold
-    // of k frames repeats k - 1 of them; 2 of 4 on average)
+    // of k frames repeats k - 1 of them: 3 of the 6 frames of holds of 1, 2 and 3)
     for (k, &n) in counts.iter().enumerate().skip(1) {
         let share = n as f64 / 3000.0;
         assert!((0.29..0.377).contains(&share), "count {k}: {counts:?}");
