@@ -374,3 +374,80 @@ fn compare_through_targets_for_every_combination_of_flags() {
         }
     }
 }
+
+#[test]
+fn the_policys_entropy_estimate_is_the_squashed_gaussians_entropy() {
+    // -log pi of reparameterised samples, averaged, against the entropy of
+    // tanh(N(mu, sigma^2)) by quadrature: H = ln(sigma sqrt(2 pi e)) + E[ln(1 - tanh(z)^2)]
+    use rand_distr::{Distribution, StandardNormal};
+    let mut g = rng(21);
+    for (mu, sigma) in [(0.0f64, 1.0f64), (0.8, 0.3), (-1.5, 0.05), (2.5, 1.5)] {
+        let n_grid = 40_001;
+        let (lo, hi) = (mu - 12.0 * sigma, mu + 12.0 * sigma);
+        let dz = (hi - lo) / (n_grid - 1) as f64;
+        let mut jacobian = 0.0;
+        for k in 0..n_grid {
+            let z = lo + k as f64 * dz;
+            let density = (-(z - mu).powi(2) / (2.0 * sigma * sigma)).exp()
+                / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+            let weight = if k == 0 || k == n_grid - 1 { 0.5 } else { 1.0 };
+            // ln(1 - tanh^2 z) = 2 (ln 2 - |z| - ln(1 + e^{-2|z|}))
+            let log_det = 2.0 * (2f64.ln() - z.abs() - (-2.0 * z.abs()).exp().ln_1p());
+            jacobian += weight * density * log_det * dz;
+        }
+        let exact = (sigma * (2.0 * std::f64::consts::PI * std::f64::consts::E).sqrt()).ln()
+            + jacobian;
+        let n = 200_000;
+        let (mut sum, mut sum_sq) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let eps: f32 = StandardNormal.sample(&mut g);
+            let s = taac_train::nn::gaussian::SquashedGaussian::sample(
+                mu as f32,
+                sigma.ln() as f32,
+                (-20.0, 2.0),
+                eps,
+            );
+            let x = -f64::from(s.log_prob);
+            sum += x;
+            sum_sq += x * x;
+        }
+        let mean = sum / n as f64;
+        let se = ((sum_sq / n as f64 - mean * mean) / n as f64).sqrt();
+        assert!(
+            (mean - exact).abs() < 5.0 * se + 1e-3,
+            "mu {mu}, sigma {sigma}: Monte Carlo {mean} +- {se}, quadrature {exact}"
+        );
+    }
+}
+
+#[test]
+fn each_temperature_falls_while_its_entropy_is_above_target_and_rises_below() {
+    // both entropies measured by the update itself, the targets set on either side of
+    // anything they can be (a 2-d squashed Gaussian has at most 2 ln 2 nats; a switch
+    // has between 0 and ln 2): the temperatures must move the way the entropies say,
+    // update after update
+    for (target_entropy, target_beta_entropy) in [(-50.0f32, 1e-6f32), (2.0, 0.7)] {
+        let (mut taac, batch) = setup();
+        taac.log_alpha = [0.0, 0.0];
+        taac.config.common.target_entropy = target_entropy;
+        taac.config.target_beta_entropy = target_beta_entropy;
+        let mut g = rng(31);
+        let mut before = taac.log_alpha;
+        for step in 0..30 {
+            let stats = taac.update(&batch, &mut g);
+            let above = [
+                stats.entropy > target_entropy,
+                stats.beta_entropy > target_beta_entropy,
+            ];
+            for (which, name) in [(0, "alpha''"), (1, "alpha'")] {
+                let fell = taac.log_alpha[which] < before[which];
+                assert_eq!(
+                    fell, above[which],
+                    "update {step}: {name} {} -> {} with entropies {} / {}",
+                    before[which], taac.log_alpha[which], stats.entropy, stats.beta_entropy
+                );
+            }
+            before = taac.log_alpha;
+        }
+    }
+}
