@@ -395,8 +395,8 @@ fn the_policys_entropy_estimate_is_the_squashed_gaussians_entropy() {
             let log_det = 2.0 * (2f64.ln() - z.abs() - (-2.0 * z.abs()).exp().ln_1p());
             jacobian += weight * density * log_det * dz;
         }
-        let exact = (sigma * (2.0 * std::f64::consts::PI * std::f64::consts::E).sqrt()).ln()
-            + jacobian;
+        let exact =
+            (sigma * (2.0 * std::f64::consts::PI * std::f64::consts::E).sqrt()).ln() + jacobian;
         let n = 200_000;
         let (mut sum, mut sum_sq) = (0.0f64, 0.0f64);
         for _ in 0..n {
