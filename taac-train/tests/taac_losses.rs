@@ -303,9 +303,9 @@ fn the_critic_targets_compare_through_v_bar_at_beta_0_and_1() {
                 .collect();
             let mut g = vec![0.0; t_len];
             segment_targets(&rows, 0.9, target, &mut g);
-            for k in 0..t_len - 1 {
+            for (k, &g_k) in g.iter().enumerate().take(t_len - 1) {
                 let r = seg * t_len + k;
-                let err = f64::from(q(batch.action[(r, 0)]) - g[k]);
+                let err = f64::from(q(batch.action[(r, 0)]) - g_k);
                 // both replicas alike, each a mean over all rows
                 expected += 2.0 * err * err / (batch.segments * t_len) as f64;
             }
