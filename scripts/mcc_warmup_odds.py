@@ -1,6 +1,6 @@
 """How often TAAC's initial collection on MountainCarContinuous-v0 never reaches the flag.
 
-The collection (TAAC.md section 4) draws a_hat ~ U[-1, 1] and b ~ U{0, 1} every frame and
+The collection (docs/algorithm.md section 4) draws a_hat ~ U[-1, 1] and b ~ U{0, 1} every frame and
 repeats the previous action when b = 0. This simulates blocks of 10 000 frames (the
 simple-control preset's initial_collect_steps) with Gymnasium's own plant and prints the
 share of blocks without a single flag and the per-episode flag rate.

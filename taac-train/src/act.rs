@@ -1,5 +1,5 @@
 //! Acting with a learner's networks one observation at a time: rollout (sampled) and
-//! evaluation by mode (TAAC.md section 4), for TAAC and SAC alike.
+//! evaluation by mode (docs/algorithm.md section 4), for TAAC and SAC alike.
 //!
 //! TAAC proposes `a_hat` from `pi(. | s, a_prev)`, values `q0 = Q(s, a_prev)` and
 //! `q1 = Q(s, a_hat)` (min over the online replicas) and switches with `beta*`: sampled

@@ -1,5 +1,5 @@
 //! Training configuration: methods, the Table 6 presets per task category, and
-//! `--set key=value` overrides under the names TAAC.md uses.
+//! `--set key=value` overrides under the names docs/algorithm.md uses.
 
 use crate::nn::gemm::Precision;
 use std::fmt;
@@ -84,7 +84,7 @@ pub struct Hyper {
     /// Segments per mini-batch.
     pub mini_batch_size: usize,
     /// Steps per segment for TAAC (`N + 1`); one-step methods use 2. The same `N` is
-    /// SAC-Nrep's and SAC-Krep's repeat count (TAAC.md section 5).
+    /// SAC-Nrep's and SAC-Krep's repeat count (docs/algorithm.md section 5).
     pub mini_batch_length: usize,
     /// Environment steps collected before training starts.
     pub initial_collect_steps: usize,
@@ -125,7 +125,7 @@ pub struct Hyper {
 pub const PRESETS: [&str; 4] = ["simple-control", "locomotion", "terrain", "manipulation"];
 
 impl Hyper {
-    /// Table 6's column for `preset` (TAAC.md section 12).
+    /// Table 6's column for `preset` (docs/algorithm.md section 12).
     ///
     /// # Errors
     /// A message listing the known presets.

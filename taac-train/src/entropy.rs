@@ -25,7 +25,7 @@ mod tests {
 
     #[test]
     fn hand_computed_targets() {
-        // delta 0.184 is SAC's -1 per dimension (TAAC.md: -0.9997)
+        // delta 0.184 is SAC's -1 per dimension (-0.9997; docs/algorithm.md section 8)
         assert!((continuous(1, 0.184) - (-0.999_672)).abs() < 1e-5);
         assert!((continuous(3, 0.184) / 3.0 + 1.0).abs() < 1e-3);
         // SimpleControl's delta 0.1: ln 0.2 = -1.6094 per dimension

@@ -1,5 +1,5 @@
 //! SAC-EZ's exploration: epsilon-z-greedy (Dabney, Ostrovski and Barreto, 2021), as
-//! TAAC.md section 11 and decision 9 fix it. When no exploratory option is running,
+//! docs/algorithm.md sections 11 and 15 fix it. When no exploratory option is running,
 //! with probability epsilon the rollout starts one: an action drawn uniformly from the
 //! action box, held for `n ~ zeta(2)` steps (`P(n) = 6 / (pi^2 n^2)`), capped at the
 //! episode's time limit. Otherwise it acts with the SAC policy. Epsilon falls linearly

@@ -1,4 +1,4 @@
-//! SAC-Hybrid (TAAC.md section 11, decision 9): the factored policy
+//! SAC-Hybrid (docs/algorithm.md sections 11 and 15): the factored policy
 //! `pi(a_hat | s, a_prev) pi_b(b | s, a_prev)`, whose switch does not see `a_hat` and is
 //! learned by gradient, not in closed form; TAAC's contrast.
 //!

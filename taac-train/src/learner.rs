@@ -134,7 +134,7 @@ pub fn row_log_prob(samples: &[SquashedGaussian], row: usize, act_dim: usize) ->
 
 /// An actor body: `inputs -> hidden -> (mu, raw log-std)` for `act_dim` actions and
 /// `extra` further outputs (SAC-Hybrid's switch logits), the trunk Xavier-uniform and the
-/// heads variance-scaling with gain 0.3 (TAAC.md section 2).
+/// heads variance-scaling with gain 0.3 (docs/algorithm.md section 2).
 pub fn actor_net(
     inputs: usize,
     hidden: &[usize],
@@ -155,7 +155,7 @@ pub fn actor_net(
 /// Two independently initialised critic replicas on `inputs = obs + act` inputs with
 /// `heads` outputs (1, or SAC-Krep's one per repeat count): hidden layers
 /// variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
-/// uniform in +-0.003 (TAAC.md section 2).
+/// uniform in +-0.003 (docs/algorithm.md section 2).
 pub fn critic_pair(
     inputs: usize,
     hidden: &[usize],

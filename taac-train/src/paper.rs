@@ -1,4 +1,4 @@
-//! The paper's numbers that could be recovered (TAAC.md section 14), for reports to set
+//! The paper's numbers that could be recovered (docs/algorithm.md section 14), for reports to set
 //! their results beside: the final n-scores over its 14 tasks, read off its curves, and
 //! TAAC's repeat frequency per task, read off its poster (both +-0.01 to 0.02).
 

@@ -1,5 +1,5 @@
 //! Holding an action open-loop for several frames: SAC-Nrep's fixed count and SAC-Krep's
-//! learned one (TAAC.md section 11, decision 9).
+//! learned one (docs/algorithm.md sections 11 and 15).
 //!
 //! SAC-Krep's critic has one head per count `k = 1..=N`; the count follows the closed
 //! form `pi(k | s, a) ∝ exp(Q(s, a, k) / alpha')`, as TAAC's switch does for two

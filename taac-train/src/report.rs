@@ -3,7 +3,7 @@
 //! seeds), n-scores per task and per category, repeat ratios, speed, and learning
 //! curves, written as a Markdown page with PNG plots.
 //!
-//! n-score (TAAC.md decision 7): `(score - random) / (best - random)` per task, with
+//! n-score (docs/algorithm.md section 13): `(score - random) / (best - random)` per task, with
 //! `random` the mean return of a uniform random policy over [`RANDOM_EPISODES`] seeded
 //! episodes and `best` the best mean final score of any method in the report.
 
@@ -380,7 +380,7 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
     };
     md.push_str(
         "\n## Beside the paper\n\nThe paper's final n-scores are over its 14 tasks (read off \
-         its curves, TAAC.md section 14), ours over the tasks here, so only the order \
+         its curves, docs/algorithm.md section 14), ours over the tasks here, so only the order \
          compares.\n\n| method | n-score here | rank here | paper's n-score | paper's rank |\n\
          |---|---|---|---|---|\n",
     );

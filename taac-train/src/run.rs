@@ -1,7 +1,7 @@
 //! The training loop: roll out on the plants, store segments, and after the initial
 //! collection run `num_updates_per_train_iter` updates on fresh mini-batches for every
 //! `unroll_length` steps stored per environment; evaluate by mode every `eval_interval`
-//! frames (TAAC.md sections 4 and 9).
+//! frames (docs/algorithm.md sections 4 and 9).
 //!
 //! Every decision is held for `Choice::hold` frames (one but for SAC-Nrep and SAC-Krep)
 //! and stored as one row when it ends: so a "step" of the schedule is a stored

@@ -1,5 +1,5 @@
 //! SAC's gradient step on the engine: twin critics with Polyak targets, the squashed
-//! Gaussian actor, and the learned temperature (TAAC.md section 11, decision 2: the
+//! Gaussian actor, and the learned temperature (docs/algorithm.md section 11 and section 15, choice 2: the
 //! entropy bonus of the soft target is masked at true terminals).
 //!
 //! The same learner is SAC-Nrep's and SAC-Krep's ([`Repeat`]): their rows are
@@ -27,7 +27,7 @@ use crate::replay::SegmentBatch;
 use faer::{Accum, Mat};
 use rand_distr::{Distribution, StandardNormal};
 
-/// SAC's hyperparameters (TAAC.md section 12, SimpleControl defaults).
+/// SAC's hyperparameters (docs/algorithm.md section 12, SimpleControl defaults).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SacConfig {
     /// Dimensions, widths and the constants every learner has.
@@ -124,7 +124,7 @@ struct Buffers {
 }
 
 impl Sac {
-    /// A learner with freshly initialised networks (TAAC.md section 2).
+    /// A learner with freshly initialised networks (docs/algorithm.md section 2).
     pub fn new(config: SacConfig, rng: &mut impl rand::Rng) -> Self {
         let (o, a, h, b) = (
             config.common.obs_dim,

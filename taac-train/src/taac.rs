@@ -1,4 +1,4 @@
-//! TAAC's gradient step (TAAC.md sections 3, 5-9): the actor `pi(a_hat | s, a_prev)`,
+//! TAAC's gradient step (docs/algorithm.md sections 3, 5-9): the actor `pi(a_hat | s, a_prev)`,
 //! the closed-form switch `beta*`, the compare-through N-step target with ALF's leaf
 //! (decision 1), the actor loss with `beta_1*` detached, and both temperatures.
 //!

@@ -1,6 +1,6 @@
 //! Adam with TensorFlow's placement of epsilon (ALF's `AdamTF`, which the paper used):
 //! `theta -= lr * sqrt(1 - b2^t) / (1 - b1^t) * m / (sqrt(v) + eps)`, with
-//! `beta1 = 0.9`, `beta2 = 0.999`, `eps = 1e-7` (TAAC.md section 9).
+//! `beta1 = 0.9`, `beta2 = 0.999`, `eps = 1e-7` (docs/algorithm.md section 9).
 //!
 //! The moments live beside the parameters, one optimiser per parameter group; nothing is
 //! allocated after construction.

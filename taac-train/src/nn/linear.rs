@@ -1,6 +1,6 @@
 //! A fully connected layer on batches laid out with the batch on the rows, the layout in
-//! which faer's kernels run fastest at these shapes (PEERS.md: 8-11x faster than batch
-//! on the columns for the narrow output heads).
+//! which faer's kernels run fastest at these shapes (measured here: 8-11x faster than
+//! the batch on the columns for the narrow output heads).
 //!
 //! `W` is stored `inputs x outputs`, so the forward pass is one GEMM `Y = X W` plus a
 //! bias broadcast, and the backward pass two: `dW = X^T dY` and `dX = dY W^T`. Every
