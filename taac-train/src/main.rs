@@ -534,6 +534,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
         let args = RunArgs {
             backend: Some(trainer.backend.name().into()),
             trainer: Some(rundir::trainer()),
+            resolved: Some(hyper.clone()),
             ..args.clone()
         };
         if let Err(e) = taac_train::checkpoint::save(&dir.file(CONFIG), &args) {
@@ -565,11 +566,16 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
     let (plant, seed, frames) = (args.plant.as_str(), args.seed, args.frames);
     let bar = indicatif::ProgressBar::new(frames);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} frames, {elapsed_precise} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = std::time::Instant::now();
     let frames_at_start = trainer.frames;
+    // the rate since the last evaluation, not since the start: the initial collection
+    // runs at tens of thousands of frames per second, training at tens to hundreds
+    let mut last = (start, trainer.frames);
     let interval = hyper.eval_interval as u64;
     let mut next_eval = (trainer.frames / interval + 1) * interval;
     let mut collecting = trainer.collecting();
@@ -601,10 +607,16 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
                 rollout_repeat_ratio: rollout,
             };
             rows.push(row);
-            bar.set_message(format!(
-                "recent return {:.1}, greedy eval {:.1}, repeat {:.2}",
-                row.train_return, row.eval_return, row.eval_repeat_ratio
-            ));
+            let now = std::time::Instant::now();
+            let rate = (trainer.frames - last.1) as f64 / (now - last.0).as_secs_f64().max(1e-9);
+            last = (now, trainer.frames);
+            let progress = progress_line(&row, rate, frames);
+            if bar.is_hidden() {
+                // no terminal (a sweep's log, nohup, CI): one plain line per evaluation
+                firmware_sim::say!("{progress}");
+            } else {
+                bar.set_message(progress);
+            }
             // metrics first: a kill between the two leaves a row past the checkpoint,
             // which the resume drops (the other order would lose the row)
             if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
@@ -673,6 +685,31 @@ fn export_finished(dir: &rundir::RunDir, args: &RunArgs) -> ExitCode {
     }
 }
 
+/// One evaluation's progress: where the run is, how fast it went since the previous
+/// evaluation, when it will end at that rate, and what the evaluation found.
+fn progress_line(row: &metrics::Row, rate: f64, budget: u64) -> String {
+    let left = budget.saturating_sub(row.frame) as f64 / rate.max(1e-9);
+    format!(
+        "frame {} of {budget} at {:.1} s: {rate:.0} frames/s recently, about {} left; recent return {:.1}, greedy eval {:.1}, repeat {:.2}",
+        row.frame,
+        row.seconds,
+        duration(left),
+        row.train_return,
+        row.eval_return,
+        row.eval_repeat_ratio
+    )
+}
+
+/// Seconds as `1 h 02 min`, `12 min 05 s` or `42 s`.
+fn duration(seconds: f64) -> String {
+    let s = seconds.round().max(0.0) as u64;
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, s) => format!("{s} s"),
+        (0, m, s) => format!("{m} min {s:02} s"),
+        (h, m, _) => format!("{h} h {m:02} min"),
+    }
+}
+
 /// What the initial collection found: the episodes that met the plant's success
 /// criterion, and on a goal task a warning when none did (then the learner starts without
 /// ever having seen the goal; on MountainCar that is when TAAC fails, README "Learning
@@ -718,6 +755,7 @@ fn main() -> ExitCode {
                 overrides: budget.set,
                 backend: None,
                 trainer: None,
+                resolved: None,
             };
             train(args, budget.frames, &out, resume)
         }
@@ -766,5 +804,31 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_as_a_person_would_say_them() {
+        assert_eq!(duration(42.4), "42 s");
+        assert_eq!(duration(725.0), "12 min 05 s");
+        assert_eq!(duration(3720.0), "1 h 02 min");
+        assert_eq!(duration(-3.0), "0 s");
+        let row = metrics::Row {
+            frame: 25_000,
+            updates: 15_000,
+            seconds: 412.0,
+            train_return: -3.5,
+            eval_return: 91.25,
+            eval_repeat_ratio: 0.8,
+            rollout_repeat_ratio: 0.7,
+        };
+        assert_eq!(
+            progress_line(&row, 50.0, 100_000),
+            "frame 25000 of 100000 at 412.0 s: 50 frames/s recently, about 25 min 00 s left; recent return -3.5, greedy eval 91.2, repeat 0.80"
+        );
     }
 }

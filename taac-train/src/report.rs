@@ -581,6 +581,7 @@ mod tests {
                 overrides: vec![],
                 backend: None,
                 trainer: None,
+                resolved: None,
             },
             rows: returns
                 .iter()

@@ -262,6 +262,11 @@ pub struct RunArgs {
     /// recorded (numerics 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trainer: Option<String>,
+    /// Every hyperparameter the preset and overrides resolved to when the run started,
+    /// for a reader of the run (the preset and overrides above are what a resume
+    /// rebuilds it from); absent in runs of before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resolved: Option<Hyper>,
 }
 
 /// The version of what a run computes: bumped with every change that makes a run of the
@@ -374,6 +379,7 @@ mod tests {
             overrides: vec!["lr=1e-3".into()],
             backend: Some("f32-faer".into()),
             trainer: Some(trainer()),
+            resolved: None,
         };
         for dir in ["a/sac-2", "b/c/taac-0", "d"] {
             let dir = root.join(dir);

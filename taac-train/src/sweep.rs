@@ -91,6 +91,7 @@ impl Plan {
                             overrides: self.overrides.clone(),
                             backend: None,
                             trainer: None,
+                            resolved: None,
                         },
                         dir: root.join(&plant_dir).join(&name),
                         log: root.join("logs").join(format!("{plant_dir}-{name}.log")),
