@@ -389,8 +389,12 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
         Err(e) => return bad_input(e),
     };
     let (records, notes) = report::count_once(records);
-    for note in notes {
+    let (records, apart) = report::set_apart(records);
+    for note in notes.iter().chain(&apart) {
         eprintln!("note: {note}");
+    }
+    for warning in report::few_updates(&records) {
+        eprintln!("warning: {warning}");
     }
     let tasks = match report::build(&records, &report::plant_info) {
         Ok(t) => t,

@@ -129,6 +129,105 @@ pub fn count_once(records: Vec<Record>) -> (Vec<Record>, Vec<String>) {
     (kept, notes)
 }
 
+/// The settings that make runs of one method on one plant comparable as seeds: the
+/// preset, the overrides and the frame budget.
+type Setting = (String, Vec<String>, u64);
+
+/// A plant and a method.
+type TaskMethod = (String, String);
+
+fn settings(args: &RunArgs) -> Setting {
+    (args.preset.clone(), args.overrides.clone(), args.frames)
+}
+
+fn describe(args: &RunArgs) -> String {
+    let overrides = if args.overrides.is_empty() {
+        "no overrides".to_string()
+    } else {
+        format!("overrides {}", args.overrides.join(" "))
+    };
+    format!(
+        "preset {}, {overrides}, {} frames",
+        args.preset, args.frames
+    )
+}
+
+/// `records` with only runs of one setting per plant and method: the setting with the
+/// most runs (on a tie, the larger budget, then the first found) is the method's line,
+/// and every run of another setting is set apart and named in the returned lines, so
+/// that seeds of different experiments are never averaged together.
+pub fn set_apart(records: Vec<Record>) -> (Vec<Record>, Vec<String>) {
+    let mut count: BTreeMap<(TaskMethod, Setting), usize> = BTreeMap::new();
+    for r in &records {
+        let key = (
+            (r.args.plant.clone(), r.args.method.clone()),
+            settings(&r.args),
+        );
+        *count.entry(key).or_default() += 1;
+    }
+    let mut chosen: BTreeMap<TaskMethod, (Setting, usize)> = BTreeMap::new();
+    for ((task, setting), n) in count {
+        let better = chosen
+            .get(&task)
+            .is_none_or(|(s, m)| (n, setting.2) > (*m, s.2));
+        if better {
+            chosen.insert(task, (setting, n));
+        }
+    }
+    let mut kept = Vec::with_capacity(records.len());
+    let mut notes = Vec::new();
+    for r in records {
+        let task = (r.args.plant.clone(), r.args.method.clone());
+        let Some((setting, n)) = chosen.get(&task) else {
+            continue;
+        };
+        if settings(&r.args) == *setting {
+            kept.push(r);
+        } else {
+            notes.push(format!(
+                "{} set apart: {} on {} with {}, where the {n} run(s) reported have {}",
+                r.dir.display(),
+                r.args.method,
+                r.args.plant,
+                describe(&r.args),
+                describe(&RunArgs {
+                    preset: setting.0.clone(),
+                    overrides: setting.1.clone(),
+                    frames: setting.2,
+                    ..r.args.clone()
+                })
+            ));
+        }
+    }
+    (kept, notes)
+}
+
+/// Fewer gradient updates than this and a run's score says little about its method.
+pub const FEW_UPDATES: u64 = 1_000;
+
+/// Warnings for runs that barely trained: their last evaluation came after fewer than
+/// [`FEW_UPDATES`] updates (the initial collection used up most of the budget).
+pub fn few_updates(records: &[Record]) -> Vec<String> {
+    records
+        .iter()
+        .filter_map(|r| {
+            let updates = r.rows.last().map_or(0, |row| row.updates);
+            (updates < FEW_UPDATES).then(|| {
+                format!(
+                    "{} made only {updates} gradient update(s) in {} frames (its initial collection is {}): its score says little about {}",
+                    r.dir.display(),
+                    r.frames(),
+                    r.args
+                        .resolved
+                        .as_ref()
+                        .map_or_else(|| "set by its preset".into(), |h| format!("{} frames", h.initial_collect_steps)),
+                    r.args.method
+                )
+            })
+        })
+        .collect()
+}
+
 /// What a report needs to know of a plant besides the runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantInfo {
@@ -634,6 +733,46 @@ mod tests {
         longer.args.frames = 200;
         let (kept, notes) = count_once(vec![record("Pendulum-v1", "sac", 0, &[-900.0]), longer]);
         assert_eq!((kept.len(), notes.len()), (2, 0));
+    }
+
+    #[test]
+    fn only_runs_of_one_setting_are_seeds_of_one_line() {
+        let mut a = record("Pendulum-v1", "sac", 0, &[-150.0]);
+        a.args.frames = 3000;
+        let mut b = record("Pendulum-v1", "sac", 1, &[-160.0]);
+        b.args.frames = 3000;
+        let mut odd = record("Pendulum-v1", "sac", 0, &[-900.0]);
+        odd.args.frames = 1500;
+        odd.args.overrides = vec!["lr=1e-3".into()];
+        odd.dir = "runs/odd".into();
+        let other_method = record("Pendulum-v1", "taac", 0, &[-140.0]);
+        let (kept, notes) = set_apart(vec![a, odd, b, other_method]);
+        assert_eq!(kept.len(), 3);
+        assert!(kept.iter().all(|r| r.args.overrides.is_empty()));
+        assert_eq!(notes.len(), 1);
+        assert!(
+            notes[0].starts_with("runs/odd set apart: sac on Pendulum-v1 with preset simple-control, overrides lr=1e-3, 1500 frames, where the 2 run(s) reported have preset simple-control, no overrides, 3000 frames"),
+            "{}",
+            notes[0]
+        );
+        // a run that barely trained is named
+        let mut brief = record("Pendulum-v1", "sac", 2, &[-100.0]);
+        brief.rows = vec![Row {
+            frame: 1500,
+            updates: 2,
+            seconds: 1.0,
+            train_return: -1000.0,
+            eval_return: -100.0,
+            eval_repeat_ratio: 0.0,
+            rollout_repeat_ratio: 0.0,
+        }];
+        let warnings = few_updates(&[brief]);
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].contains("made only 2 gradient update(s)"),
+            "{}",
+            warnings[0]
+        );
     }
 
     #[test]
