@@ -10,6 +10,7 @@ pub mod bridge;
 pub mod cli;
 pub mod conditions;
 pub mod env;
+pub mod pil;
 pub mod plants;
 pub mod plot;
 pub mod policy_file;

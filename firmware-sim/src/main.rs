@@ -53,6 +53,10 @@ enum Command {
         /// episode-NNN.png (observations, actions, b and the critic's values).
         #[arg(long, value_name = "DIR")]
         trace: Option<std::path::PathBuf>,
+        /// Processor in the loop: make every decision on the firmware build (firmware-m4's
+        /// `pil` binary) running in qemu-system-arm, and report its instructions.
+        #[arg(long, value_name = "ELF")]
+        pil: Option<std::path::PathBuf>,
         /// Print as JSON.
         #[arg(long)]
         json: bool,
@@ -214,6 +218,7 @@ struct RunArgs<'a> {
     seed: u64,
     conditions: &'a ConditionArgs,
     trace: Option<&'a std::path::Path>,
+    pil: Option<&'a std::path::Path>,
     json: bool,
 }
 
@@ -240,14 +245,28 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         Ok(e) => e,
         Err(e) => return bad_input(e),
     };
-    let result = match args.trace {
-        Some(_) => sil::run_traced(&bytes, env.as_mut(), episodes, seed, &conditions),
-        None => sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions)
-            .map(|r| (r, Vec::new())),
+    let mut target = None;
+    let result = match args.pil {
+        Some(elf) => firmware_sim::pil::Target::start(elf, &bytes, seed).and_then(|t| {
+            let t = target.insert(t);
+            let mut traces = Vec::new();
+            let keep = args.trace.map(|_| &mut traces);
+            let report =
+                sil::closed_loop_with(&bytes, env.as_mut(), episodes, seed, &conditions, t, keep)?;
+            Ok((report, traces))
+        }),
+        None => match args.trace {
+            Some(_) => sil::run_traced(&bytes, env.as_mut(), episodes, seed, &conditions),
+            None => sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions)
+                .map(|r| (r, Vec::new())),
+        },
     };
+    let instructions = target
+        .as_ref()
+        .map(firmware_sim::pil::Target::instructions_per_decision);
     let (report, traces) = match result {
         Ok(r) => r,
-        Err(e @ sil::SilError::Env(_)) => {
+        Err(e @ (sil::SilError::Env(_) | sil::SilError::Target(_))) => {
             eprintln!("error: {plant}: {e}");
             return ExitCode::FAILURE;
         }
@@ -278,6 +297,7 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
                 "multiply_adds_per_decision": report.multiply_adds_per_decision,
                 "flash_bytes": report.flash_bytes, "activation_bytes": report.activation_bytes,
                 "trace_dir": args.trace.map(|d| d.display().to_string()),
+                "target_instructions_per_decision": instructions,
             })
         );
     } else {
@@ -295,7 +315,13 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
             "multiply-adds      {} per decision",
             report.multiply_adds_per_decision
         );
-        firmware_sim::say!("ns per decision    {:.0} (host)", report.ns_per_decision);
+        match instructions {
+            Some(i) => firmware_sim::say!(
+                "instructions       {i:.0} per decision on the target (QEMU -icount, +-{})",
+                firmware_sim::pil::INSTRUCTIONS_PER_COUNT
+            ),
+            None => firmware_sim::say!("ns per decision    {:.0} (host)", report.ns_per_decision),
+        }
         firmware_sim::say!("flash bytes        {}", report.flash_bytes);
         firmware_sim::say!("activation bytes   {}", report.activation_bytes);
         if let Some(dir) = args.trace {
@@ -348,6 +374,7 @@ fn main() -> ExitCode {
             seed,
             conditions,
             trace,
+            pil,
             json,
         } => run(&RunArgs {
             policy: &policy,
@@ -356,6 +383,7 @@ fn main() -> ExitCode {
             seed,
             conditions: &conditions,
             trace: trace.as_deref(),
+            pil: pil.as_deref(),
             json,
         }),
     }

@@ -13,6 +13,54 @@ use taac_infer::{Decider, Mode, Policy};
 /// The capacities the harness decides with: any policy the trainer writes fits.
 pub type HostDecider<'a> = Decider<'a, 64, 16, 1024>;
 
+/// One decision as the loop uses it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decided {
+    /// Acted on the proposal (`b = 1`).
+    pub switched: bool,
+    /// The critic's value of repeating.
+    pub q_repeat: f32,
+    /// Its value of switching.
+    pub q_switch: f32,
+    /// The command in network units, `[-1, 1]`.
+    pub action: Vec<f32>,
+}
+
+/// What takes a closed loop's decisions: `taac-infer` in this process (software in the
+/// loop), or the firmware build on an emulated target ([`crate::pil`]).
+pub trait Decide {
+    /// Starts an episode.
+    ///
+    /// # Errors
+    /// The decision maker failed (a target that stopped answering).
+    fn reset(&mut self) -> Result<(), SilError>;
+
+    /// Decides at `reading`: `Ok(None)` when the policy refuses it (a NaN, say), which the
+    /// loop answers by holding the last command.
+    ///
+    /// # Errors
+    /// The decision maker failed.
+    fn decide(&mut self, reading: &[f32]) -> Result<Option<Decided>, SilError>;
+}
+
+impl Decide for HostDecider<'_> {
+    fn reset(&mut self) -> Result<(), SilError> {
+        Decider::reset(self);
+        Ok(())
+    }
+
+    fn decide(&mut self, reading: &[f32]) -> Result<Option<Decided>, SilError> {
+        Ok(Decider::decide(self, reading, Mode::Greedy)
+            .ok()
+            .map(|d| Decided {
+                switched: d.switched,
+                q_repeat: d.q_repeat,
+                q_switch: d.q_switch,
+                action: d.net_action().to_vec(),
+            }))
+    }
+}
+
 /// What a closed-loop run measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Report {
@@ -85,6 +133,9 @@ pub enum SilError {
     /// A sensor, actuator or fault setting out of its range ([`Conditions::validate`]).
     #[error("{0}")]
     Conditions(String),
+    /// The target of a processor-in-the-loop run failed.
+    #[error("the target failed: {0}")]
+    Target(String),
     /// The environment failed (a bridged one's process died or hung).
     #[error("the plant failed: {0}")]
     Env(#[from] EnvError),
@@ -165,6 +216,26 @@ fn closed_loop(
     episodes: usize,
     seed: u64,
     conditions: &Conditions,
+    traces: Option<&mut Vec<Trace>>,
+) -> Result<Report, SilError> {
+    let policy = Policy::from_bytes(bytes)?;
+    let mut decider = HostDecider::new(policy, seed)?;
+    closed_loop_with(bytes, env, episodes, seed, conditions, &mut decider, traces)
+}
+
+/// The closed loop of [`run_traced`] with the decisions made by `decider` (which must run
+/// the policy `bytes`): the harness of both SIL and PIL runs.
+///
+/// # Errors
+/// A bad file, a policy that does not fit the plant, a plant or a decision maker that
+/// failed.
+pub fn closed_loop_with(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    conditions: &Conditions,
+    decider: &mut dyn Decide,
     mut traces: Option<&mut Vec<Trace>>,
 ) -> Result<Report, SilError> {
     conditions.validate().map_err(SilError::Conditions)?;
@@ -175,7 +246,6 @@ fn closed_loop(
     let (o, a) = (usize::from(m.obs_dim), usize::from(m.act_dim));
     let activation_bytes = 4 * (2 * o + 2 * hid + 4 * a);
     let multiply_adds_per_decision = policy.multiply_adds_per_decision();
-    let mut decider = HostDecider::new(policy.clone(), seed)?;
     let spec = env.spec().clone();
     let mut report = Report {
         returns: Vec::with_capacity(episodes),
@@ -196,7 +266,7 @@ fn closed_loop(
     for i in 0..episodes {
         let episode_seed = seed.wrapping_add(i as u64);
         env.reset(episode_seed, &mut obs)?;
-        decider.reset();
+        decider.reset()?;
         let mut channel = Channel::new(conditions, i as u64, o, a);
         let mut command = vec![0.0f32; a];
         let mut trace = traces.as_ref().map(|_| Trace::new(&spec, episode_seed));
@@ -204,22 +274,22 @@ fn closed_loop(
         let terminated = loop {
             let reading = channel.sense(steps, &obs);
             let start = Instant::now();
-            let decision = decider.decide(reading, Mode::Greedy);
+            let decision = decider.decide(reading)?;
             decide_time += start.elapsed().as_secs_f64();
             let outcome = match decision {
-                Ok(d) => {
+                Some(d) => {
                     if steps > 0 {
                         repeats += u64::from(!d.switched);
                         decisions += 1;
                     }
-                    if d.net_action() != command.as_slice() {
+                    if d.action != command {
                         changes += 1;
                     }
-                    command.copy_from_slice(d.net_action());
+                    command.copy_from_slice(&d.action);
                     Some((d.switched, d.q_repeat, d.q_switch))
                 }
                 // the documented fallback: hold the last command
-                Err(_) => {
+                None => {
                     report.fallbacks += 1;
                     None
                 }

@@ -1,0 +1,214 @@
+//! Processor in the loop: the closed loop of [`crate::sil`] with every decision made by
+//! the firmware build running on an emulated Cortex-M4F (`firmware-m4`'s `pil` binary
+//! under `qemu-system-arm -machine mps2-an386`), over the board's UART0 on QEMU's
+//! standard input and output.
+//!
+//! The protocol, little-endian, one request at a time:
+//!
+//! | request | reply |
+//! |---|---|
+//! | (start) | `R` |
+//! | `P` len:u32, the policy file | 0, or 1 len:u8 message |
+//! | `S` seed:u64: bind a decider | 0, or 1 len:u8 message |
+//! | `E`: a new episode | 0 |
+//! | `D` mode:u8 n:u8 obs:f32 x n | 0 switched:u8 q_repeat:f32 q_switch:f32 counts:u32 m:u8 action:f32 x m; or 2 code:u8 (the policy refused the reading) |
+//! | `Q`: end | (QEMU exits) |
+//!
+//! `counts` are the SysTick counts the decision took on the target; QEMU runs with
+//! `-icount shift=0` (one instruction per virtual nanosecond) and the board's SysTick
+//! counts its 25 MHz core clock, so a count is 40 instructions.
+
+use crate::sil::{Decide, Decided, SilError};
+use std::io::{Read, Write};
+use std::path::Path;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+
+/// Instructions per SysTick count under `-icount shift=0` on mps2-an386.
+pub const INSTRUCTIONS_PER_COUNT: u64 = 40;
+
+/// How long the target may take to answer one request.
+const TIMEOUT: Duration = Duration::from_secs(30);
+
+/// The firmware build running in QEMU, deciding for the host's loop.
+pub struct Target {
+    child: Child,
+    stdin: ChildStdin,
+    chunks: Receiver<Vec<u8>>,
+    pending: Vec<u8>,
+    /// SysTick counts of every decision so far.
+    pub counts: Vec<u32>,
+}
+
+impl Target {
+    /// Starts `elf` in QEMU, loads `policy` into it and binds a decider seeded `seed`.
+    ///
+    /// # Errors
+    /// QEMU cannot start, the target does not answer or refuses the file.
+    pub fn start(elf: &Path, policy: &[u8], seed: u64) -> Result<Self, SilError> {
+        let fail = |e: String| SilError::Target(e);
+        let mut child = Command::new("qemu-system-arm")
+            .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-display", "none"])
+            .args(["-monitor", "none", "-chardev", "stdio,id=uart,signal=off"])
+            .args(["-serial", "chardev:uart", "-icount", "shift=0"])
+            .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+            .arg(elf)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| {
+                fail(format!(
+                    "cannot start qemu-system-arm: {e} (install qemu-system-arm; firmware-m4/README.md)"
+                ))
+            })?;
+        let (Some(stdin), Some(mut stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            let _ = child.kill();
+            return Err(fail("QEMU's standard streams could not be piped".into()));
+        };
+        let (tx, chunks) = channel();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 1 << 12];
+            while let Ok(n @ 1..) = stdout.read(&mut buf) {
+                if tx.send(buf[..n].to_vec()).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut target = Self {
+            child,
+            stdin,
+            chunks,
+            pending: Vec::new(),
+            counts: Vec::new(),
+        };
+        if target.take(1)? != b"R" {
+            return Err(fail(format!("{} is not the PIL firmware", elf.display())));
+        }
+        let len =
+            u32::try_from(policy.len()).map_err(|_| fail("the policy is too large".into()))?;
+        let mut msg = vec![b'P'];
+        msg.extend_from_slice(&len.to_le_bytes());
+        msg.extend_from_slice(policy);
+        target.send(&msg)?;
+        target.status()?;
+        let mut msg = vec![b'S'];
+        msg.extend_from_slice(&seed.to_le_bytes());
+        target.send(&msg)?;
+        target.status()?;
+        Ok(target)
+    }
+
+    /// Mean instructions per decision so far.
+    pub fn instructions_per_decision(&self) -> f64 {
+        let total: u64 = self.counts.iter().map(|&c| u64::from(c)).sum();
+        (total * INSTRUCTIONS_PER_COUNT) as f64 / self.counts.len().max(1) as f64
+    }
+
+    fn send(&mut self, bytes: &[u8]) -> Result<(), SilError> {
+        self.stdin
+            .write_all(bytes)
+            .and_then(|()| self.stdin.flush())
+            .map_err(|e| SilError::Target(format!("the target stopped listening: {e}")))
+    }
+
+    fn take(&mut self, n: usize) -> Result<Vec<u8>, SilError> {
+        let deadline = Instant::now() + TIMEOUT;
+        while self.pending.len() < n {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.chunks.recv_timeout(left) {
+                Ok(chunk) => self.pending.extend_from_slice(&chunk),
+                Err(RecvTimeoutError::Timeout) => {
+                    let _ = self.child.kill();
+                    return Err(SilError::Target(format!(
+                        "no answer in {} s",
+                        TIMEOUT.as_secs()
+                    )));
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(SilError::Target("QEMU exited".into()));
+                }
+            }
+        }
+        Ok(self.pending.drain(..n).collect())
+    }
+
+    fn f32(&mut self) -> Result<f32, SilError> {
+        let b = self.take(4)?;
+        Ok(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    /// A 0 reply, or the target's message.
+    fn status(&mut self) -> Result<(), SilError> {
+        match self.take(1)?[0] {
+            0 => Ok(()),
+            1 => {
+                let n = usize::from(self.take(1)?[0]);
+                let text = String::from_utf8_lossy(&self.take(n)?).into_owned();
+                Err(SilError::Target(text))
+            }
+            other => Err(SilError::Target(format!("status byte {other}"))),
+        }
+    }
+}
+
+impl Decide for Target {
+    fn reset(&mut self) -> Result<(), SilError> {
+        self.send(b"E")?;
+        self.status()
+    }
+
+    fn decide(&mut self, reading: &[f32]) -> Result<Option<Decided>, SilError> {
+        let n = u8::try_from(reading.len())
+            .map_err(|_| SilError::Target("over 255 observations".into()))?;
+        let mut msg = Vec::with_capacity(3 + 4 * reading.len());
+        msg.extend_from_slice(&[b'D', 0, n]);
+        for x in reading {
+            msg.extend_from_slice(&x.to_le_bytes());
+        }
+        self.send(&msg)?;
+        match self.take(1)?[0] {
+            0 => {
+                let switched = self.take(1)?[0] == 1;
+                let (q_repeat, q_switch) = (self.f32()?, self.f32()?);
+                let c = self.take(4)?;
+                self.counts
+                    .push(u32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+                let m = usize::from(self.take(1)?[0]);
+                let action = (0..m).map(|_| self.f32()).collect::<Result<_, _>>()?;
+                Ok(Some(Decided {
+                    switched,
+                    q_repeat,
+                    q_switch,
+                    action,
+                }))
+            }
+            2 => {
+                self.take(1)?;
+                Ok(None)
+            }
+            1 => {
+                let n = usize::from(self.take(1)?[0]);
+                let text = String::from_utf8_lossy(&self.take(n)?).into_owned();
+                Err(SilError::Target(text))
+            }
+            other => Err(SilError::Target(format!("status byte {other}"))),
+        }
+    }
+}
+
+impl Drop for Target {
+    fn drop(&mut self) {
+        let _ = self.stdin.write_all(b"Q").and_then(|()| self.stdin.flush());
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < deadline {
+            if matches!(self.child.try_wait(), Ok(Some(_))) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

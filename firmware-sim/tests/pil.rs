@@ -1,0 +1,75 @@
+//! Processor in the loop against software in the loop: the firmware build of
+//! `firmware-m4` (its `pil` binary, under QEMU) must run the same episodes as
+//! `taac-infer` on the host, tick for tick and bit for bit (IEEE f32 on both, no fused
+//! multiply-add, the same libm code), faults and fallbacks included.
+//!
+//! Needs the firmware built (`firmware-m4/README.md`) and named by `TAAC_PIL_ELF`; CI
+//! builds it and sets `TAAC_REQUIRE_PIL`, without which a missing ELF is a visible skip.
+
+#[path = "../../taac-infer/tests/common/mod.rs"]
+mod common;
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
+use firmware_sim::conditions::{Conditions, Fault};
+use firmware_sim::pil::Target;
+use firmware_sim::sil;
+
+#[test]
+fn the_target_decides_every_tick_as_the_host_does() {
+    let Some(elf) = std::env::var_os("TAAC_PIL_ELF") else {
+        skip::skip("TAAC_PIL_ELF names no PIL firmware", "TAAC_REQUIRE_PIL");
+        return;
+    };
+    // a (64, 64) policy with MountainCar's dimensions and bounds
+    let mut model = common::random(&common::Shape::mcc(64), 9);
+    (model.action_low, model.action_high) = (vec![-1.0], vec![1.0]);
+    let bytes = common::bytes(&model);
+    for conditions in [
+        Conditions::default(),
+        Conditions {
+            faults: vec![
+                Fault::parse("nan:5:9").unwrap(),
+                Fault::parse("stuck:20:40").unwrap(),
+            ],
+            noise: 0.01,
+            ..Conditions::default()
+        },
+    ] {
+        let mut env = firmware_sim::make("MountainCarContinuous-v0").unwrap();
+        let (host, host_traces) = sil::run_traced(&bytes, env.as_mut(), 2, 7, &conditions).unwrap();
+        let mut target = Target::start(std::path::Path::new(&elf), &bytes, 7).unwrap();
+        let mut traces = Vec::new();
+        let report = sil::closed_loop_with(
+            &bytes,
+            env.as_mut(),
+            2,
+            7,
+            &conditions,
+            &mut target,
+            Some(&mut traces),
+        )
+        .unwrap();
+        assert_eq!(report.returns, host.returns, "{conditions:?}");
+        assert_eq!(report.fallbacks, host.fallbacks);
+        // compared as printed: every value exactly (f32 prints the shortest text that
+        // reads back to the same bits), and the NaN readings of the fault equal too
+        for (e, (ours, theirs)) in traces.iter().zip(&host_traces).enumerate() {
+            assert_eq!(ours.rows.len(), theirs.rows.len(), "episode {e}: ticks");
+            for (a, b) in ours.rows.iter().zip(&theirs.rows) {
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "episode {e}");
+            }
+        }
+        if !conditions.faults.is_empty() {
+            assert!(
+                report.fallbacks >= 4,
+                "the NaN readings were refused on the target"
+            );
+        }
+        let instructions = target.instructions_per_decision();
+        assert!(
+            instructions > 10_000.0,
+            "{instructions} instructions per decision"
+        );
+    }
+}
