@@ -14,10 +14,10 @@
 //! every later call on that bridge fails with the same error rather than hanging.
 
 use crate::env::{Env, EnvError, Spec, Step, Success};
+use crate::pipe::{Incoming, Silence};
 use std::collections::HashSet;
 use std::io::{Read, Write};
 use std::process::{Child, ChildStdin, Command, Stdio};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
@@ -185,8 +185,7 @@ pub struct GymBridge {
     id: String,
     child: Child,
     stdin: ChildStdin,
-    chunks: Receiver<Vec<u8>>,
-    pending: Vec<u8>,
+    incoming: Incoming,
     stderr: Arc<Mutex<Vec<u8>>>,
     timeout: Duration,
     /// Set once the child is gone: every later call returns it.
@@ -235,16 +234,7 @@ impl GymBridge {
                 reason: "its standard streams could not be piped".into(),
             });
         };
-        let (tx, chunks) = channel();
-        std::thread::spawn(move || {
-            let mut stdout = stdout;
-            let mut buf = vec![0u8; 1 << 16];
-            while let Ok(n @ 1..) = stdout.read(&mut buf) {
-                if tx.send(buf[..n].to_vec()).is_err() {
-                    break;
-                }
-            }
-        });
+        let incoming = Incoming::new(stdout);
         let tail = Arc::new(Mutex::new(Vec::new()));
         let sink = Arc::clone(&tail);
         std::thread::spawn(move || {
@@ -263,8 +253,7 @@ impl GymBridge {
             id: id.to_string(),
             child,
             stdin,
-            chunks,
-            pending: Vec::new(),
+            incoming,
             stderr: tail,
             timeout,
             failed: None,
@@ -468,23 +457,18 @@ impl GymBridge {
         if let Some(e) = &self.failed {
             return Err(e.clone());
         }
-        let deadline = Instant::now() + self.timeout;
-        while self.pending.len() < n {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.chunks.recv_timeout(left) {
-                Ok(chunk) => self.pending.extend_from_slice(&chunk),
-                Err(RecvTimeoutError::Timeout) => {
-                    let _ = self.child.kill();
-                    let _ = self.child.wait();
-                    return Err(self.fail(BridgeError::Timeout {
-                        id: self.id.clone(),
-                        seconds: self.timeout.as_secs(),
-                    }));
-                }
-                Err(RecvTimeoutError::Disconnected) => return Err(self.fail_exited()),
+        match self.incoming.take(n, self.timeout) {
+            Ok(bytes) => Ok(bytes),
+            Err(Silence::Timeout) => {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                Err(self.fail(BridgeError::Timeout {
+                    id: self.id.clone(),
+                    seconds: self.timeout.as_secs(),
+                }))
             }
+            Err(Silence::Closed) => Err(self.fail_exited()),
         }
-        Ok(self.pending.drain(..n).collect())
     }
 
     fn fail(&mut self, e: BridgeError) -> BridgeError {

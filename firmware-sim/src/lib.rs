@@ -11,6 +11,7 @@ pub mod cli;
 pub mod conditions;
 pub mod env;
 pub mod pil;
+pub mod pipe;
 pub mod plants;
 pub mod plot;
 pub mod policy_file;

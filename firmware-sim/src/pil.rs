@@ -18,11 +18,11 @@
 //! `-icount shift=0` (one instruction per virtual nanosecond) and the board's SysTick
 //! counts its 25 MHz core clock, so a count is 40 instructions.
 
+use crate::pipe::{Incoming, Silence};
 use crate::sil::{Decide, Decided, SilError};
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::Path;
 use std::process::{Child, ChildStdin, Command, Stdio};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
 
 /// Instructions per SysTick count under `-icount shift=0` on mps2-an386.
@@ -35,8 +35,7 @@ const TIMEOUT: Duration = Duration::from_secs(30);
 pub struct Target {
     child: Child,
     stdin: ChildStdin,
-    chunks: Receiver<Vec<u8>>,
-    pending: Vec<u8>,
+    incoming: Incoming,
     /// SysTick counts of every decision so far.
     pub counts: Vec<u32>,
 }
@@ -63,24 +62,14 @@ impl Target {
                     "cannot start qemu-system-arm: {e} (install qemu-system-arm; firmware-m4/README.md)"
                 ))
             })?;
-        let (Some(stdin), Some(mut stdout)) = (child.stdin.take(), child.stdout.take()) else {
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
             let _ = child.kill();
             return Err(fail("QEMU's standard streams could not be piped".into()));
         };
-        let (tx, chunks) = channel();
-        std::thread::spawn(move || {
-            let mut buf = vec![0u8; 1 << 12];
-            while let Ok(n @ 1..) = stdout.read(&mut buf) {
-                if tx.send(buf[..n].to_vec()).is_err() {
-                    break;
-                }
-            }
-        });
         let mut target = Self {
             child,
             stdin,
-            chunks,
-            pending: Vec::new(),
+            incoming: Incoming::new(stdout),
             counts: Vec::new(),
         };
         if target.take(1)? != b"R" {
@@ -114,24 +103,21 @@ impl Target {
     }
 
     fn take(&mut self, n: usize) -> Result<Vec<u8>, SilError> {
-        let deadline = Instant::now() + TIMEOUT;
-        while self.pending.len() < n {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.chunks.recv_timeout(left) {
-                Ok(chunk) => self.pending.extend_from_slice(&chunk),
-                Err(RecvTimeoutError::Timeout) => {
-                    let _ = self.child.kill();
-                    return Err(SilError::Target(format!(
-                        "no answer in {} s",
-                        TIMEOUT.as_secs()
-                    )));
-                }
-                Err(RecvTimeoutError::Disconnected) => {
-                    return Err(SilError::Target("QEMU exited".into()));
-                }
-            }
-        }
-        Ok(self.pending.drain(..n).collect())
+        self.incoming.take(n, TIMEOUT).map_err(|silence| {
+            let _ = self.child.kill();
+            SilError::Target(match silence {
+                Silence::Timeout => format!("no answer in {} s", TIMEOUT.as_secs()),
+                Silence::Closed => "QEMU exited".into(),
+            })
+        })
+    }
+
+    /// The target's message after a status 1: a length byte, then the text.
+    fn message(&mut self) -> Result<SilError, SilError> {
+        let n = usize::from(self.take(1)?[0]);
+        Ok(SilError::Target(
+            String::from_utf8_lossy(&self.take(n)?).into_owned(),
+        ))
     }
 
     fn f32(&mut self) -> Result<f32, SilError> {
@@ -143,11 +129,7 @@ impl Target {
     fn status(&mut self) -> Result<(), SilError> {
         match self.take(1)?[0] {
             0 => Ok(()),
-            1 => {
-                let n = usize::from(self.take(1)?[0]);
-                let text = String::from_utf8_lossy(&self.take(n)?).into_owned();
-                Err(SilError::Target(text))
-            }
+            1 => Err(self.message()?),
             other => Err(SilError::Target(format!("status byte {other}"))),
         }
     }
@@ -188,11 +170,7 @@ impl Decide for Target {
                 self.take(1)?;
                 Ok(None)
             }
-            1 => {
-                let n = usize::from(self.take(1)?[0]);
-                let text = String::from_utf8_lossy(&self.take(n)?).into_owned();
-                Err(SilError::Target(text))
-            }
+            1 => Err(self.message()?),
             other => Err(SilError::Target(format!("status byte {other}"))),
         }
     }
