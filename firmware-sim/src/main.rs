@@ -264,6 +264,7 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
     let instructions = target
         .as_ref()
         .map(firmware_sim::pil::Target::instructions_per_decision);
+    let stack = target.as_mut().and_then(|t| t.stack_bytes().ok());
     let (report, traces) = match result {
         Ok(r) => r,
         Err(e @ (sil::SilError::Env(_) | sil::SilError::Target(_))) => {
@@ -298,6 +299,7 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
                 "flash_bytes": report.flash_bytes, "activation_bytes": report.activation_bytes,
                 "trace_dir": args.trace.map(|d| d.display().to_string()),
                 "target_instructions_per_decision": instructions,
+                "target_stack_bytes": stack,
             })
         );
     } else {
@@ -316,10 +318,15 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
             report.multiply_adds_per_decision
         );
         match instructions {
-            Some(i) => firmware_sim::say!(
-                "instructions       {i:.0} per decision on the target (QEMU -icount, +-{})",
-                firmware_sim::pil::INSTRUCTIONS_PER_COUNT
-            ),
+            Some(i) => {
+                firmware_sim::say!(
+                    "instructions       {i:.0} per decision on the target (QEMU -icount, +-{})",
+                    firmware_sim::pil::INSTRUCTIONS_PER_COUNT
+                );
+                if let Some(s) = stack {
+                    firmware_sim::say!("stack              {s} bytes at most on the target");
+                }
+            }
             None => firmware_sim::say!("ns per decision    {:.0} (host)", report.ns_per_decision),
         }
         firmware_sim::say!("flash bytes        {}", report.flash_bytes);

@@ -12,6 +12,7 @@
 //! | `S` seed:u64: bind a decider | 0, or 1 len:u8 message |
 //! | `E`: a new episode | 0 |
 //! | `D` mode:u8 n:u8 obs:f32 x n | 0 switched:u8 q_repeat:f32 q_switch:f32 counts:u32 m:u8 action:f32 x m; or 2 code:u8 (the policy refused the reading) |
+//! | `M`: the stack's high-water mark | bytes:u32 |
 //! | `Q`: end | (QEMU exits) |
 //!
 //! `counts` are the SysTick counts the decision took on the target; QEMU runs with
@@ -87,6 +88,16 @@ impl Target {
         target.send(&msg)?;
         target.status()?;
         Ok(target)
+    }
+
+    /// The most stack the target has used so far (its paint's high-water mark), bytes.
+    ///
+    /// # Errors
+    /// The target does not answer.
+    pub fn stack_bytes(&mut self) -> Result<u32, SilError> {
+        self.send(b"M")?;
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
     /// Mean instructions per decision so far.

@@ -71,5 +71,9 @@ fn the_target_decides_every_tick_as_the_host_does() {
             instructions > 10_000.0,
             "{instructions} instructions per decision"
         );
+        // the decision's frames (and the decider's construction) on the target's
+        // stack: more than nothing, and inside a small part's RAM
+        let stack = target.stack_bytes().unwrap();
+        assert!((256..128 * 1024).contains(&stack), "{stack} bytes of stack");
     }
 }

@@ -8,8 +8,8 @@
 #![no_std]
 #![no_main]
 
-#[path = "../uart.rs"]
-mod uart;
+#[path = "../board.rs"]
+mod board;
 
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
@@ -30,7 +30,8 @@ const RELOAD: u32 = 0x00ff_ffff;
 fn main() -> ! {
     static mut POLICY: [u8; MAX_POLICY] = [0; MAX_POLICY];
     static mut DECIDER: Option<Target> = None;
-    uart::init();
+    board::paint_stack();
+    board::init();
     let Some(mut core) = cortex_m::Peripherals::take() else {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
@@ -40,36 +41,36 @@ fn main() -> ! {
     syst.set_reload(RELOAD);
     syst.clear_current();
     syst.enable_counter();
-    uart::send(b"R");
+    board::send(b"R");
     // first, the policy: P len:u32 bytes; reply 0, or 1 and a message (one policy per
     // run: from here on the buffer is only read, by the decider)
     let len = loop {
-        if uart::receive() != b'P' {
+        if board::receive() != b'P' {
             refuse(b"the first request must load the policy");
             continue;
         }
         let mut n = [0u8; 4];
-        uart::receive_into(&mut n);
+        board::receive_into(&mut n);
         let len = u32::from_le_bytes(n) as usize;
         if len > MAX_POLICY {
             refuse(b"the policy file is larger than the target's buffer");
             continue;
         }
-        uart::receive_into(&mut POLICY[..len]);
-        uart::send(&[0]);
+        board::receive_into(&mut POLICY[..len]);
+        board::send(&[0]);
         break len;
     };
     let policy: &'static [u8] = &POLICY[..len];
     loop {
-        match uart::receive() {
+        match board::receive() {
             // S seed:u64: bind the policy to a decider seeded so; reply 0 or 1
             b'S' => {
                 let mut s = [0u8; 8];
-                uart::receive_into(&mut s);
+                board::receive_into(&mut s);
                 match Target::from_bytes(policy, u64::from_le_bytes(s)) {
                     Ok(d) => {
                         *DECIDER = Some(d);
-                        uart::send(&[0]);
+                        board::send(&[0]);
                     }
                     Err(_) => refuse(b"the policy file is refused"),
                 }
@@ -79,17 +80,17 @@ fn main() -> ! {
                 if let Some(d) = DECIDER.as_mut() {
                     d.reset();
                 }
-                uart::send(&[0]);
+                board::send(&[0]);
             }
             // D mode:u8 n:u8 obs:f32*n: one decision; reply status, then on 0 the
             // switch, q_repeat, q_switch, SysTick counts of the decision, m:u8, action*m
             b'D' => {
-                let mode = uart::receive();
-                let n = usize::from(uart::receive());
+                let mode = board::receive();
+                let n = usize::from(board::receive());
                 let mut obs = [0.0f32; 64];
                 for o in obs.iter_mut().take(n) {
                     let mut b = [0u8; 4];
-                    uart::receive_into(&mut b);
+                    board::receive_into(&mut b);
                     *o = f32::from_le_bytes(b);
                 }
                 let Some(d) = DECIDER.as_mut() else {
@@ -108,19 +109,21 @@ fn main() -> ! {
                 let counts = before.wrapping_sub(after) & RELOAD;
                 match decision {
                     Ok(dec) => {
-                        uart::send(&[0, u8::from(dec.switched)]);
-                        uart::send(&dec.q_repeat.to_le_bytes());
-                        uart::send(&dec.q_switch.to_le_bytes());
-                        uart::send(&counts.to_le_bytes());
+                        board::send(&[0, u8::from(dec.switched)]);
+                        board::send(&dec.q_repeat.to_le_bytes());
+                        board::send(&dec.q_switch.to_le_bytes());
+                        board::send(&counts.to_le_bytes());
                         let action = dec.net_action();
-                        uart::send(&[action.len() as u8]);
+                        board::send(&[action.len() as u8]);
                         for a in action {
-                            uart::send(&a.to_le_bytes());
+                            board::send(&a.to_le_bytes());
                         }
                     }
-                    Err(e) => uart::send(&[2, error_code(e)]),
+                    Err(e) => board::send(&[2, error_code(e)]),
                 }
             }
+            // M: the stack's high-water mark so far, u32 bytes
+            b'M' => board::send(&(board::stack_high_water() as u32).to_le_bytes()),
             // Q: the run is over
             b'Q' => debug::exit(debug::EXIT_SUCCESS),
             _ => refuse(b"unknown request"),
@@ -130,8 +133,8 @@ fn main() -> ! {
 
 /// Status 1 and a message: length byte, then the text.
 fn refuse(why: &[u8]) {
-    uart::send(&[1, why.len() as u8]);
-    uart::send(why);
+    board::send(&[1, why.len() as u8]);
+    board::send(why);
 }
 
 /// The decision errors as one byte each (the host names them).
