@@ -33,6 +33,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write a policy file as a C header (`const uint8_t NAME[]`, `NAME_LEN`), for firmware
+    /// with no file system.
+    CArray {
+        /// The policy file.
+        file: std::path::PathBuf,
+        /// The header to write.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// The array's C identifier.
+        #[arg(long, default_value = "taac_policy")]
+        name: String,
+    },
     /// Run a policy in closed loop on a plant, with optional sensor, actuator and fault models.
     Run {
         /// The policy file.
@@ -154,6 +166,25 @@ fn read(path: &std::path::Path) -> Result<Vec<u8>, String> {
         ReadError::Io { .. } => e.to_string(),
         ReadError::Format(f) => format!("{}: {f}{}", path.display(), hint(&f)),
     })
+}
+
+/// Writes the valid policy file `path` as a C header.
+fn c_array(path: &std::path::Path, out: &std::path::Path, name: &str) -> ExitCode {
+    if !taac_infer::format::is_c_identifier(name) {
+        return bad_input(format!("--name '{name}' is not a C identifier"));
+    }
+    let bytes = match read(path) {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    if let Err(e) = Policy::from_bytes(&bytes) {
+        return bad_input(format!("{}: {e}{}", path.display(), hint(&e)));
+    }
+    if let Err(e) = std::fs::write(out, taac_infer::format::c_array(&bytes, name)) {
+        return bad_input(format!("cannot write {}: {e}", out.display()));
+    }
+    firmware_sim::say!("wrote {} ({name}, {} bytes)", out.display(), bytes.len());
+    ExitCode::SUCCESS
 }
 
 fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
@@ -374,6 +405,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Inspect { file, json } => inspect(&file, json),
+        Command::CArray { file, out, name } => c_array(&file, &out, &name),
         Command::Run {
             policy,
             plant,

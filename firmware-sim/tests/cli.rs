@@ -251,3 +251,46 @@ fn a_closed_standard_output_ends_a_command_normally() {
         );
     }
 }
+
+#[test]
+fn c_array_writes_the_file_byte_for_byte() {
+    let dir = scratch("c-array");
+    let policy = mcc_policy(&dir);
+    let header = dir.join("policy.h");
+    let out = firmware_sim(&[
+        "c-array",
+        policy.to_str().unwrap(),
+        "--out",
+        header.to_str().unwrap(),
+        "--name",
+        "mcc_policy",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&header).unwrap();
+    let bytes: Vec<u8> = text
+        .split("0x")
+        .skip(1)
+        .map(|h| u8::from_str_radix(&h[..2], 16).unwrap())
+        .collect();
+    assert_eq!(bytes, std::fs::read(&policy).unwrap());
+    assert!(text.contains(&format!(
+        "static const size_t mcc_policy_LEN = {};",
+        bytes.len()
+    )));
+    assert_bad_input(
+        &firmware_sim(&[
+            "c-array",
+            policy.to_str().unwrap(),
+            "--out",
+            "x.h",
+            "--name",
+            "9lives",
+        ]),
+        "not a C identifier",
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -90,6 +90,10 @@ enum Command {
         /// where the switches agree.
         #[arg(long, default_value_t = export::ACTION_TOLERANCE, value_parser = tolerance)]
         tolerance: f32,
+        /// Also write the policy as a C header (`const uint8_t taac_policy[]`), for
+        /// firmware with no file system.
+        #[arg(long, value_name = "FILE.h")]
+        c_array: Option<std::path::PathBuf>,
     },
     /// Plot learning curves (greedy eval return and repeat ratio against frames) of runs.
     Plot {
@@ -259,6 +263,24 @@ fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str
     rundir::OWN_FILES
         .into_iter()
         .find(|own| same_dir && name == *own)
+}
+
+/// Writes the policy file just exported at `policy` as the C header `header`.
+fn write_c_array(policy: &std::path::Path, header: &std::path::Path) -> ExitCode {
+    let bytes = match std::fs::read(policy) {
+        Ok(b) => b,
+        Err(e) => return failed(format!("cannot read {}: {e}", policy.display())),
+    };
+    let text = taac_infer::format::c_array(&bytes, "taac_policy");
+    if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
+        return bad_input(format!("cannot write {}: {e}", header.display()));
+    }
+    firmware_sim::say!(
+        "wrote {} (taac_policy, {} bytes)",
+        header.display(),
+        bytes.len()
+    );
+    ExitCode::SUCCESS
 }
 
 /// Exports `learner` to `path` after the parity check on `plant`, and says so.
@@ -774,7 +796,14 @@ fn main() -> ExitCode {
             run,
             out,
             tolerance,
-        } => export_run(&run, &out, tolerance),
+            c_array,
+        } => {
+            let code = export_run(&run, &out, tolerance);
+            match c_array {
+                Some(header) if code == ExitCode::SUCCESS => write_c_array(&out, &header),
+                _ => code,
+            }
+        }
         Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
         Command::Sweep {
             methods,

@@ -114,18 +114,23 @@ fn held_and_learned_switch_runs_export() {
         let text = ok(&train(&run, method, "300"));
         assert!(text.contains("exported"), "{method}: {text}");
         let file = dir.join(format!("{method}.taac"));
+        let header = dir.join(format!("{method}.h"));
         let out = taac_train(&[
             "export",
             "--run",
             run.to_str().unwrap(),
             "--out",
             file.to_str().unwrap(),
+            "--c-array",
+            header.to_str().unwrap(),
         ]);
         ok(&out);
-        assert_eq!(
-            std::fs::read(&file).unwrap(),
-            std::fs::read(run.join("policy.taac")).unwrap()
-        );
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(bytes, std::fs::read(run.join("policy.taac")).unwrap());
+        // and the same bytes as a C array
+        let text = std::fs::read_to_string(&header).unwrap();
+        assert_eq!(text.matches("0x").count(), bytes.len(), "{method}");
+        assert!(text.contains("static const uint8_t taac_policy["));
     }
     // a choice among 17 counts is more than the format holds: the run still finishes,
     // without a file, and says why; `export` refuses it in one line with status 2
