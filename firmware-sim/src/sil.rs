@@ -85,7 +85,8 @@ pub struct Report {
     pub multiply_adds_per_decision: usize,
     /// Bytes of the policy file (its flash footprint).
     pub flash_bytes: usize,
-    /// Bytes of activation memory a decider with exactly this policy's dimensions needs.
+    /// Bytes of decision state (previous action and every scratch buffer) a decider with
+    /// exactly this policy's dimensions needs ([`taac_infer::state_bytes`]).
     pub activation_bytes: usize,
 }
 
@@ -244,7 +245,7 @@ pub fn closed_loop_with(
     let m = policy.model();
     let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
     let (o, a) = (usize::from(m.obs_dim), usize::from(m.act_dim));
-    let activation_bytes = 4 * (2 * o + 2 * hid + 4 * a);
+    let activation_bytes = taac_infer::state_bytes(o, a, hid);
     let multiply_adds_per_decision = policy.multiply_adds_per_decision();
     let spec = env.spec().clone();
     let mut report = Report {

@@ -68,6 +68,18 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
     actions: [[f32; ACT]; 2],
 }
 
+/// Bytes of decision state (the previous action and every scratch buffer) of a
+/// [`Decider`] whose capacities are exactly `obs_dim`, `act_dim` and `hidden` (the widest
+/// hidden layer): the activation RAM a firmware sized to its file needs, beside the
+/// policy's bytes (read in place) and a few scalars.
+pub const fn state_bytes(obs_dim: usize, act_dim: usize, hidden: usize) -> usize {
+    // prev, then Scratch field by field: obs, projection, hidden x 2, mean, log_std,
+    // proposal, counts 2 x MAX_HOLD_COUNTS, logits 2, actions 2 x ACT
+    let floats =
+        act_dim + 2 * obs_dim + 2 * hidden + 3 * act_dim + 2 * MAX_HOLD_COUNTS + 2 + 2 * act_dim;
+    floats * core::mem::size_of::<f32>()
+}
+
 /// A policy with its decision state: the previous action, the PRNG and fixed scratch.
 ///
 /// `OBS`, `ACT` and `HID` are capacities: a file whose observation dimension, action
@@ -449,4 +461,20 @@ fn fits(dim: Dim, found: u16, capacity: usize) -> Result<(), FormatError> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_bytes_is_the_size_of_the_state_it_counts() {
+        // the previous action and the scratch, for exact capacities
+        fn actual<const O: usize, const A: usize, const H: usize>() -> usize {
+            core::mem::size_of::<[f32; A]>() + core::mem::size_of::<Scratch<O, A, H>>()
+        }
+        assert_eq!(state_bytes(2, 1, 2), actual::<2, 1, 2>());
+        assert_eq!(state_bytes(11, 3, 256), actual::<11, 3, 256>());
+        assert_eq!(state_bytes(64, 16, 1024), actual::<64, 16, 1024>());
+    }
 }

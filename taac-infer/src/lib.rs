@@ -23,7 +23,7 @@ mod kernel;
 mod math;
 mod rng;
 
-pub use decide::{Decider, Decision, Mode};
+pub use decide::{Decider, Decision, Mode, state_bytes};
 
 /// The kernel, for the benches only (feature `_bench`); not part of the API.
 #[cfg(feature = "_bench")]
