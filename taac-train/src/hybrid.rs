@@ -51,6 +51,10 @@ pub struct HybridStats {
     pub switch_entropy: f32,
     /// Gradients of the temperature loss with respect to `ln alpha''` and `ln alpha'`.
     pub alpha_grads: [f32; 2],
+    /// Mean expected value of the switch's options at the proposal, `sum_b p_b min Q_b`.
+    pub q: f32,
+    /// Mean probability of switching.
+    pub switch: f32,
 }
 
 /// What of a [`Hybrid`] learner a checkpoint keeps.
@@ -277,6 +281,7 @@ impl Hybrid {
 
         let [r0, r1] = &mut self.replica;
         let (mut actor_loss, mut entropy, mut switch_entropy) = (0.0, 0.0, 0.0);
+        let (mut q_mean, mut switch) = (0.0, 0.0);
         let inv = 1.0 / n as f32;
         for i in 0..n {
             // the target: exact over b', one sample of a_hat'
@@ -305,6 +310,10 @@ impl Hybrid {
             }
             let mean = p[0] * g[0] + p[1] * g[1];
             actor_loss += (alpha * log_pi + mean) * inv;
+            for (s, &p_s) in p.iter().enumerate() {
+                q_mean += p_s * r0.probe_q[2 * i + s].min(r1.probe_q[2 * i + s]) * inv;
+            }
+            switch += p[1] * inv;
             entropy -= log_pi * inv;
             switch_entropy -= (p[0] * log_p[0] + p[1] * log_p[1]) * inv;
             for s in 0..2 {
@@ -348,6 +357,8 @@ impl Hybrid {
             actor_loss,
             entropy,
             switch_entropy,
+            q: q_mean,
+            switch,
             alpha_grads: [entropy - targets[0], switch_entropy - targets[1]],
         }
     }

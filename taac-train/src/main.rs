@@ -623,6 +623,16 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
             let recent = trainer.recent_returns.iter().sum::<f64>()
                 / trainer.recent_returns.len().max(1) as f64;
             let rollout = trainer.take_rollout_repeat_ratio();
+            let now = std::time::Instant::now();
+            let interval = (now - last.0).as_secs_f64().max(1e-9);
+            let rate = (trainer.frames - last.1) as f64 / interval;
+            last = (now, trainer.frames);
+            let learning = trainer
+                .take_update_stats()
+                .map(|(stats, n)| metrics::Learning {
+                    stats,
+                    updates_per_second: n as f64 / interval,
+                });
             let row = metrics::Row {
                 frame: trainer.frames,
                 updates: trainer.updates,
@@ -631,11 +641,9 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
                 eval_return: eval.mean(),
                 eval_repeat_ratio: eval.repeat_ratio,
                 rollout_repeat_ratio: rollout,
+                learning,
             };
             rows.push(row);
-            let now = std::time::Instant::now();
-            let rate = (trainer.frames - last.1) as f64 / (now - last.0).as_secs_f64().max(1e-9);
-            last = (now, trainer.frames);
             let progress = progress_line(&row, rate, frames);
             if bar.is_hidden() {
                 // no terminal (a sweep's log, nohup, CI): one plain line per evaluation
@@ -858,6 +866,7 @@ mod tests {
             eval_return: 91.25,
             eval_repeat_ratio: 0.8,
             rollout_repeat_ratio: 0.7,
+            learning: None,
         };
         assert_eq!(
             progress_line(&row, 50.0, 100_000),

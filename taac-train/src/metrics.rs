@@ -5,9 +5,24 @@
 use firmware_sim::plot::{Corner, Panel, PlotError, Series, line_panels};
 use std::path::Path;
 
-/// The header line of `metrics.csv`.
-pub const HEADER: &str =
+/// The header line of `metrics.csv`: [`BASE`], then what the updates since the previous
+/// row measured ([`Learning`]; empty cells where no update ran, `NaN` where the method
+/// has no such quantity).
+pub const HEADER: &str = "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio,critic_loss,actor_loss,alpha,switch_alpha,entropy,switch_entropy,q,switch_prob,updates_per_second";
+
+/// The columns of every version; files written before the learning columns have these
+/// alone, and are read as rows without [`Learning`].
+pub const BASE: &str =
     "frame,updates,seconds,train_return,eval_return,eval_repeat_ratio,rollout_repeat_ratio";
+
+/// What the updates between two rows measured, averaged over them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Learning {
+    /// The learners' statistics ([`crate::run::UpdateStats`]).
+    pub stats: crate::run::UpdateStats,
+    /// Updates per wall-clock second between the rows.
+    pub updates_per_second: f64,
+}
 
 /// One evaluation of a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,13 +41,23 @@ pub struct Row {
     pub eval_repeat_ratio: f64,
     /// Repeat ratio of the training rollout since the previous row.
     pub rollout_repeat_ratio: f64,
+    /// What the updates since the previous row measured (none during the collection).
+    pub learning: Option<Learning>,
 }
 
 impl Row {
     /// The row as a CSV line (with its newline).
     pub fn to_line(&self) -> String {
+        let learning = match &self.learning {
+            None => ",,,,,,,,,".to_string(),
+            Some(l) => {
+                let mut stats = l.stats;
+                let cells: Vec<String> = stats.fields().iter().map(|v| format!("{v}")).collect();
+                format!(",{},{:.1}", cells.join(","), l.updates_per_second)
+            }
+        };
         format!(
-            "{},{},{:.1},{:.3},{:.3},{:.4},{:.4}\n",
+            "{},{},{:.1},{:.3},{:.3},{:.4},{:.4}{learning}\n",
             self.frame,
             self.updates,
             self.seconds,
@@ -50,21 +75,36 @@ impl Row {
 /// A message naming the first bad line.
 pub fn parse(text: &str) -> Result<Vec<Row>, String> {
     let mut lines = text.lines();
-    if lines.next().map(str::trim) != Some(HEADER) {
-        return Err(format!("the first line is not `{HEADER}`"));
-    }
+    let columns = match lines.next().map(str::trim) {
+        Some(HEADER) => 16,
+        Some(BASE) => 7,
+        _ => return Err(format!("the first line is not `{HEADER}`")),
+    };
     lines
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(i, line)| {
             let bad = || format!("line {} is not a metrics row: {line:?}", i + 2);
             let f: Vec<&str> = line.split(',').map(str::trim).collect();
-            if f.len() != 7 {
+            if f.len() != columns {
                 return Err(bad());
             }
             let num = |k: usize| f[k].parse::<f64>().map_err(|_| bad());
             let int = |k: usize| f[k].parse::<u64>().map_err(|_| bad());
+            let learning = if columns == 7 || f[7..].iter().all(|c| c.is_empty()) {
+                None
+            } else {
+                let mut stats = crate::run::UpdateStats::default();
+                for (k, v) in stats.fields().into_iter().enumerate() {
+                    *v = f[7 + k].parse::<f32>().map_err(|_| bad())?;
+                }
+                Some(Learning {
+                    stats,
+                    updates_per_second: num(15)?,
+                })
+            };
             Ok(Row {
+                learning,
                 frame: int(0)?,
                 updates: int(1)?,
                 seconds: num(2)?,
@@ -140,6 +180,19 @@ mod tests {
             eval_return,
             eval_repeat_ratio: 0.25,
             rollout_repeat_ratio: 0.5,
+            learning: (frame > 2500).then_some(Learning {
+                stats: crate::run::UpdateStats {
+                    critic_loss: 0.125,
+                    actor_loss: -3.5,
+                    alpha: 0.25,
+                    switch_alpha: 0.5,
+                    entropy: -1.5,
+                    switch_entropy: 0.375,
+                    q: 12.5,
+                    switch: 0.75,
+                },
+                updates_per_second: 150.5,
+            }),
         }
     }
 
@@ -150,6 +203,12 @@ mod tests {
         assert_eq!(parse(&text).unwrap(), rows);
         assert_eq!(first_frame_at_least(&rows, 90.0), Some(5000));
         assert_eq!(first_frame_at_least(&rows, 95.0), None);
+    }
+
+    #[test]
+    fn files_of_before_the_learning_columns_still_read() {
+        let text = format!("{BASE}\n2500,1250,1.5,-3.000,-1.250,0.2500,0.5000\n");
+        assert_eq!(parse(&text).unwrap(), vec![row(2500, -1.25)]);
     }
 
     #[test]

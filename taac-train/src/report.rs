@@ -693,6 +693,7 @@ mod tests {
                     eval_return: r,
                     eval_repeat_ratio: 0.5,
                     rollout_repeat_ratio: 0.5,
+                    learning: None,
                 })
                 .collect(),
             summary: None,
@@ -765,6 +766,7 @@ mod tests {
             eval_return: -100.0,
             eval_repeat_ratio: 0.0,
             rollout_repeat_ratio: 0.0,
+            learning: None,
         }];
         let warnings = few_updates(&[brief]);
         assert_eq!(warnings.len(), 1);

@@ -72,22 +72,90 @@ impl Learner {
         })
     }
 
-    /// One gradient step; its critic and actor losses.
-    fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) -> [f32; 2] {
+    /// One gradient step, and what it measured.
+    fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) -> UpdateStats {
         crate::learner::on_workers(|| match self {
             Learner::Taac(t) => {
                 let s = t.update(batch, rng);
-                [s.critic_loss, s.actor_loss]
+                UpdateStats {
+                    critic_loss: s.critic_loss,
+                    actor_loss: s.actor_loss,
+                    alpha: s.alpha_pi,
+                    switch_alpha: s.alpha_beta,
+                    entropy: s.entropy,
+                    switch_entropy: s.beta_entropy,
+                    q: s.q,
+                    switch: 1.0 - s.repeat,
+                }
             }
             Learner::Sac(l) => {
+                let counts = l.config.repeat.heads() > 1;
                 let s = l.update(batch, rng);
-                [s.critic_loss, s.actor_loss]
+                // only SAC-Krep has a second stage with a temperature of its own
+                let krep = |v: f32| if counts { v } else { f32::NAN };
+                UpdateStats {
+                    critic_loss: s.critic_loss,
+                    actor_loss: s.actor_loss,
+                    alpha: s.alpha,
+                    switch_alpha: krep(s.repeat_alpha),
+                    entropy: s.entropy,
+                    switch_entropy: krep(s.repeat_entropy),
+                    q: s.q,
+                    switch: f32::NAN,
+                }
             }
             Learner::Hybrid(h) => {
                 let s = h.update(batch, rng);
-                [s.critic_loss, s.actor_loss]
+                UpdateStats {
+                    critic_loss: s.critic_loss,
+                    actor_loss: s.actor_loss,
+                    alpha: h.log_alpha[0].exp(),
+                    switch_alpha: h.log_alpha[1].exp(),
+                    entropy: s.entropy,
+                    switch_entropy: s.switch_entropy,
+                    q: s.q,
+                    switch: s.switch,
+                }
             }
         })
+    }
+}
+
+/// What an update measured, in the terms every learner shares (`NaN` where a learner has
+/// no such quantity: SAC has no second stage).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Critic loss (both replicas).
+    pub critic_loss: f32,
+    /// Actor loss.
+    pub actor_loss: f32,
+    /// The policy's temperature `alpha''` (SAC's `alpha`).
+    pub alpha: f32,
+    /// The second stage's temperature `alpha'` (SAC-Krep's count temperature).
+    pub switch_alpha: f32,
+    /// The policy's entropy estimate, `-log pi`.
+    pub entropy: f32,
+    /// The second stage's entropy (the switch's; SAC-Krep's count policy's).
+    pub switch_entropy: f32,
+    /// Mean critic value at the policy's action, minimum of the replicas.
+    pub q: f32,
+    /// Mean probability of switching (TAAC's `beta_1*`, SAC-Hybrid's gate).
+    pub switch: f32,
+}
+
+impl UpdateStats {
+    /// Every field, in the order of `metrics.csv`'s columns.
+    pub fn fields(&mut self) -> [&mut f32; 8] {
+        [
+            &mut self.critic_loss,
+            &mut self.actor_loss,
+            &mut self.alpha,
+            &mut self.switch_alpha,
+            &mut self.entropy,
+            &mut self.switch_entropy,
+            &mut self.q,
+            &mut self.switch,
+        ]
     }
 }
 
@@ -283,7 +351,13 @@ pub struct Trainer {
     warmup: (u64, u64),
     /// Where the updates' matrix products run.
     pub backend: Backend,
+    /// Sums of the updates' statistics since they were last taken, and their count.
+    stats: (StatSums, u64),
 }
+
+/// [`UpdateStats`] summed in f64.
+#[derive(Clone, Copy, Debug, Default)]
+struct StatSums([f64; 8]);
 
 impl Trainer {
     /// A fresh run of `method` on `plant`.
@@ -396,6 +470,7 @@ impl Trainer {
             pending: 0,
             warmup: (0, 0),
             backend,
+            stats: Default::default(),
         })
     }
 
@@ -520,8 +595,13 @@ impl Trainer {
                 if !self.replay.sample(&mut self.batch, &mut self.rng) {
                     break;
                 }
-                let losses = self.learner.update(&self.batch, &mut self.rng);
+                let mut stats = self.learner.update(&self.batch, &mut self.rng);
                 self.updates += 1;
+                let losses = [stats.critic_loss, stats.actor_loss];
+                for (sum, value) in self.stats.0.0.iter_mut().zip(stats.fields()) {
+                    *sum += f64::from(*value);
+                }
+                self.stats.1 += 1;
                 for (loss, value) in ["critic", "actor"].into_iter().zip(losses) {
                     if !value.is_finite() {
                         return Err(StepError::NonFiniteLoss {
@@ -672,6 +752,19 @@ impl Trainer {
     pub fn take_rollout_repeat_ratio(&mut self) -> f64 {
         let (r, n) = std::mem::take(&mut self.rollout_repeats);
         r as f64 / n.max(1) as f64
+    }
+
+    /// The mean of every update's statistics since the last call, and how many updates
+    /// they were (`None` when there were none).
+    pub fn take_update_stats(&mut self) -> Option<(UpdateStats, u64)> {
+        let (sums, n) = std::mem::take(&mut self.stats);
+        (n > 0).then(|| {
+            let mut mean = UpdateStats::default();
+            for (m, s) in mean.fields().into_iter().zip(sums.0) {
+                *m = (s / n as f64) as f32;
+            }
+            (mean, n)
+        })
     }
 
     /// `episodes` greedy episodes on seeds disjoint from training's.

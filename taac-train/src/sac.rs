@@ -59,6 +59,9 @@ pub struct SacStats {
     pub repeat_entropy: f32,
     /// SAC-Krep: gradient of the loss with respect to `log alpha'`.
     pub repeat_alpha_grad: f32,
+    /// Mean value of the policy's action, minimum of the replicas (SAC-Krep: the soft
+    /// value over its counts).
+    pub q: f32,
 }
 
 /// What of a [`Sac`] learner a checkpoint keeps.
@@ -299,6 +302,7 @@ impl Sac {
         // actor loss alpha log pi(a~|s) - alpha' ln sum_k exp(min_i Q_i(s, a~, k) / alpha')
         let [r0, r1] = &mut self.replica;
         let (mut actor_loss, mut entropy, mut repeat_entropy) = (0.0, 0.0, 0.0);
+        let mut q_mean = 0.0;
         let mut q = vec![0.0; heads];
         for i in 0..n {
             let log_pi_next = row_log_prob(&b.next_samples, i, a);
@@ -317,6 +321,7 @@ impl Sac {
             let (soft, h) = boltzmann(&q, alpha_k, &mut b.probs[row]);
             let log_pi = row_log_prob(&b.samples, i, a);
             actor_loss += (alpha * log_pi - soft) / n as f32;
+            q_mean += soft / n as f32;
             entropy -= log_pi / n as f32;
             repeat_entropy += h / n as f32;
             for k in 0..heads {
@@ -359,6 +364,7 @@ impl Sac {
         SacStats {
             critic_loss,
             actor_loss,
+            q: q_mean,
             alpha,
             entropy,
             // temperature: log alpha * sg(-log pi - target), mean over the batch

@@ -67,6 +67,8 @@ pub struct TaacStats {
     pub beta_entropy: f32,
     /// Mean `beta_0*`, the probability of repeating.
     pub repeat: f32,
+    /// Mean `Q(s, a_hat)`, minimum of the replicas.
+    pub q: f32,
     /// Gradients of the temperature losses with respect to `log alpha''`, `log alpha'`.
     pub alpha_grads: [f32; 2],
 }
@@ -529,11 +531,13 @@ impl Taac {
         let e = &mut self.batch_eval;
         let scale = 1.0 / rows as f32;
         let (mut actor_loss, mut entropy, mut beta_entropy, mut repeat) = (0.0, 0.0, 0.0, 0.0);
+        let mut q_mean = 0.0;
         let [r0, r1] = &mut e.replica;
         for i in 0..rows {
             let log_pi = row_log_prob(&e.samples, i, a);
             let beta1 = e.beta1[i];
             actor_loss += (-beta1 * e.q_hat[i] + alpha_pi * log_pi) * scale;
+            q_mean += e.q_hat[i] * scale;
             entropy -= log_pi * scale;
             beta_entropy += entropy::binary(f64::from(beta1)) as f32 * scale;
             repeat += (1.0 - beta1) * scale;
@@ -625,6 +629,7 @@ impl Taac {
             entropy,
             beta_entropy,
             repeat,
+            q: q_mean,
             alpha_grads: [
                 entropy - c.common.target_entropy,
                 beta_entropy - c.target_beta_entropy,

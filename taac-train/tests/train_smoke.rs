@@ -29,6 +29,25 @@ fn every_method_runs_on_pendulum() {
             t.step().unwrap();
         }
         assert_eq!(t.frames, 400, "{name}");
+        // the updates' statistics, for metrics.csv: every update counted once, finite
+        // where the method has the quantity and NaN where it has none
+        let (stats, n) = t.take_update_stats().unwrap();
+        assert_eq!(n, t.updates, "{name}");
+        assert!(t.take_update_stats().is_none(), "{name}: taken");
+        let s = [
+            stats.critic_loss,
+            stats.actor_loss,
+            stats.alpha,
+            stats.entropy,
+            stats.q,
+        ];
+        assert!(s.iter().all(|v| v.is_finite()), "{name}: {stats:?}");
+        let second_stage = !matches!(method, Method::Sac | Method::SacEz | Method::SacNrep);
+        assert_eq!(
+            stats.switch_alpha.is_finite(),
+            second_stage,
+            "{name}: {stats:?}"
+        );
         let eval = t.evaluate(2).unwrap();
         assert_eq!(eval.returns.len(), 2);
         // Pendulum's reward is in [-(pi^2 + 0.1 * 8^2 + 0.001 * 2^2), 0] per step, and 0
