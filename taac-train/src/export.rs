@@ -329,11 +329,24 @@ pub fn export_checked(
     seed: u64,
 ) -> Result<(Vec<u8>, Parity), String> {
     let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+    export_checked_on(learner, env.as_mut(), decisions, seed)
+}
+
+/// As [`export_checked`], on an environment of the caller's own.
+///
+/// # Errors
+/// A model the format refuses, or a failed environment.
+pub fn export_checked_on(
+    learner: &Learner,
+    env: &mut dyn firmware_sim::Env,
+    decisions: usize,
+    seed: u64,
+) -> Result<(Vec<u8>, Parity), String> {
     let spec = env.spec().clone();
     let model = to_model(learner, &spec)?;
     let bytes =
         encode_to_vec(&model.map(&|v: &Vec<f32>| F32Slice(v))).map_err(|e| e.to_string())?;
-    let parity = compare(learner, &bytes, env.as_mut(), decisions, seed)?;
+    let parity = compare(learner, &bytes, env, decisions, seed)?;
     Ok((bytes, parity))
 }
 

@@ -365,9 +365,42 @@ impl Trainer {
     /// # Errors
     /// An unknown plant.
     pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, String> {
+        let eval_env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+        let envs = firmware_sim::make_many(plant, hyper.num_envs).map_err(|e| e.to_string())?;
+        Self::with_envs(plant, envs, eval_env, method, hyper, seed)
+    }
+
+    /// A fresh run of `method` on environments of the caller's own (any [`Env`]: a plant
+    /// of a user's crate wrapped in [`firmware_sim::Episode`], say): `envs` (one per
+    /// `hyper.num_envs`) to train on and `eval_env` to evaluate on, all of one spec.
+    /// `plant` names them in checkpoints and messages.
+    ///
+    /// # Errors
+    /// The wrong number of environments, environments of different specs, or a failed
+    /// reset.
+    pub fn with_envs(
+        plant: &str,
+        envs: Vec<Box<dyn Env>>,
+        eval_env: Box<dyn Env>,
+        method: Method,
+        hyper: Hyper,
+        seed: u64,
+    ) -> Result<Self, String> {
+        if envs.len() != hyper.num_envs {
+            return Err(format!(
+                "{} environments given for num_envs = {}",
+                envs.len(),
+                hyper.num_envs
+            ));
+        }
+        let same = |s: &firmware_sim::Spec, t: &firmware_sim::Spec| {
+            (s.obs_dim, &s.action_low, &s.action_high) == (t.obs_dim, &t.action_low, &t.action_high)
+        };
+        if envs.iter().any(|e| !same(e.spec(), eval_env.spec())) {
+            return Err("the environments differ in observation or action dimensions".into());
+        }
         let backend = Backend::resolve(hyper.precision)?;
         gemm::select(backend);
-        let eval_env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
         let spec = eval_env.spec().clone();
         let (o, a) = (spec.obs_dim, spec.act_dim());
         let mut rng = Rng::seed_from_u64(seed);
@@ -433,7 +466,6 @@ impl Trainer {
             ))),
         };
         let actor = learner.actor();
-        let envs = firmware_sim::make_many(plant, hyper.num_envs).map_err(|e| e.to_string())?;
         let mut streams = Vec::with_capacity(hyper.num_envs);
         for (e, mut env) in envs.into_iter().enumerate() {
             let mut obs = vec![0.0; o];
