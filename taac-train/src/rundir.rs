@@ -285,12 +285,23 @@ pub fn trainer() -> String {
     )
 }
 
+/// The largest frame budget a run takes: far beyond any experiment (1e10 frames is
+/// years of training here), so that a mistyped or edited budget is refused instead of
+/// training for ever.
+pub const MAX_FRAMES: u64 = 10_000_000_000;
+
 impl RunArgs {
     /// The method and hyperparameters these arguments name.
     ///
     /// # Errors
     /// An unknown method, preset or key, or a bad value.
     pub fn resolve(&self) -> Result<(Method, Hyper), String> {
+        if !(1..=MAX_FRAMES).contains(&self.frames) {
+            return Err(format!(
+                "the frame budget must be between 1 and {MAX_FRAMES}, not {}",
+                self.frames
+            ));
+        }
         let method = Method::parse(&self.method)?;
         let mut hyper = Hyper::preset(&self.preset)?;
         // SAC-EZ anneals epsilon over the first tenth of the run's frames
@@ -398,6 +409,12 @@ mod tests {
             ..args.clone()
         };
         assert_eq!(set.resolve().unwrap().1.ez_epsilon_frames, 7);
+        // a budget no run could reach (an edited config.json) is refused, not trained
+        let endless = RunArgs {
+            frames: u64::MAX,
+            ..args.clone()
+        };
+        assert!(endless.resolve().unwrap_err().contains("frame budget"));
         assert!(read_summary(&found[0]).is_none());
         std::fs::remove_dir_all(root).unwrap();
     }

@@ -320,6 +320,10 @@ fn bad_input_is_one_line_and_exit_status_2() {
         assert_bad_input(&train_with(&["--set", set]), needle);
     }
     assert_bad_input(&train_with(&["--frames", "0"]), "--frames");
+    assert_bad_input(
+        &train_with(&["--frames", "18446744073709551615"]),
+        "the frame budget must be between 1 and 10000000000",
+    );
     assert!(!out.exists(), "nothing is written for a bad command");
     let missing = dir.join("missing");
     let m = missing.to_str().unwrap();

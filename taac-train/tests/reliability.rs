@@ -419,7 +419,15 @@ fn mutate(text: &[u8], kind: u8, pick: usize, value: u8) -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+    // a fixed seed, so that CI runs the same 200 mutations every time (a random one
+    // found the unbounded budget of an edited config.json once, now refused); set
+    // PROPTEST_CASES higher to explore more
+    #![proptest_config(ProptestConfig {
+        cases: 200,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261215),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn no_mutation_of_a_checkpoint_or_config_panics_hangs_or_writes(
