@@ -179,8 +179,7 @@ fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
             dir.display()
         ));
     }
-    let fresh = trainer.state();
-    trainer.restore(taac_train::checkpoint::load_checked(&path, &fresh)?)?;
+    trainer.restore_file(&path)?;
     Ok((args, trainer))
 }
 
@@ -230,7 +229,12 @@ fn tolerance(text: &str) -> Result<f32, String> {
     }
 }
 
-fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> ExitCode {
+fn export_run(
+    dir: &std::path::Path,
+    out: &std::path::Path,
+    tolerance: f32,
+    c_array: Option<&std::path::Path>,
+) -> ExitCode {
     if let Some(name) = run_file(dir, out) {
         return bad_input(format!(
             "--out {} is the run's own {name}; choose another file",
@@ -240,7 +244,14 @@ fn export_run(dir: &std::path::Path, out: &std::path::Path, tolerance: f32) -> E
     match load_run(dir) {
         Ok((args, trainer)) => match export::supported(&trainer.learner) {
             Err(why) => bad_input(format!("cannot export {}: {why}", dir.display())),
-            Ok(()) => export_file(&trainer.learner, &args.plant, args.seed, out, tolerance),
+            Ok(()) => export_file(
+                &trainer.learner,
+                &args.plant,
+                args.seed,
+                out,
+                tolerance,
+                c_array,
+            ),
         },
         Err(e) => bad_input(e),
     }
@@ -265,31 +276,15 @@ fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str
         .find(|own| same_dir && name == *own)
 }
 
-/// Writes the policy file just exported at `policy` as the C header `header`.
-fn write_c_array(policy: &std::path::Path, header: &std::path::Path) -> ExitCode {
-    let bytes = match std::fs::read(policy) {
-        Ok(b) => b,
-        Err(e) => return failed(format!("cannot read {}: {e}", policy.display())),
-    };
-    let text = taac_infer::format::c_array(&bytes, "taac_policy");
-    if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
-        return bad_input(format!("cannot write {}: {e}", header.display()));
-    }
-    firmware_sim::say!(
-        "wrote {} (taac_policy, {} bytes)",
-        header.display(),
-        bytes.len()
-    );
-    ExitCode::SUCCESS
-}
-
-/// Exports `learner` to `path` after the parity check on `plant`, and says so.
+/// Exports `learner` to `path` after the parity check on `plant`, and says so; with
+/// `c_array`, also writes the same bytes as a C header there.
 fn export_file(
     learner: &Learner,
     plant: &str,
     seed: u64,
     path: &std::path::Path,
     tolerance: f32,
+    c_array: Option<&std::path::Path>,
 ) -> ExitCode {
     match export::export_checked(learner, plant, 1000, seed) {
         Ok((bytes, parity)) if parity.passed_within(tolerance) => {
@@ -304,6 +299,17 @@ fn export_file(
                 parity.max_action_diff,
                 parity.near_ties
             );
+            if let Some(header) = c_array {
+                let text = taac_infer::format::c_array(&bytes, "taac_policy");
+                if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
+                    return bad_input(format!("cannot write {}: {e}", header.display()));
+                }
+                firmware_sim::say!(
+                    "wrote {} (taac_policy, {} bytes)",
+                    header.display(),
+                    bytes.len()
+                );
+            }
             ExitCode::SUCCESS
         }
         Ok((_, parity)) => failed(format!(
@@ -523,16 +529,8 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
     let mut rows: Vec<metrics::Row> = Vec::new();
     // a directory killed before its first checkpoint starts again from its config
     if resume && dir.file(CHECKPOINT).exists() {
-        let fresh = trainer.state();
-        let state = match taac_train::checkpoint::load_checked(&dir.file(CHECKPOINT), &fresh) {
-            Ok(s) => s,
-            Err(e) => return bad_input(format!("cannot resume: {e}")),
-        };
-        if let Err(e) = trainer.restore(state) {
-            return bad_input(format!(
-                "cannot resume from {}: {e}",
-                dir.file(CHECKPOINT).display()
-            ));
+        if let Err(e) = trainer.restore_file(&dir.file(CHECKPOINT)) {
+            return bad_input(format!("cannot resume: {e}"));
         }
         rows = match metrics::read(out) {
             Ok(r) => r,
@@ -704,6 +702,7 @@ fn export_policy(trainer: &Trainer, plant: &str, seed: u64, dir: &rundir::RunDir
         seed,
         &dir.file(rundir::POLICY),
         export::ACTION_TOLERANCE,
+        None,
     )
 }
 
@@ -805,13 +804,7 @@ fn main() -> ExitCode {
             out,
             tolerance,
             c_array,
-        } => {
-            let code = export_run(&run, &out, tolerance);
-            match c_array {
-                Some(header) if code == ExitCode::SUCCESS => write_c_array(&out, &header),
-                _ => code,
-            }
-        }
+        } => export_run(&run, &out, tolerance, c_array.as_deref()),
         Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
         Command::Sweep {
             methods,

@@ -51,8 +51,7 @@ impl Row {
         let learning = match &self.learning {
             None => ",,,,,,,,,".to_string(),
             Some(l) => {
-                let mut stats = l.stats;
-                let cells: Vec<String> = stats.fields().iter().map(|v| format!("{v}")).collect();
+                let cells: Vec<String> = l.stats.values().iter().map(f32::to_string).collect();
                 format!(",{},{:.1}", cells.join(","), l.updates_per_second)
             }
         };

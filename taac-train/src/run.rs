@@ -144,7 +144,21 @@ pub struct UpdateStats {
 }
 
 impl UpdateStats {
-    /// Every field, in the order of `metrics.csv`'s columns.
+    /// Every value, in the order of `metrics.csv`'s columns.
+    pub fn values(&self) -> [f32; 8] {
+        [
+            self.critic_loss,
+            self.actor_loss,
+            self.alpha,
+            self.switch_alpha,
+            self.entropy,
+            self.switch_entropy,
+            self.q,
+            self.switch,
+        ]
+    }
+
+    /// Every field, in the order of [`UpdateStats::values`], to fill in.
     pub fn fields(&mut self) -> [&mut f32; 8] {
         [
             &mut self.critic_loss,
@@ -627,11 +641,11 @@ impl Trainer {
                 if !self.replay.sample(&mut self.batch, &mut self.rng) {
                     break;
                 }
-                let mut stats = self.learner.update(&self.batch, &mut self.rng);
+                let stats = self.learner.update(&self.batch, &mut self.rng);
                 self.updates += 1;
                 let losses = [stats.critic_loss, stats.actor_loss];
-                for (sum, value) in self.stats.0.0.iter_mut().zip(stats.fields()) {
-                    *sum += f64::from(*value);
+                for (sum, value) in self.stats.0.0.iter_mut().zip(stats.values()) {
+                    *sum += f64::from(value);
                 }
                 self.stats.1 += 1;
                 for (loss, value) in ["critic", "actor"].into_iter().zip(losses) {
@@ -762,6 +776,17 @@ impl Trainer {
                 .map_err(|err| err.to_string())?;
         }
         Ok(())
+    }
+
+    /// Continues from the checkpoint file at `path`, read with
+    /// [`crate::checkpoint::load_checked`] against this (fresh) trainer and restored.
+    ///
+    /// # Errors
+    /// An unreadable checkpoint, or one that is not of this run.
+    pub fn restore_file(&mut self, path: &std::path::Path) -> Result<(), String> {
+        let state = crate::checkpoint::load_checked(path, &self.state())?;
+        self.restore(state)
+            .map_err(|e| format!("{} is not a checkpoint of this run: {e}", path.display()))
     }
 
     /// True while the initial collection runs (no updates yet).
