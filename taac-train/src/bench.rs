@@ -74,17 +74,18 @@ fn median_time(warmup: usize, reps: usize, mut f: impl FnMut()) -> f64 {
 /// FLOP/s of `backend`'s register-only loop on `threads` cores at once (the best of
 /// five tries, each about 50 ms per thread); `None` where the CPU lacks it.
 pub fn peak(backend: Backend, threads: usize) -> Option<f64> {
-    let (passes, flops_per_pass) = match backend {
-        Backend::F32 => (2_000_000, amx::FMA_PEAK_FLOPS),
-        Backend::AmxBf16 => (10_000, amx::TILE_PEAK_FLOPS),
+    let passes = match backend {
+        Backend::F32 => 2_000_000,
+        Backend::AmxBf16 => 10_000,
     };
     let once = || match backend {
         Backend::F32 => amx::fma_peak(passes),
-        Backend::AmxBf16 => Amx::get().map(|a| a.tile_peak(passes)).is_some(),
+        Backend::AmxBf16 => Amx::get().map(|a| {
+            a.tile_peak(passes);
+            amx::TILE_PEAK_FLOPS
+        }),
     };
-    if !once() {
-        return None;
-    }
+    let flops_per_pass = once()?;
     let best = (0..5)
         .map(|_| {
             let t = Instant::now();

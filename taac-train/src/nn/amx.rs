@@ -336,9 +336,6 @@ fn scatter(
 /// FLOP of one pass of [`Amx::tile_peak`]'s loop: four 16 x 16 x 32 tile products.
 pub const TILE_PEAK_FLOPS: f64 = 4.0 * 2.0 * 16.0 * 16.0 * 32.0;
 
-/// FLOP of one pass of [`fma_peak`]'s loop: eight 16-lane fused multiply-adds.
-pub const FMA_PEAK_FLOPS: f64 = 8.0 * 2.0 * 16.0;
-
 impl Amx {
     /// Runs `passes` passes of a loop of tile products on tiles already loaded (no
     /// memory traffic): the most this core's tiles can do, for the bench's bound.
@@ -374,37 +371,69 @@ impl Amx {
     }
 }
 
-/// Runs `passes` passes of eight independent AVX-512 fused multiply-adds on registers
-/// (the f32 bound for the bench); `false` where the CPU has no AVX-512 F.
-pub fn fma_peak(passes: usize) -> bool {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
-        return false;
+/// Runs `passes` passes of eight independent fused multiply-adds on registers, the widest
+/// this CPU has (AVX-512 F: 16 lanes; else AVX2 with FMA: 8 lanes), for the bench's f32
+/// bound; returns the FLOP of one pass, or `None` where the CPU has neither.
+///
+/// Eight accumulators cover the FMA latency (4 cycles) on two pipes, on Intel and AMD.
+pub fn fma_peak(passes: usize) -> Option<f64> {
+    let n = passes.max(1);
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: AVX-512 F was detected just above; the loop touches only zmm0-zmm9
+        // (declared clobbered), the named counter and the flags, and no memory.
+        unsafe {
+            std::arch::asm!(
+                "vxorps xmm8, xmm8, xmm8",
+                "vxorps xmm9, xmm9, xmm9",
+                "2:",
+                "vfmadd231ps zmm0, zmm8, zmm9",
+                "vfmadd231ps zmm1, zmm8, zmm9",
+                "vfmadd231ps zmm2, zmm8, zmm9",
+                "vfmadd231ps zmm3, zmm8, zmm9",
+                "vfmadd231ps zmm4, zmm8, zmm9",
+                "vfmadd231ps zmm5, zmm8, zmm9",
+                "vfmadd231ps zmm6, zmm8, zmm9",
+                "vfmadd231ps zmm7, zmm8, zmm9",
+                "dec {n}",
+                "jnz 2b",
+                n = inout(reg) n => _,
+                out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
+                out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
+                out("zmm8") _, out("zmm9") _,
+                options(nostack, nomem),
+            );
+        }
+        return Some(8.0 * 2.0 * 16.0);
     }
-    // SAFETY: AVX-512 F was detected just above; the loop touches only zmm0-zmm9 (declared
-    // clobbered), the named counter and the flags, and no memory.
-    unsafe {
-        std::arch::asm!(
-            "vxorps xmm8, xmm8, xmm8",
-            "vxorps xmm9, xmm9, xmm9",
-            "2:",
-            "vfmadd231ps zmm0, zmm8, zmm9",
-            "vfmadd231ps zmm1, zmm8, zmm9",
-            "vfmadd231ps zmm2, zmm8, zmm9",
-            "vfmadd231ps zmm3, zmm8, zmm9",
-            "vfmadd231ps zmm4, zmm8, zmm9",
-            "vfmadd231ps zmm5, zmm8, zmm9",
-            "vfmadd231ps zmm6, zmm8, zmm9",
-            "vfmadd231ps zmm7, zmm8, zmm9",
-            "dec {n}",
-            "jnz 2b",
-            n = inout(reg) passes.max(1) => _,
-            out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
-            out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
-            out("zmm8") _, out("zmm9") _,
-            options(nostack, nomem),
-        );
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: AVX2 and FMA were detected just above; the loop touches only ymm0-ymm9
+        // (declared clobbered), the named counter and the flags, and no memory.
+        unsafe {
+            std::arch::asm!(
+                "vxorps xmm8, xmm8, xmm8",
+                "vxorps xmm9, xmm9, xmm9",
+                "2:",
+                "vfmadd231ps ymm0, ymm8, ymm9",
+                "vfmadd231ps ymm1, ymm8, ymm9",
+                "vfmadd231ps ymm2, ymm8, ymm9",
+                "vfmadd231ps ymm3, ymm8, ymm9",
+                "vfmadd231ps ymm4, ymm8, ymm9",
+                "vfmadd231ps ymm5, ymm8, ymm9",
+                "vfmadd231ps ymm6, ymm8, ymm9",
+                "vfmadd231ps ymm7, ymm8, ymm9",
+                "dec {n}",
+                "jnz 2b",
+                n = inout(reg) n => _,
+                out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _,
+                out("ymm4") _, out("ymm5") _, out("ymm6") _, out("ymm7") _,
+                out("ymm8") _, out("ymm9") _,
+                options(nostack, nomem),
+            );
+        }
+        return Some(8.0 * 2.0 * 8.0);
     }
-    true
+    None
 }
 
 /// `vpermw` indices that interleave the two halves of 32 bf16: `e0 o0 e1 o1 ...`.
