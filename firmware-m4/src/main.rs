@@ -6,7 +6,7 @@
 //! The sensor is a scripted list of readings (the board has none), and the actuator a
 //! line on the semihosting console per tick. The first reading is the format tests'
 //! hand-computed case: the decision must be to switch, to the action 9.241418 (the
-//! golden `tiny-v4.taac`); a NaN reading later must be refused and the command held.
+//! golden `tiny-v5.taac`); a NaN reading later must be refused and the command held.
 //! The exit status says whether both happened.
 #![no_std]
 #![no_main]
@@ -17,7 +17,7 @@ use cortex_m_semihosting::{debug, hprintln};
 use taac_infer::{Decider, Mode};
 
 /// The policy, placed in flash (`.rodata`) as the firmware image carries it.
-static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v4.taac");
+static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v5.taac");
 
 /// Observation, action and hidden-width capacities of the decider: the file's own
 /// (2, 1, 2); `firmware-sim inspect` prints them for any file.

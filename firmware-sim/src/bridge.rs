@@ -327,6 +327,9 @@ impl GymBridge {
             obs_dim: h.obs_dim,
             obs_low: bound(&h.obs_low),
             obs_high: bound(&h.obs_high),
+            // Gymnasium's spaces do not name their channels
+            obs_labels: &[],
+            action_labels: &[],
             action_low: h.action_low,
             action_high: h.action_high,
             max_steps: h.max_steps,

@@ -24,6 +24,11 @@ pub struct Spec {
     pub obs_low: Vec<f32>,
     /// Declared observation bounds (may be infinite).
     pub obs_high: Vec<f32>,
+    /// What each observation channel is, in order, `name (unit)` where the reference
+    /// states a unit; empty where unknown (a bridged plant). Written into policy files.
+    pub obs_labels: &'static [&'static str],
+    /// What each action channel is, as [`Spec::obs_labels`].
+    pub action_labels: &'static [&'static str],
     /// Actuator bounds, in the plant's units; `-1` and `+1` map here.
     pub action_low: Vec<f32>,
     /// Actuator bounds, in the plant's units.

@@ -197,11 +197,52 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         Err(e) => return bad_input(format!("{}: {e}{}", path.display(), hint(&e))),
     };
     let m = policy.model();
+    let wiring = policy.wiring();
+    let known = |t: Option<&str>| t.filter(|t| !t.is_empty()).map(str::to_owned);
+    // one entry per channel in the networks' order: label, and range where known
+    // (a JSON null for an infinite end)
+    let channels = |labels: Vec<&str>, low: Vec<f32>, high: Vec<f32>, n: u16| {
+        (0..usize::from(n))
+            .map(|i| {
+                serde_json::json!({
+                    "label": labels.get(i),
+                    "low": low.get(i).filter(|v| v.is_finite()),
+                    "high": high.get(i).filter(|v| v.is_finite()),
+                })
+            })
+            .collect::<Vec<_>>()
+    };
+    let observations = channels(
+        wiring
+            .map(|w| w.observation_labels().collect())
+            .unwrap_or_default(),
+        wiring
+            .map(|w| w.observation_low.iter().collect())
+            .unwrap_or_default(),
+        wiring
+            .map(|w| w.observation_high.iter().collect())
+            .unwrap_or_default(),
+        m.obs_dim,
+    );
+    let actions = channels(
+        wiring
+            .map(|w| w.action_labels().collect())
+            .unwrap_or_default(),
+        m.action_low.iter().collect(),
+        m.action_high.iter().collect(),
+        m.act_dim,
+    );
     let info = serde_json::json!({
         "file": path.display().to_string(),
         "format_version": policy.version(),
         "bytes": bytes.len(),
         "crc32": format!("{:#010x}", policy.crc32()),
+        "weights": policy.weights().name(),
+        "plant": known(wiring.map(|w| w.plant)),
+        "method": known(wiring.map(|w| w.method)),
+        "control_period_s": wiring.map(|w| w.control_period).filter(|p| *p > 0.0),
+        "observations": observations,
+        "actions": actions,
         "obs_dim": m.obs_dim,
         "act_dim": m.act_dim,
         "hidden": m.hidden.iter().collect::<Vec<_>>(),

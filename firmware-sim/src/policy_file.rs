@@ -71,7 +71,7 @@ mod tests {
         path
     }
 
-    const TINY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v4.taac");
+    const TINY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v5.taac");
 
     #[test]
     fn a_valid_file_reads_whole() {

@@ -10,13 +10,16 @@ use core::panic::PanicInfo;
 use taac_infer::{Decider, Mode};
 
 /// The golden file of the format tests, placed in flash (`.rodata`) as firmware would.
-static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v4.taac");
+static POLICY: &[u8] = include_bytes!("../../taac-infer/tests/data/tiny-v5.taac");
 
 /// The same model under the learned-count and learned-switch rules (`Switching::Count`,
-/// `Switching::Gate`), whose decision paths are separate.
-static RULES: [&[u8]; 2] = [
-    include_bytes!("../../taac-infer/tests/data/tiny-count-v4.taac"),
-    include_bytes!("../../taac-infer/tests/data/tiny-gate-v4.taac"),
+/// `Switching::Gate`), whose decision paths are separate, and with f16 and int8 weights
+/// (format version 5), whose dot products are.
+static RULES: [&[u8]; 4] = [
+    include_bytes!("../../taac-infer/tests/data/tiny-count-v5.taac"),
+    include_bytes!("../../taac-infer/tests/data/tiny-gate-v5.taac"),
+    include_bytes!("../../taac-infer/tests/data/tiny-f16-v5.taac"),
+    include_bytes!("../../taac-infer/tests/data/tiny-int8-v5.taac"),
 ];
 
 unsafe extern "C" {

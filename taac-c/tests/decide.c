@@ -29,7 +29,7 @@ static size_t load(const char *path, uint8_t *out, size_t cap) {
 
 int main(int argc, char **argv) {
     static uint8_t policy[1 << 16];
-    size_t len = load(argc > 1 ? argv[1] : "tiny-v4.taac", policy, sizeof policy);
+    size_t len = load(argc > 1 ? argv[1] : "tiny-v5.taac", policy, sizeof policy);
     CHECK(len > 0);
     CHECK(taac_decider_size() <= TAAC_DECIDER_BYTES);
     CHECK(taac_decider_align() <= TAAC_DECIDER_ALIGN);

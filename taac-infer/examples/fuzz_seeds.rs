@@ -9,7 +9,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use taac_infer::format::{Activation, Switching};
+use taac_infer::format::{Activation, F32Slice, Switching, WeightEncoding, Wiring};
 
 fn main() -> std::io::Result<()> {
     let mut models = vec![
@@ -40,17 +40,28 @@ fn main() -> std::io::Result<()> {
         m.switching = [Switching::Always, Switching::Hold(3), Switching::Critic][i].clone();
         models.push((format!("random{i}"), m));
     }
-    for (name, m) in &models {
-        let bytes = common::bytes(m);
+    // each model with f32 weights, and the first two random shapes also with f16 and
+    // int8 weights (format version 5's encodings)
+    let mut files = Vec::new();
+    for (i, (name, m)) in models.iter().enumerate() {
+        files.push((name.clone(), common::bytes(m)));
+        if (3..5).contains(&i) {
+            for w in [WeightEncoding::F16, WeightEncoding::Int8] {
+                let bytes = common::bytes_as(m, &Wiring::<F32Slice<'_>>::unknown(w));
+                files.push((format!("{name}-{w}"), bytes));
+            }
+        }
+    }
+    for (name, bytes) in &files {
         std::fs::write(
             format!("fuzz/corpus/decode_then_decide/{name}.taac"),
-            &bytes,
+            bytes,
         )?;
         std::fs::write(
             format!("fuzz/corpus/resealed_payload/{name}.bin"),
             &bytes[..bytes.len() - 4],
         )?;
     }
-    println!("wrote {} seeds per target", models.len());
+    println!("wrote {} seeds per target", files.len());
     Ok(())
 }

@@ -5,7 +5,7 @@
 
 use crate::error::{DecideError, Dim, FormatError};
 use crate::format::{F32Bytes, MAX_HOLD_COUNTS, Model, Policy, Switching};
-use crate::forward::{Input, critic_pair, linear, mlp, prefix, prefix_mut};
+use crate::forward::{Input, Net, critic_pair, linear, mlp, prefix, prefix_mut};
 use crate::math;
 use crate::rng::Rng;
 
@@ -196,6 +196,10 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     /// one. On any error the state (previous action and generator) is unchanged.
     pub fn decide(&mut self, obs: &[f32], mode: Mode) -> Result<Decision<ACT>, DecideError> {
         let m = self.policy.model();
+        let net = Net {
+            activation: m.activation,
+            weights: self.policy.weights(),
+        };
         let (n_obs, n_act) = (usize::from(m.obs_dim), usize::from(m.act_dim));
         if obs.len() != n_obs {
             return Err(DecideError::ObservationLength {
@@ -221,7 +225,12 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 
         // Stage 1: the actor's proposal.
         let proj = prefix_mut(&mut sc.projection, n_obs);
-        linear(&m.actor.prev_projection, Input::concat(prev, &[]), proj);
+        linear(
+            net,
+            &m.actor.prev_projection,
+            Input::concat(prev, &[]),
+            proj,
+        );
         let mean = prefix_mut(&mut sc.mean, n_act);
         let log_std = prefix_mut(&mut sc.log_std, n_act);
         let logits = &mut sc.logits;
@@ -230,8 +239,8 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         let (trunk, x) = (&m.actor.trunk, Input::concat(s, proj));
         match &m.switching {
             Switching::Gate(gate) => mlp(
+                net,
                 trunk,
-                m.activation,
                 x,
                 bufs,
                 [
@@ -241,8 +250,8 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 ],
             ),
             _ => mlp(
+                net,
                 trunk,
-                m.activation,
                 x,
                 bufs,
                 [(&m.actor.mean, mean), (&m.actor.log_std, log_std)],
@@ -268,7 +277,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             // validation bounds n by MAX_HOLD_COUNTS
             let n = usize::from(n).min(MAX_HOLD_COUNTS);
             let x = Input::concat(s, proposal);
-            let best = min_heads(m, x, n, &mut sc.hidden, &mut sc.counts);
+            let best = min_heads(net, m, x, n, &mut sc.hidden, &mut sc.counts);
             let Some(best) = best.filter(|_| proposal.iter().all(|p| p.is_finite())) else {
                 return Err(DecideError::NumericOverflow);
             };
@@ -299,7 +308,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 *d = v;
             }
             let x = Input::concat(s, prefix(both, 2 * n_act));
-            match min_heads(m, x, 2, &mut sc.hidden, &mut sc.counts) {
+            match min_heads(net, m, x, 2, &mut sc.hidden, &mut sc.counts) {
                 Some(q) => (q0, q1) = (value(q, 0), value(q, 1)),
                 None => finite = false,
             }
@@ -307,7 +316,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         } else {
             for critic in m.critics() {
                 let [h0, h1] = &mut sc.hidden;
-                let (c0, c1) = critic_pair(critic, m.activation, s, prev, proposal, [h0, h1]);
+                let (c0, c1) = critic_pair(net, critic, s, prev, proposal, [h0, h1]);
                 // Checked per replica: the min would hide one replica's overflow.
                 finite &= c0.is_finite() && c1.is_finite();
                 q0 = q0.min(c0);
@@ -374,6 +383,7 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
 /// (the second holds one replica's); `None` when any replica's output is not finite
 /// (checked per replica, as the min would hide one replica's overflow).
 fn min_heads<'b, const HID: usize>(
+    net: Net,
     m: &Model<F32Bytes<'_>>,
     x: Input<'_>,
     n: usize,
@@ -386,8 +396,8 @@ fn min_heads<'b, const HID: usize>(
     for critic in m.critics() {
         let [h0, h1] = &mut *hidden;
         mlp(
+            net,
             &critic.trunk,
-            m.activation,
             x,
             [h0, h1],
             [(&critic.output, &mut *one)],

@@ -42,6 +42,10 @@ pub enum Layer {
     ActionLow,
     /// Upper actuator bounds.
     ActionHigh,
+    /// Lowest observation values ([`crate::format::Wiring`]).
+    ObsLow,
+    /// Highest observation values ([`crate::format::Wiring`]).
+    ObsHigh,
     /// The actor's linear projection of `a_prev` (action dim to obs dim).
     PrevProjection,
     /// Hidden layer `i` of a trunk, numbered from 0.
@@ -101,6 +105,20 @@ pub enum Field {
     /// A count rule over zero, or over more than
     /// [`crate::format::MAX_HOLD_COUNTS`], hold counts ([`crate::format::Switching::Count`]).
     HoldCounts(u8),
+    /// A text of the file's [`crate::format::Wiring`] is too long, holds a control
+    /// character, or (labels) has the wrong number of lines.
+    Text(Text),
+    /// The control period is negative or not finite.
+    ControlPeriod,
+    /// Observation channel `i`'s range has `low > high`, or a NaN end.
+    ObservationRange(u16),
+    /// An int8 row's scale is negative (a non-finite one is [`FormatError::NonFinite`]).
+    WeightScale {
+        /// Which weight matrix.
+        tensor: Tensor,
+        /// The row (output channel).
+        row: u32,
+    },
     /// The switching rule came in a later format version than the file's header says
     /// (a version-2 file cannot hold a `Hold` rule, which version 3 added).
     SwitchingVersion {
@@ -109,6 +127,27 @@ pub enum Field {
         /// The first version with the file's rule.
         needs: u16,
     },
+}
+
+/// A text field of [`crate::format::Wiring`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Text {
+    /// The plant's name.
+    Plant,
+    /// The method's name.
+    Method,
+    /// The channel labels of one side.
+    Labels(Side),
+}
+
+/// The networks' inputs or outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// Observation channels (inputs).
+    Observation,
+    /// Action channels (outputs).
+    Action,
 }
 
 /// Why a policy file could not be loaded (or written).
@@ -154,7 +193,8 @@ pub enum FormatError {
     LengthMismatch {
         /// Which tensor.
         tensor: Tensor,
-        /// Expected size in bytes (4 per `f32`).
+        /// Expected size in bytes (4 per `f32`; weights as the file's
+        /// [`crate::format::WeightEncoding`] stores them).
         expected_bytes: u64,
         /// Size found in the file, in bytes.
         found_bytes: u64,
@@ -236,6 +276,8 @@ impl fmt::Display for Layer {
             Layer::ObsStd => f.write_str("observation std"),
             Layer::ActionLow => f.write_str("action low bound"),
             Layer::ActionHigh => f.write_str("action high bound"),
+            Layer::ObsLow => f.write_str("observation low bound"),
+            Layer::ObsHigh => f.write_str("observation high bound"),
             Layer::PrevProjection => f.write_str("a_prev projection"),
             Layer::Hidden(i) => write!(f, "hidden layer {i}"),
             Layer::MeanHead => f.write_str("mean head"),
@@ -254,6 +296,15 @@ impl fmt::Display for Tensor {
             Param::Values => "",
         };
         write!(f, "{} {}{}", self.net, self.layer, param)
+    }
+}
+
+impl fmt::Display for Side {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Side::Observation => "observation",
+            Side::Action => "action",
+        })
     }
 }
 
@@ -282,6 +333,28 @@ impl fmt::Display for Field {
                 "a choice among {n} hold counts (1 to {} allowed)",
                 crate::format::MAX_HOLD_COUNTS
             ),
+            Field::Text(Text::Plant) => write!(
+                f,
+                "the plant name is over {} bytes or holds a control character",
+                crate::format::MAX_NAME_BYTES
+            ),
+            Field::Text(Text::Method) => write!(
+                f,
+                "the method name is over {} bytes or holds a control character",
+                crate::format::MAX_NAME_BYTES
+            ),
+            Field::Text(Text::Labels(side)) => write!(
+                f,
+                "the {side} labels are not one line of 1 to {} printable bytes per channel",
+                crate::format::MAX_LABEL_BYTES
+            ),
+            Field::ControlPeriod => f.write_str("the control period is negative or not finite"),
+            Field::ObservationRange(i) => {
+                write!(f, "observation range low[{i}] > high[{i}] or NaN")
+            }
+            Field::WeightScale { tensor, row } => {
+                write!(f, "{tensor} row {row} has a negative int8 scale")
+            }
             Field::SwitchingVersion { file, needs } => write!(
                 f,
                 "a version-{file} file with a switching rule of version {needs} and later"
@@ -325,8 +398,7 @@ impl fmt::Display for FormatError {
                 found_bytes,
             } => write!(
                 f,
-                "{tensor} is {found_bytes} bytes, expected {expected_bytes} ({} f32 values)",
-                expected_bytes / 4
+                "{tensor} is {found_bytes} bytes, expected {expected_bytes}"
             ),
             FormatError::LayerCount {
                 net,

@@ -12,10 +12,30 @@
 //! whose widths fit the scratch buffers. Out-of-shape input would give wrong numbers,
 //! never a panic.
 
-use crate::format::{Activation, Critic, Dense, F32Bytes, Floats};
-use crate::kernel::{dot, split_row};
+use crate::format::{Activation, Critic, Dense, F32Bytes, Floats, WeightEncoding};
+use crate::weights::{Row, row, rows};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
+
+/// What every layer of a policy shares: its hidden activation and how its weights are
+/// stored.
+#[derive(Clone, Copy)]
+pub struct Net {
+    /// The hidden layers' activation.
+    pub activation: Activation,
+    /// The weight matrices' encoding.
+    pub weights: WeightEncoding,
+}
+
+impl Net {
+    fn activate(self, x: f32) -> f32 {
+        activate(self.activation, x)
+    }
+
+    fn rows<'a>(self, layer: &Layer<'a>, inputs: usize) -> impl Iterator<Item = Row<'a>> + 'a {
+        rows(&layer.weight, self.weights, inputs)
+    }
+}
 
 /// One input vector, the concatenation `[head, tail]` (e.g. `[s, a]`).
 #[derive(Clone, Copy)]
@@ -38,9 +58,9 @@ impl<'x> Input<'x> {
         self.head.len() + self.tail.len()
     }
 
-    fn dot(&self, row: &[u8]) -> f32 {
-        let (h, t) = split_row(row, self.head.len());
-        dot(h, self.head) + dot(t, self.tail)
+    fn dot(&self, row: Row<'_>) -> f32 {
+        let (h, t) = row.split(self.head.len());
+        h.dot(self.head) + t.dot(self.tail)
     }
 }
 
@@ -57,11 +77,11 @@ impl Pair<'_> {
         self.shared.len() + self.lane0.len()
     }
 
-    fn dot(&self, row: &[u8]) -> (f32, f32) {
-        let (s, l) = split_row(row, self.shared.len());
-        let base = dot(s, self.shared);
+    fn dot(&self, row: Row<'_>) -> (f32, f32) {
+        let (s, l) = row.split(self.shared.len());
+        let base = s.dot(self.shared);
         // The second pass over `l` reads it from L1 (see `kernel`).
-        (base + dot(l, self.lane0), base + dot(l, self.lane1))
+        (base + l.dot(self.lane0), base + l.dot(self.lane1))
     }
 }
 
@@ -89,25 +109,25 @@ pub fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
 }
 
 /// `out = W x + b` (no activation).
-pub fn linear(layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
-    let rows = layer.weight.rows(x.len()).zip(layer.bias.iter());
+pub fn linear(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
+    let rows = net.rows(layer, x.len()).zip(layer.bias.iter());
     for (o, (row, b)) in out.iter_mut().zip(rows) {
         *o = b + x.dot(row);
     }
 }
 
-fn hidden(layer: &Layer<'_>, act: Activation, x: Input<'_>, out: &mut [f32]) {
-    linear(layer, x, out);
+fn hidden(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
+    linear(net, layer, x, out);
     for o in out.iter_mut() {
-        *o = activate(act, *o);
+        *o = net.activate(*o);
     }
 }
 
 /// The last hidden layer fused with the linear heads that read it: each head `k` gets
 /// `W_k g + b_k` where `g = act(layer(x))` is consumed element by element.
 fn last_with_heads<const N: usize>(
+    net: Net,
     last: &Layer<'_>,
-    act: Activation,
     x: Input<'_>,
     heads: [(&Layer<'_>, &mut [f32]); N],
 ) {
@@ -118,12 +138,12 @@ fn last_with_heads<const N: usize>(
             *o = b;
         }
     }
-    let rows = last.weight.rows(x.len()).zip(last.bias.iter());
-    for (j, (row, b)) in rows.enumerate() {
-        let g = activate(act, b + x.dot(row));
+    let rows = net.rows(last, x.len()).zip(last.bias.iter());
+    for (j, (r, b)) in rows.enumerate() {
+        let g = net.activate(b + x.dot(r));
         for (head, out) in heads.iter_mut() {
             for (k, o) in out.iter_mut().enumerate() {
-                *o += head.weight.value(k * width + j).unwrap_or(0.0) * g;
+                *o += row(&head.weight, net.weights, width, k).get(j) * g;
             }
         }
     }
@@ -131,8 +151,8 @@ fn last_with_heads<const N: usize>(
 
 /// A trunk followed by linear heads, for one input; `bufs` are the two activation vectors.
 pub fn mlp<const N: usize>(
+    net: Net,
     trunk: &[Layer<'_>],
-    act: Activation,
     input: Input<'_>,
     bufs: [&mut [f32]; 2],
     heads: [(&Layer<'_>, &mut [f32]); N],
@@ -141,29 +161,29 @@ pub fn mlp<const N: usize>(
         return;
     };
     let Some((first, middle)) = inner.split_first() else {
-        return last_with_heads(last, act, input, heads);
+        return last_with_heads(net, last, input, heads);
     };
     let [mut cur, mut next] = bufs;
     let mut width = first.bias.len();
-    hidden(first, act, input, prefix_mut(cur, width));
+    hidden(net, first, input, prefix_mut(cur, width));
     for layer in middle {
         let out = layer.bias.len();
         hidden(
+            net,
             layer,
-            act,
             Input::one(prefix(cur, width)),
             prefix_mut(next, out),
         );
         core::mem::swap(&mut cur, &mut next);
         width = out;
     }
-    last_with_heads(last, act, Input::one(prefix(cur, width)), heads);
+    last_with_heads(net, last, Input::one(prefix(cur, width)), heads);
 }
 
 /// `(Q(s, a0), Q(s, a1))` for one critic replica.
 pub fn critic_pair(
+    net: Net,
     critic: &Critic<F32Bytes<'_>>,
-    act: Activation,
     s: &[f32],
     a0: &[f32],
     a1: &[f32],
@@ -172,8 +192,8 @@ pub fn critic_pair(
     let out = &critic.output;
     match critic.trunk.as_slice() {
         [last] => last_with_output_pair(
+            net,
             last,
-            act,
             Pair {
                 shared: s,
                 lane0: a0,
@@ -185,7 +205,7 @@ pub fn critic_pair(
             let [b0, b1] = bufs;
             let width = first.bias.len();
             let (h0, h1) = (prefix_mut(b0, width), prefix_mut(b1, width));
-            let rows = first.weight.rows(s.len() + a0.len()).zip(first.bias.iter());
+            let rows = net.rows(first, s.len() + a0.len()).zip(first.bias.iter());
             let x = Pair {
                 shared: s,
                 lane0: a0,
@@ -193,30 +213,30 @@ pub fn critic_pair(
             };
             for ((o0, o1), (row, b)) in h0.iter_mut().zip(h1.iter_mut()).zip(rows) {
                 let (d0, d1) = x.dot(row);
-                *o0 = activate(act, b + d0);
-                *o1 = activate(act, b + d1);
+                *o0 = net.activate(b + d0);
+                *o1 = net.activate(b + d1);
             }
             let x = Pair {
                 shared: &[],
                 lane0: h0,
                 lane1: h1,
             };
-            last_with_output_pair(last, act, x, out)
+            last_with_output_pair(net, last, x, out)
         }
         _ => {
             let [b0, b1] = bufs;
             let mut q0 = [0.0f32];
             let mut q1 = [0.0f32];
             mlp(
+                net,
                 &critic.trunk,
-                act,
                 Input::concat(s, a0),
                 [&mut *b0, &mut *b1],
                 [(out, &mut q0)],
             );
             mlp(
+                net,
                 &critic.trunk,
-                act,
                 Input::concat(s, a1),
                 [b0, b1],
                 [(out, &mut q1)],
@@ -228,23 +248,18 @@ pub fn critic_pair(
 }
 
 /// The last hidden layer fused with a scalar output, for two inputs at once.
-fn last_with_output_pair(
-    last: &Layer<'_>,
-    act: Activation,
-    x: Pair<'_>,
-    out: &Layer<'_>,
-) -> (f32, f32) {
-    let b_out = out.bias.value(0).unwrap_or(0.0);
+fn last_with_output_pair(net: Net, last: &Layer<'_>, x: Pair<'_>, out: &Layer<'_>) -> (f32, f32) {
+    let b_out = out.bias.iter().next().unwrap_or(0.0);
     let (mut q0, mut q1) = (b_out, b_out);
-    let rows = last
-        .weight
-        .rows(x.len())
+    let width = last.bias.len();
+    let rows = net
+        .rows(last, x.len())
         .zip(last.bias.iter())
-        .zip(out.weight.iter());
-    for ((row, b), w) in rows {
-        let (d0, d1) = x.dot(row);
-        q0 += w * activate(act, b + d0);
-        q1 += w * activate(act, b + d1);
+        .zip(row(&out.weight, net.weights, width, 0).values());
+    for ((r, b), w) in rows {
+        let (d0, d1) = x.dot(r);
+        q0 += w * net.activate(b + d0);
+        q1 += w * net.activate(b + d1);
     }
     (q0, q1)
 }

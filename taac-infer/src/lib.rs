@@ -22,6 +22,7 @@ mod forward;
 mod kernel;
 mod math;
 mod rng;
+mod weights;
 
 pub use decide::{Decider, Decision, Mode, state_bytes};
 

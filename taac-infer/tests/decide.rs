@@ -120,7 +120,7 @@ fn the_hold_rule_decides_once_per_hold_and_repeats_in_between() {
     m.switching = taac_infer::format::Switching::Hold(0);
     let mut buf = [0u8; 512];
     assert_eq!(
-        taac_infer::format::encode(&common::view(&m), &mut buf),
+        taac_infer::format::encode(&common::view(&m), &common::unknown(), &mut buf),
         Err(taac_infer::FormatError::InvalidValue {
             field: taac_infer::error::Field::HoldTicks
         })
@@ -197,7 +197,7 @@ fn sampled_counts_follow_the_boltzmann_distribution() {
 fn a_count_rule_needs_one_critic_output_per_count() {
     let mut buf = [0u8; 512];
     let encode = |m: &common::Owned, buf: &mut [u8]| {
-        taac_infer::format::encode(&common::view(m), buf).map(|_| ())
+        taac_infer::format::encode(&common::view(m), &common::unknown(), buf).map(|_| ())
     };
     for n in [0, 17] {
         let mut m = common::counted();
@@ -265,7 +265,7 @@ fn sampled_gate_switches_follow_the_logits() {
 fn a_gate_rule_needs_its_head_and_three_part_critics() {
     let mut buf = [0u8; 512];
     let encode = |m: &common::Owned, buf: &mut [u8]| {
-        taac_infer::format::encode(&common::view(m), buf).map(|_| ())
+        taac_infer::format::encode(&common::view(m), &common::unknown(), buf).map(|_| ())
     };
     let mut m = common::gated();
     if let taac_infer::format::Switching::Gate(g) = &mut m.switching {

@@ -1,9 +1,17 @@
 //! Every malformed input is a typed error that names what is wrong.
 
 mod common;
+mod envelope;
 
 use taac_infer::error::{Dim, Field, Layer, Net, Param, Tensor};
-use taac_infer::format::{FORMAT_VERSION, encode, encode_to_vec, encoded_len};
+use taac_infer::format::{
+    F32Slice, FORMAT_VERSION, WeightEncoding, Wiring, encode, encode_to_vec, encoded_len,
+};
+
+/// Nothing said about the plant, f32 weights.
+fn f32_unknown() -> Wiring<'static, F32Slice<'static>> {
+    Wiring::unknown(WeightEncoding::F32)
+}
 use taac_infer::{Decider, FormatError, Policy};
 
 /// Recomputes the trailing CRC, so that a deliberate corruption reaches the payload checks.
@@ -88,7 +96,10 @@ fn non_finite_weight_names_the_tensor_and_index() {
         index: 4,
     };
     // the encoder refuses it ...
-    assert_eq!(encode_to_vec(&common::view(&m)), Err(expected));
+    assert_eq!(
+        encode_to_vec(&common::view(&m), &f32_unknown()),
+        Err(expected)
+    );
     // ... and so does the decoder, for a file written by something else.
     let mut bytes = tiny_bytes();
     let at = offset_after(&bytes, &[1.0f32, 0.0, 2.0, 0.0]);
@@ -114,7 +125,7 @@ fn offset_after(bytes: &[u8], before: &[f32]) -> usize {
 fn length_mismatch_names_the_tensor() {
     let mut m = common::tiny();
     m.actor.mean.bias.push(0.0);
-    let err = encode_to_vec(&common::view(&m)).unwrap_err();
+    let err = encode_to_vec(&common::view(&m), &f32_unknown()).unwrap_err();
     assert_eq!(
         err,
         FormatError::LengthMismatch {
@@ -129,7 +140,7 @@ fn length_mismatch_names_the_tensor() {
     );
     assert_eq!(
         err.to_string(),
-        "actor mean head bias is 8 bytes, expected 4 (1 f32 values)"
+        "actor mean head bias is 8 bytes, expected 4"
     );
 }
 
@@ -137,7 +148,8 @@ fn length_mismatch_names_the_tensor() {
 fn a_tensor_of_odd_byte_length_is_a_length_mismatch() {
     // Rewrite the first tensor's length prefix (obs mean: 8 bytes) to 7 and drop a byte.
     let bytes = tiny_bytes();
-    let payload_start = 7; // magic 4, version 1, payload length 2 (varint 0xeb 0x01)
+    let payload_start = envelope::model_start(&bytes); // envelope 7 (payload length 2), wiring 11
+    assert_eq!(payload_start, 7 + 11);
     assert_eq!(
         &bytes[payload_start..payload_start + 7],
         &[2, 1, 1, 2, 0, 1, 8]
@@ -146,7 +158,7 @@ fn a_tensor_of_odd_byte_length_is_a_length_mismatch() {
     b.push(7);
     b.extend_from_slice(&bytes[payload_start + 7..payload_start + 14]);
     b.extend_from_slice(&bytes[payload_start + 15..]);
-    let len = b.len() - payload_start - 4;
+    let len = b.len() - 7 - 4;
     b[5] = (len & 0x7f) as u8 | 0x80;
     b[6] = (len >> 7) as u8;
     reseal(&mut b);
@@ -174,7 +186,7 @@ fn dims_over_capacity() {
     let policy = Policy::from_bytes(&ok).unwrap();
     assert_eq!(policy.model().depth(), 4);
     let mut bytes = ok.clone();
-    let at = 7 + 2; // payload: obs (1 byte), act (1 byte), then the hidden count
+    let at = envelope::model_start(&ok) + 2; // model: obs (1 byte), act (1 byte), then the hidden count
     assert_eq!(bytes[at], 4);
     bytes[at] = 5;
     reseal(&mut bytes);
@@ -224,7 +236,7 @@ fn invalid_scalars_are_refused_by_the_encoder() {
         let mut m = common::tiny();
         corrupt(&mut m);
         assert_eq!(
-            encode_to_vec(&common::view(&m)),
+            encode_to_vec(&common::view(&m), &f32_unknown()),
             Err(FormatError::InvalidValue { field })
         );
     }
@@ -235,7 +247,7 @@ fn layer_count_must_match_the_header() {
     let mut m = common::tiny();
     m.critic.trunk.push(m.critic.trunk[0].clone()).unwrap();
     assert_eq!(
-        encode_to_vec(&common::view(&m)),
+        encode_to_vec(&common::view(&m), &f32_unknown()),
         Err(FormatError::LayerCount {
             net: Net::Critic(0),
             expected: 1,
@@ -248,16 +260,16 @@ fn layer_count_must_match_the_header() {
 fn encoder_reports_the_size_it_needs() {
     let m = common::tiny();
     let v = common::view(&m);
-    let needed = encoded_len(&v).unwrap();
+    let needed = encoded_len(&v, &f32_unknown()).unwrap();
     let mut small = vec![0u8; needed - 1];
     assert_eq!(
-        encode(&v, &mut small),
+        encode(&v, &f32_unknown(), &mut small),
         Err(FormatError::BufferTooSmall {
             needed: needed as u32
         })
     );
     let mut big = vec![0u8; needed + 10];
-    assert_eq!(encode(&v, &mut big), Ok(needed));
+    assert_eq!(encode(&v, &f32_unknown(), &mut big), Ok(needed));
     assert_eq!(&big[..needed], &tiny_bytes()[..]);
 }
 
@@ -265,8 +277,9 @@ fn encoder_reports_the_size_it_needs() {
 fn malformed_payload() {
     // activation tag 7 does not exist
     let mut bytes = tiny_bytes();
-    assert_eq!(bytes[7 + 4], 0);
-    bytes[7 + 4] = 7;
+    let at = envelope::model_start(&bytes) + 4;
+    assert_eq!(bytes[at], 0);
+    bytes[at] = 7;
     reseal(&mut bytes);
     assert_eq!(Policy::from_bytes(&bytes), Err(FormatError::Malformed));
 }
@@ -274,8 +287,7 @@ fn malformed_payload() {
 #[test]
 fn a_header_older_than_its_switching_rule_is_refused() {
     use taac_infer::format::Switching;
-    // version 4 bytes with each rule, relabelled as each older version and re-sealed
-    // (the version is one varint byte at offset 4)
+    // each rule written in each older version's layout (no wiring) and labelled as it
     let rule = |s: Switching<Vec<f32>>| {
         let mut m = common::tiny();
         m.switching = s;
@@ -289,9 +301,7 @@ fn a_header_older_than_its_switching_rule_is_refused() {
     ] {
         let good = common::bytes(&m);
         for version in 2..FORMAT_VERSION {
-            let mut bytes = good.clone();
-            bytes[4] = version as u8;
-            reseal(&mut bytes);
+            let bytes = envelope::as_version(&good, version);
             let result = Policy::from_bytes(&bytes);
             if version >= since {
                 assert!(

@@ -4,7 +4,9 @@ mod common;
 
 use common::Shape;
 use proptest::prelude::*;
-use taac_infer::format::{Activation, F32Bytes, Floats};
+use taac_infer::format::{
+    Activation, Dense, F32Bytes, F32Slice, Floats, WeightEncoding, Wiring, widened,
+};
 use taac_infer::{DecideError, Decider, Mode, Policy};
 
 /// Capacities large enough for every generated shape.
@@ -58,8 +60,109 @@ fn decide_anything(bytes: &[u8]) {
     }
 }
 
+fn encoding() -> impl Strategy<Value = WeightEncoding> {
+    prop::sample::select(WeightEncoding::ALL.to_vec())
+}
+
+/// The file of `m` with its weights stored as `w`.
+fn narrow(m: &common::Owned, w: WeightEncoding) -> Vec<u8> {
+    common::bytes_as(m, &Wiring::<F32Slice<'_>>::unknown(w))
+}
+
+/// A decoded policy's networks with every weight widened to the f32 value the target
+/// multiplies by.
+fn widened_model(policy: &Policy<'_>) -> common::Owned {
+    let w = policy.weights();
+    policy.model().map_dense(
+        &|d: &Dense<F32Bytes<'_>>| Dense {
+            weight: widened(d.weight.as_bytes(), w, d.bias.len()),
+            bias: owned(&d.bias),
+        },
+        &owned,
+    )
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+
+    /// f16 and int8 weights are within their rounding of the originals: f16 to nearest
+    /// (half an ulp, 2^-11 relative, or 2^-25 among the subnormals); int8 within half of
+    /// the row's scale `max |w| / 127`. Everything else is kept exactly.
+    #[test]
+    fn narrow_weights_are_within_their_rounding(
+        shape in shape(), seed in any::<u64>(), w in encoding(),
+    ) {
+        let m = common::random(&shape, seed);
+        let bytes = narrow(&m, w);
+        let policy = Policy::from_bytes(&bytes).unwrap();
+        prop_assert_eq!(policy.weights(), w);
+        let back = widened_model(&policy);
+        let pairs = |a: &common::Owned, b: &common::Owned| -> Vec<(Vec<f32>, Vec<f32>, usize)> {
+            let mut out = Vec::new();
+            let mut push = |x: &Dense<Vec<f32>>, y: &Dense<Vec<f32>>| {
+                out.push((x.weight.clone(), y.weight.clone(), x.bias.len()));
+                assert_eq!(x.bias, y.bias);
+            };
+            push(&a.actor.prev_projection, &b.actor.prev_projection);
+            for (x, y) in a.actor.trunk.iter().zip(&b.actor.trunk) { push(x, y); }
+            push(&a.actor.mean, &b.actor.mean);
+            push(&a.actor.log_std, &b.actor.log_std);
+            for (c, d) in a.critics().zip(b.critics()) {
+                for (x, y) in c.trunk.iter().zip(&d.trunk) { push(x, y); }
+                push(&c.output, &d.output);
+            }
+            out
+        };
+        for (orig, got, outputs) in pairs(&m, &back) {
+            prop_assert_eq!(orig.len(), got.len());
+            let inputs = orig.len() / outputs;
+            for (j, (row, qrow)) in orig.chunks(inputs).zip(got.chunks(inputs)).enumerate() {
+                let max = row.iter().fold(0f32, |a, v| a.max(v.abs()));
+                for (v, q) in row.iter().zip(qrow) {
+                    let bound = match w {
+                        WeightEncoding::F32 => 0.0,
+                        WeightEncoding::F16 => v.abs() * 2f32.powi(-11) + 2f32.powi(-25),
+                        WeightEncoding::Int8 => max / 127.0 * 0.5 + max * 1e-6,
+                    };
+                    prop_assert!((v - q).abs() <= bound, "row {j}: {v} -> {q} ({w})");
+                }
+            }
+        }
+    }
+
+    /// A narrow file decides as the f32 file of its widened weights: bit for bit for f16
+    /// (the widening is exact and the sums are the same), within float rounding for int8
+    /// (whose scale multiplies each row's sum, not each weight).
+    #[test]
+    fn narrow_files_decide_as_their_widened_f32_file(
+        shape in shape(), seed in any::<u64>(), w in encoding(),
+        obs in prop::collection::vec(-3.0f32..3.0, 6), steps in 1usize..4,
+    ) {
+        let bytes = narrow(&common::random(&shape, seed), w);
+        let wide = common::bytes(&widened_model(&Policy::from_bytes(&bytes).unwrap()));
+        let (mut a, mut b) = (Big::from_bytes(&bytes, seed).unwrap(), Big::from_bytes(&wide, seed).unwrap());
+        let obs = &obs[..usize::from(shape.obs)];
+        for _ in 0..steps {
+            let (x, y) = (a.decide(obs, Mode::Greedy).unwrap(), b.decide(obs, Mode::Greedy).unwrap());
+            if w == WeightEncoding::Int8 {
+                let tol = |q: f32| 1e-4 * (1.0 + q.abs());
+                prop_assert!((x.q_switch - y.q_switch).abs() < tol(y.q_switch));
+                if x.switched != y.switched || x.q_repeat.is_nan() {
+                    // a near-tie may go either way; the states differ from here on
+                    prop_assert!((y.q_switch - y.q_repeat).abs() < 2.0 * tol(y.q_switch) || x.q_repeat.is_nan());
+                    break;
+                }
+                for (p, q) in x.net_action().iter().zip(y.net_action()) {
+                    prop_assert!((p - q).abs() < 1e-4);
+                }
+                // continue both from the same previous action
+                let prev = y.net_action().to_vec();
+                a.set_prev_action(&prev).unwrap();
+            } else {
+                prop_assert_eq!(x, y);
+            }
+        }
+    }
 
     #[test]
     fn encode_decode_round_trip(shape in shape(), seed in any::<u64>()) {
@@ -94,10 +197,10 @@ proptest! {
     /// With the checksum repaired, corruptions reach the payload decoder and validation.
     #[test]
     fn resealed_corruptions_never_panic(
-        shape in shape(), seed in any::<u64>(),
+        shape in shape(), seed in any::<u64>(), w in encoding(),
         edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
     ) {
-        let mut bytes = common::bytes(&common::random(&shape, seed));
+        let mut bytes = narrow(&common::random(&shape, seed), w);
         let len = bytes.len();
         for (at, v) in edits {
             // keep magic and version, so the payload is what gets exercised

@@ -59,6 +59,12 @@ impl Plant for Servo {
             obs_dim: 3,
             obs_low: vec![-100.0, -12.0, -1.0],
             obs_high: vec![100.0, 12.0, 1.0],
+            obs_labels: &[
+                "position error (rad, encoder)",
+                "speed (10 rad/s)",
+                "current (2 A)",
+            ],
+            action_labels: &["motor voltage (V)"],
             action_low: vec![-VOLTS as f32],
             action_high: vec![VOLTS as f32],
             max_steps: 200,
@@ -157,8 +163,12 @@ fn main() {
     );
 
     let mut env = servo();
+    let f32_file = taac_train::export::FileOptions {
+        weights: taac_infer::format::WeightEncoding::F32,
+        method: "taac",
+    };
     let (bytes, parity) =
-        taac_train::export::export_checked_on(&trainer.learner, env.as_mut(), 1000, 1)
+        taac_train::export::export_checked_on(&trainer.learner, env.as_mut(), f32_file, 1000, 1)
             .expect("the policy exports");
     assert!(parity.passed(), "parity: {parity:?}");
     println!(
@@ -166,6 +176,23 @@ fn main() {
         bytes.len(),
         parity.decisions,
         parity.max_action_diff
+    );
+
+    // the same networks with int8 weights: a quarter of the weights' flash, checked
+    // against the trainer within the bound that quantisation allows
+    let int8_file = taac_train::export::FileOptions {
+        weights: taac_infer::format::WeightEncoding::Int8,
+        ..f32_file
+    };
+    let (small, parity) =
+        taac_train::export::export_checked_on(&trainer.learner, env.as_mut(), int8_file, 1000, 1)
+            .expect("the int8 policy exports");
+    assert!(parity.passed(), "int8 parity: {parity:?}");
+    println!(
+        "int8: {} bytes; switches agree on {:.1} % of {} decisions",
+        small.len(),
+        100.0 * parity.switch_agreement(),
+        parity.decisions
     );
 
     // in the loop as firmware runs it: 0.2 % sensor noise, a 1 024-line encoder already

@@ -9,6 +9,7 @@
 //! the telemetry of `q_repeat` and `q_switch`.
 
 use crate::act::Mode;
+use crate::bound;
 use crate::hybrid::Hybrid;
 use crate::learner::Common;
 use crate::nn::{Linear, Mlp};
@@ -19,8 +20,8 @@ use crate::taac::Taac;
 use firmware_sim::Spec;
 use rand::SeedableRng;
 use taac_infer::format::{
-    Activation, Actor as InferActor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, MAX_HOLD_COUNTS,
-    Model, Switching, encode_to_vec,
+    Activation, Actor as InferActor, Critic, Dense, F32Bytes, F32Slice, Floats, MAX_HIDDEN_LAYERS,
+    MAX_HOLD_COUNTS, Model, Switching, WeightEncoding, Wiring, encode_quantized, widened,
 };
 use taac_infer::{Decider, Mode as InferMode};
 
@@ -268,14 +269,27 @@ pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, Strin
 /// What the parity check saw.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parity {
+    /// How the file stores its weights.
+    pub weights: WeightEncoding,
     /// Observations compared.
     pub decisions: usize,
     /// Largest action difference, in network units, where both took the same branch.
     pub max_action_diff: f32,
+    /// Largest excess of an action difference over its quantisation bound
+    /// ([`crate::bound`]; zero for f32 weights, so this is `max_action_diff` there): what
+    /// the tolerance is held against.
+    pub max_over_bound: f32,
+    /// Largest quantisation bound on an action seen (0 for f32 weights).
+    pub max_action_bound: f32,
+    /// Weights of the file further from the trainer's than their encoding rounds
+    /// ([`bound::weights_off`]): a file of other networks.
+    pub weights_off: usize,
     /// Decisions whose switch differed although the two values were clearly apart.
     pub switch_mismatches: usize,
-    /// Decisions whose switch differed on a near-tie, `|q1 - q0| <= TIE * (1 + |q0|)`:
-    /// the two implementations sum in different orders, so a tie can break either way.
+    /// Decisions whose switch differed on a near-tie, `|q1 - q0| <= TIE * (1 + |q0|)`
+    /// plus twice the values' quantisation bound: the two implementations sum in
+    /// different orders (and a quantised file's values move within their bound), so a
+    /// tie can break either way.
     pub near_ties: usize,
 }
 
@@ -295,12 +309,25 @@ impl Parity {
     /// The verdict with actions within `tolerance` (for networks whose activations are
     /// large enough that f32 rounding in two summation orders exceeds the default).
     pub fn passed_within(&self, tolerance: f32) -> bool {
-        self.switch_mismatches == 0 && self.max_action_diff <= tolerance
+        self.weights_off == 0 && self.switch_mismatches == 0 && self.max_over_bound <= tolerance
+    }
+
+    /// The share of decisions whose switch agreed (near-ties that broke the other way
+    /// count as disagreements here).
+    pub fn switch_agreement(&self) -> f64 {
+        let differed = self.switch_mismatches + self.near_ties;
+        1.0 - differed as f64 / self.decisions.max(1) as f64
     }
 
     /// Why the check failed at `tolerance`, in a sentence.
     pub fn failure(&self, tolerance: f32) -> String {
-        if self.switch_mismatches > 0 {
+        if self.weights_off > 0 {
+            format!(
+                "{} of the file's weights differ from the trainer's by more than storing them \
+                 as {} rounds: it holds other networks",
+                self.weights_off, self.weights
+            )
+        } else if self.switch_mismatches > 0 {
             format!(
                 "taac-infer switched differently from the trainer on {} of {} decisions where \
                  the values were clearly apart",
@@ -308,13 +335,31 @@ impl Parity {
             )
         } else {
             format!(
-                "the largest action difference over {} decisions is {:.2e}, above the \
-                 tolerance {tolerance:.0e} (the switches all agree: if that is f32 rounding, \
-                 export with a larger --tolerance)",
-                self.decisions, self.max_action_diff
+                "the largest action difference over {} decisions is {:.2e} beyond its \
+                 quantisation bound ({} weights), above the tolerance {tolerance:.0e} (the \
+                 switches all agree: if that is f32 rounding, export with a larger --tolerance)",
+                self.decisions, self.max_over_bound, self.weights
             )
         }
     }
+}
+
+/// What a policy file holds besides the networks: how its weights are stored, and the
+/// method that trained it (the plant's side comes from its [`Spec`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FileOptions<'a> {
+    /// The weights' encoding.
+    pub weights: WeightEncoding,
+    /// The method's name, as `train --method` spells it.
+    pub method: &'a str,
+}
+
+impl FileOptions<'static> {
+    /// f32 weights, method not named.
+    pub const F32: Self = Self {
+        weights: WeightEncoding::F32,
+        method: "",
+    };
 }
 
 /// Encodes `learner` and runs greedy episodes on `plant` until at least `decisions`
@@ -325,11 +370,12 @@ impl Parity {
 pub fn export_checked(
     learner: &Learner,
     plant: &str,
+    file: FileOptions<'_>,
     decisions: usize,
     seed: u64,
 ) -> Result<(Vec<u8>, Parity), String> {
     let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
-    export_checked_on(learner, env.as_mut(), decisions, seed)
+    export_checked_on(learner, env.as_mut(), file, decisions, seed)
 }
 
 /// As [`export_checked`], on an environment of the caller's own.
@@ -339,15 +385,49 @@ pub fn export_checked(
 pub fn export_checked_on(
     learner: &Learner,
     env: &mut dyn firmware_sim::Env,
+    file: FileOptions<'_>,
     decisions: usize,
     seed: u64,
 ) -> Result<(Vec<u8>, Parity), String> {
     let spec = env.spec().clone();
     let model = to_model(learner, &spec)?;
-    let bytes =
-        encode_to_vec(&model.map(&|v: &Vec<f32>| F32Slice(v))).map_err(|e| e.to_string())?;
+    let bytes = encode(&model, &spec, file)?;
     let parity = compare(learner, &bytes, env, decisions, seed)?;
     Ok((bytes, parity))
+}
+
+/// The file of `model` trained on `spec`'s plant, its weights as `file` says.
+fn encode(model: &Model<Vec<f32>>, spec: &Spec, file: FileOptions<'_>) -> Result<Vec<u8>, String> {
+    let lines = |labels: &[&str], n: usize| {
+        if labels.len() == n {
+            labels.join("\n")
+        } else {
+            String::new()
+        }
+    };
+    let observations = lines(spec.obs_labels, spec.obs_dim);
+    let actions = lines(spec.action_labels, spec.act_dim());
+    let ranged = spec.obs_low.len() == spec.obs_dim && spec.obs_high.len() == spec.obs_dim;
+    let range = |v: &[f32]| if ranged { v.to_vec() } else { Vec::new() };
+    let (low, high) = (range(&spec.obs_low), range(&spec.obs_high));
+    let wiring = Wiring {
+        weights: file.weights,
+        plant: spec.name,
+        method: file.method,
+        control_period: spec.dt as f32,
+        observations: &observations,
+        observation_low: F32Slice(&low),
+        observation_high: F32Slice(&high),
+        actions: &actions,
+    };
+    encode_quantized(&model.map(&|v: &Vec<f32>| F32Slice(v)), &wiring).map_err(|e| {
+        let why = e.to_string();
+        if file.weights == WeightEncoding::F16 && why.contains("not finite") {
+            format!("{why}: a weight is beyond f16's range (65504); export as f32 or int8")
+        } else {
+            why
+        }
+    })
 }
 
 /// The parity check of a policy file `bytes` against `learner`'s networks on `plant`,
@@ -378,11 +458,25 @@ fn compare(
     let spec = env.spec().clone();
     let mut decider =
         Decider::<64, 16, 1024>::from_bytes(bytes, seed).map_err(|e| e.to_string())?;
+    let weights = decider.policy().weights();
+    // the f32 networks and the file's, widened, for the quantisation bound
+    let wide = to_model(learner, &spec)?;
+    let narrow = decider.policy().model().map_dense(
+        &|d: &Dense<F32Bytes<'_>>| Dense {
+            weight: widened(d.weight.as_bytes(), weights, d.bias.len()),
+            bias: d.bias.iter().collect(),
+        },
+        &|t: &F32Bytes<'_>| t.iter().collect(),
+    );
     let mut actor = learner.actor();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut parity = Parity {
+        weights,
         decisions: 0,
         max_action_diff: 0.0,
+        max_over_bound: 0.0,
+        max_action_bound: 0.0,
+        weights_off: bound::weights_off(&wide, &narrow, weights),
         switch_mismatches: 0,
         near_ties: 0,
     };
@@ -409,26 +503,38 @@ fn compare(
                 held = choice.hold.saturating_sub(1);
                 choice
             };
+            let bound = if weights == WeightEncoding::F32 {
+                bound::Bound::default()
+            } else {
+                bound::at(&wide, &narrow, &normalised(&wide, &obs), &as_f64(&prev))
+            };
             let theirs = decider
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;
             parity.decisions += 1;
+            let action_bound = bound.action as f32;
+            parity.max_action_bound = parity.max_action_bound.max(action_bound);
             if ours.switched == theirs.switched {
                 for (x, y) in ours.action.iter().zip(theirs.net_action()) {
-                    parity.max_action_diff = parity.max_action_diff.max((x - y).abs());
+                    let diff = (x - y).abs();
+                    parity.max_action_diff = parity.max_action_diff.max(diff);
+                    parity.max_over_bound = parity.max_over_bound.max(diff - action_bound);
                 }
             } else {
                 let (q0, q1) = ours.values.unwrap_or((0.0, f32::INFINITY));
-                if (q1 - q0).abs() <= TIE * (1.0 + q0.abs()) {
+                let tie = TIE * (1.0 + q0.abs()) + 2.0 * bound.value as f32;
+                if (q1 - q0).abs() <= tie {
                     parity.near_ties += 1;
                 } else {
                     parity.switch_mismatches += 1;
                 }
-                // keep the decider on the trainer's trajectory after a disagreement
-                decider
-                    .set_prev_action(&ours.action)
-                    .map_err(|e| e.to_string())?;
             }
+            // each decision from the same previous action: keep the decider on the
+            // trainer's trajectory (after a disagreement, and within a quantised file's
+            // bound)
+            decider
+                .set_prev_action(&ours.action)
+                .map_err(|e| e.to_string())?;
             let step = env
                 .step(&ours.action, &mut obs)
                 .map_err(|e| e.to_string())?;
@@ -444,4 +550,20 @@ fn compare(
         }
     }
     unreachable!("the episode loop only ends by returning")
+}
+
+/// An observation normalised as `model` does it, in f64.
+fn normalised(model: &Model<Vec<f32>>, obs: &[f32]) -> Vec<f64> {
+    match &model.obs_norm {
+        Some(n) => obs
+            .iter()
+            .zip(n.mean.iter().zip(&n.std))
+            .map(|(&o, (&m, &s))| (f64::from(o) - f64::from(m)) / f64::from(s))
+            .collect(),
+        None => as_f64(obs),
+    }
+}
+
+fn as_f64(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|&x| f64::from(x)).collect()
 }

@@ -4,6 +4,7 @@
 
 pub mod act;
 pub mod bench;
+pub mod bound;
 pub mod checkpoint;
 pub mod config;
 pub mod entropy;

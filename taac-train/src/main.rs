@@ -2,8 +2,9 @@
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+use taac_infer::format::WeightEncoding;
 use taac_train::bench;
-use taac_train::run::{Learner, Trainer};
+use taac_train::run::Trainer;
 use taac_train::rundir::{self, RunArgs};
 use taac_train::{export, metrics};
 
@@ -94,6 +95,11 @@ enum Command {
         /// firmware with no file system.
         #[arg(long, value_name = "FILE.h")]
         c_array: Option<std::path::PathBuf>,
+        /// How to store the weights: f32 (as trained), f16 (half the flash) or int8 (a
+        /// quarter, one scale per output channel). The check then holds actions to the
+        /// bound that quantisation allows and reports the switches' agreement.
+        #[arg(long, default_value = "f32", value_parser = weights)]
+        weights: WeightEncoding,
     },
     /// Plot learning curves (greedy eval return and repeat ratio against frames) of runs.
     Plot {
@@ -229,11 +235,20 @@ fn tolerance(text: &str) -> Result<f32, String> {
     }
 }
 
+/// `--weights`: an encoding's name.
+fn weights(text: &str) -> Result<WeightEncoding, String> {
+    WeightEncoding::ALL
+        .into_iter()
+        .find(|w| w.name() == text)
+        .ok_or_else(|| format!("'{text}' is not one of f32, f16, int8"))
+}
+
 fn export_run(
     dir: &std::path::Path,
     out: &std::path::Path,
     tolerance: f32,
     c_array: Option<&std::path::Path>,
+    weights: WeightEncoding,
 ) -> ExitCode {
     if let Some(name) = run_file(dir, out) {
         return bad_input(format!(
@@ -245,12 +260,15 @@ fn export_run(
         Ok((args, trainer)) => match export::supported(&trainer.learner) {
             Err(why) => bad_input(format!("cannot export {}: {why}", dir.display())),
             Ok(()) => export_file(
-                &trainer.learner,
+                &trainer,
                 &args.plant,
                 args.seed,
                 out,
-                tolerance,
-                c_array,
+                &Checked {
+                    tolerance,
+                    c_array,
+                    weights,
+                },
             ),
         },
         Err(e) => bad_input(e),
@@ -278,21 +296,45 @@ fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str
 
 /// Exports `learner` to `path` after the parity check on `plant`, and says so; with
 /// `c_array`, also writes the same bytes as a C header there.
+/// How `export_file` writes and checks a file.
+struct Checked<'a> {
+    /// The check's action tolerance beyond the quantisation bound.
+    tolerance: f32,
+    /// A C header to write besides.
+    c_array: Option<&'a std::path::Path>,
+    /// The weights' encoding.
+    weights: WeightEncoding,
+}
+
 fn export_file(
-    learner: &Learner,
+    trainer: &Trainer,
     plant: &str,
     seed: u64,
     path: &std::path::Path,
-    tolerance: f32,
-    c_array: Option<&std::path::Path>,
+    how: &Checked<'_>,
 ) -> ExitCode {
-    match export::export_checked(learner, plant, 1000, seed) {
+    let (tolerance, c_array) = (how.tolerance, how.c_array);
+    let file = export::FileOptions {
+        weights: how.weights,
+        method: trainer.method.name(),
+    };
+    match export::export_checked(&trainer.learner, plant, file, 1000, seed) {
         Ok((bytes, parity)) if parity.passed_within(tolerance) => {
             if let Err(e) = rundir::write_atomically(path, &bytes) {
                 return bad_input(format!("cannot write {}: {e}", path.display()));
             }
+            let quantised = if how.weights == WeightEncoding::F32 {
+                String::new()
+            } else {
+                format!(
+                    "; {} weights: switches agree on {:.1} %, actions within their bound (at most {:.1e})",
+                    how.weights,
+                    100.0 * parity.switch_agreement(),
+                    parity.max_action_bound
+                )
+            };
             firmware_sim::say!(
-                "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties)",
+                "exported {} ({} bytes); taac-infer agrees on {} decisions (max action difference {:.1e}, {} near-ties){quantised}",
                 path.display(),
                 bytes.len(),
                 parity.decisions,
@@ -697,12 +739,15 @@ fn export_policy(trainer: &Trainer, plant: &str, seed: u64, dir: &rundir::RunDir
         return ExitCode::SUCCESS;
     }
     export_file(
-        &trainer.learner,
+        trainer,
         plant,
         seed,
         &dir.file(rundir::POLICY),
-        export::ACTION_TOLERANCE,
-        None,
+        &Checked {
+            tolerance: export::ACTION_TOLERANCE,
+            c_array: None,
+            weights: WeightEncoding::F32,
+        },
     )
 }
 
@@ -804,7 +849,8 @@ fn main() -> ExitCode {
             out,
             tolerance,
             c_array,
-        } => export_run(&run, &out, tolerance, c_array.as_deref()),
+            weights,
+        } => export_run(&run, &out, tolerance, c_array.as_deref(), weights),
         Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
         Command::Sweep {
             methods,

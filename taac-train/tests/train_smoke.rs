@@ -4,6 +4,7 @@
 
 use rand::SeedableRng;
 use taac_infer::format::Switching;
+use taac_infer::format::WeightEncoding;
 use taac_train::config::{Hyper, Method};
 use taac_train::run::{Learner, Trainer};
 
@@ -139,8 +140,14 @@ fn an_exported_policy_decides_as_the_trainer_does() {
         while t.frames < 300 {
             t.step().unwrap();
         }
-        let (bytes, parity) =
-            taac_train::export::export_checked(&t.learner, plant, 1000, 7).unwrap();
+        let (bytes, parity) = taac_train::export::export_checked(
+            &t.learner,
+            plant,
+            taac_train::export::FileOptions::F32,
+            1000,
+            7,
+        )
+        .unwrap();
         assert!(parity.decisions >= 1000);
         eprintln!("{plant} {method:?}: {parity:?}");
         assert!(parity.passed(), "{plant} {method:?}: {parity:?}");
@@ -173,8 +180,14 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
         (rollout - 2.0 / 3.0).abs() < 0.01,
         "two of three frames held: {rollout}"
     );
-    let (bytes, parity) =
-        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    let (bytes, parity) = taac_train::export::export_checked(
+        &t.learner,
+        "Pendulum-v1",
+        taac_train::export::FileOptions::F32,
+        1000,
+        7,
+    )
+    .unwrap();
     assert!(
         parity.passed() && parity.switch_mismatches == 0,
         "{parity:?}"
@@ -215,8 +228,14 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
         "rollout repeat ratio {rollout}"
     );
     // and its file carries the count rule, with the count temperature
-    let (bytes, parity) =
-        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    let (bytes, parity) = taac_train::export::export_checked(
+        &t.learner,
+        "Pendulum-v1",
+        taac_train::export::FileOptions::F32,
+        1000,
+        7,
+    )
+    .unwrap();
     assert!(parity.passed(), "{parity:?}");
     let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
     assert_eq!(policy.model().switching, Switching::Count(3));
@@ -239,8 +258,14 @@ fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
         panic!("a SAC-Hybrid learner")
     };
     // its file decides as the trainer does: the same switches, actions within 1e-5
-    let (bytes, parity) =
-        taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 7).unwrap();
+    let (bytes, parity) = taac_train::export::export_checked(
+        &t.learner,
+        "Pendulum-v1",
+        taac_train::export::FileOptions::F32,
+        1000,
+        7,
+    )
+    .unwrap();
     assert!(parity.passed(), "{parity:?}");
     let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
     assert!(matches!(policy.model().switching, Switching::Gate(_)));
@@ -314,8 +339,14 @@ fn the_parity_check_fails_on_any_difference_between_file_and_networks() {
     let many = taac_run(Method::TaacNtd, 12);
     let mut files = Vec::new();
     for t in [&one, &many] {
-        let (bytes, parity) =
-            taac_train::export::export_checked(&t.learner, plant, 1000, 7).unwrap();
+        let (bytes, parity) = taac_train::export::export_checked(
+            &t.learner,
+            plant,
+            taac_train::export::FileOptions::F32,
+            1000,
+            7,
+        )
+        .unwrap();
         assert!(parity.passed(), "{:?}: {parity:?}", t.method);
         assert_eq!(
             check(t, &bytes),
@@ -332,12 +363,32 @@ fn the_parity_check_fails_on_any_difference_between_file_and_networks() {
     let spec = one.spec().clone();
     let mut model = taac_train::export::to_model(&one.learner, &spec).unwrap();
     model.actor.mean.weight[0] += 1e-3;
-    let moved = taac_infer::format::encode_to_vec(
-        &model.map(&|v: &Vec<f32>| taac_infer::format::F32Slice(v)),
-    )
-    .unwrap();
+    let view = model.map(&|v: &Vec<f32>| taac_infer::format::F32Slice(v));
+    let unknown = |w| taac_infer::format::Wiring::unknown(w);
+    let moved = taac_infer::format::encode_to_vec(&view, &unknown(WeightEncoding::F32)).unwrap();
     let parity = check(&one, &moved);
     assert!(!parity.passed(), "a moved weight: {parity:?}");
+    // f16 and int8 files of the same networks pass within their quantisation bound, and
+    // an int8 file with that weight moved by 1e-3 fails: the bound is not slack enough to
+    // hide it
+    for w in [WeightEncoding::F16, WeightEncoding::Int8] {
+        let file = taac_train::export::FileOptions {
+            weights: w,
+            method: "taac-1td",
+        };
+        let (bytes, parity) =
+            taac_train::export::export_checked(&one.learner, "Pendulum-v1", file, 1000, 7).unwrap();
+        assert!(parity.passed(), "{w}: {parity:?}");
+        assert!(
+            parity.max_action_bound > 0.0 && parity.switch_agreement() > 0.9,
+            "{w}: {parity:?}"
+        );
+        assert_eq!(taac_infer::Policy::from_bytes(&bytes).unwrap().weights(), w);
+    }
+    let moved =
+        taac_infer::format::encode_quantized(&view, &unknown(WeightEncoding::Int8)).unwrap();
+    let parity = check(&one, &moved);
+    assert!(!parity.passed(), "a moved weight in int8: {parity:?}");
     // one bias of the trainer's actor moved after the export: fails
     let mut changed = taac_run(Method::Taac1td, 11);
     let Learner::Taac(taac) = &mut changed.learner else {

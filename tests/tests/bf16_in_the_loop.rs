@@ -34,8 +34,14 @@ fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
         while t.frames < 700 {
             t.step().unwrap();
         }
-        let (bytes, parity) =
-            taac_train::export::export_checked(&t.learner, "Pendulum-v1", 1000, 3).unwrap();
+        let (bytes, parity) = taac_train::export::export_checked(
+            &t.learner,
+            "Pendulum-v1",
+            taac_train::export::FileOptions::F32,
+            1000,
+            3,
+        )
+        .unwrap();
         assert!(parity.passed(), "{method:?}: {parity:?}");
         let mut env = firmware_sim::make("Pendulum-v1").unwrap();
         let report = sil::run(&bytes, env.as_mut(), 4, 100).unwrap();

@@ -26,7 +26,14 @@ fn trained_with(plant: &str, method: Method) -> (Trainer, Vec<u8>) {
     while t.frames < 600 {
         t.step().unwrap();
     }
-    let (bytes, parity) = taac_train::export::export_checked(&t.learner, plant, 1000, 3).unwrap();
+    let (bytes, parity) = taac_train::export::export_checked(
+        &t.learner,
+        plant,
+        taac_train::export::FileOptions::F32,
+        1000,
+        3,
+    )
+    .unwrap();
     assert!(parity.passed(), "{parity:?}");
     (t, bytes)
 }

@@ -51,6 +51,8 @@ impl Plant for MountainCar {
             obs_dim: 2,
             obs_low: vec![-1.2, -0.07],
             obs_high: vec![0.6, 0.07],
+            obs_labels: &["car position", "car velocity"],
+            action_labels: &["push force"],
             action_low: vec![-1.0],
             action_high: vec![1.0],
             max_steps: 999,

@@ -45,6 +45,8 @@ impl Plant for Pendulum {
             description: "torque-limited pendulum swing-up and hold (Gymnasium 1.4.0, bit-exact)",
             obs_dim: 3,
             obs_low: vec![-1.0, -1.0, -8.0],
+            obs_labels: &["cos(theta)", "sin(theta)", "angular velocity (rad/s)"],
+            action_labels: &["torque (N m)"],
             obs_high: vec![1.0, 1.0, 8.0],
             action_low: vec![-MAX_TORQUE],
             action_high: vec![MAX_TORQUE],

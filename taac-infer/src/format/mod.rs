@@ -6,7 +6,7 @@
 //! |---|---|
 //! | magic | 4 bytes, [`MAGIC`] |
 //! | version | postcard varint `u16`, [`FORMAT_VERSION`] |
-//! | payload | postcard byte string: varint length, then a postcard-encoded [`Model`] |
+//! | payload | postcard byte string: varint length, then (version 5) a postcard-encoded [`Wiring`] and a postcard-encoded [`Model`] |
 //! | crc32 | 4 bytes little-endian, CRC-32/ISO-HDLC of every byte before it |
 //!
 //! Decoding checks, in this order: magic, version, envelope lengths, checksum, payload
@@ -14,14 +14,20 @@
 //! copied: the decoded [`Policy`] borrows the weights from the input bytes.
 
 mod model;
+#[cfg(feature = "std")]
+mod quantize;
 mod tensor;
 mod validate;
+mod wiring;
 
 pub use model::{
     Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, MAX_HOLD_COUNTS, Model, ObsNorm, Switching,
 };
+#[cfg(feature = "std")]
+pub use quantize::{Owned, encode_quantized, quantize, widened};
 pub use tensor::{F32Bytes, F32Slice, Floats};
 pub use validate::validate;
+pub use wiring::{MAX_LABEL_BYTES, MAX_NAME_BYTES, WeightEncoding, Wiring};
 
 use crate::error::{Dim, FormatError};
 use serde::Serialize;
@@ -32,11 +38,16 @@ pub const MAGIC: [u8; 4] = *b"TAAC";
 /// The layout version this build writes. Bumped on any change to [`Model`]: 1, the
 /// first; 2 added [`Model::switching`] (so SAC policies export); 3 added
 /// [`Switching::Hold`] (so SAC-Nrep policies export); 4 added [`Switching::Count`] (so
-/// SAC-Krep policies export).
-pub const FORMAT_VERSION: u16 = 4;
+/// SAC-Krep policies export); 5 put a [`Wiring`] before the model (the weights' encoding,
+/// f32, f16 or int8, and what the file says about its plant).
+pub const FORMAT_VERSION: u16 = 5;
+
+/// The first version whose payload starts with a [`Wiring`].
+pub const WIRING_SINCE: u16 = 5;
 
 /// The oldest version this build reads: versions 2 and 3 are version 4's layout without
-/// the later `Switching` variants, so their files decode unchanged.
+/// the later `Switching` variants, so their files decode unchanged; files before version
+/// 5 have `f32` weights and say nothing about their plant.
 pub const OLDEST_READABLE_VERSION: u16 = 2;
 
 /// CRC-32/ISO-HDLC (the zlib/PNG CRC) with a 256-entry table: 1 KiB of flash.
@@ -52,6 +63,7 @@ const MAX_HEAD: usize = 4 + 3 + 5;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Policy<'a> {
     model: Model<F32Bytes<'a>>,
+    wiring: Option<Wiring<'a, F32Bytes<'a>>>,
     version: u16,
     file_len: usize,
     crc32: u32,
@@ -79,13 +91,28 @@ impl<'a> Policy<'a> {
         if stored != computed {
             return Err(FormatError::Checksum { stored, computed });
         }
+        let (wiring, payload) = if version >= WIRING_SINCE {
+            let (wiring, rest) = postcard::take_from_bytes::<Wiring<'a, F32Bytes<'a>>>(payload)
+                .map_err(decode_error)?;
+            (Some(wiring), rest)
+        } else {
+            (None, payload)
+        };
         check_depth(payload)?;
         let (model, extra) =
             postcard::take_from_bytes::<Model<F32Bytes<'a>>>(payload).map_err(decode_error)?;
         if !extra.is_empty() {
             return Err(FormatError::Malformed);
         }
-        validate(&model)?;
+        let weights = wiring.map_or(WeightEncoding::F32, |w| w.weights);
+        validate(&model, weights)?;
+        if let Some(wiring) = &wiring {
+            wiring::validate_wiring(
+                wiring,
+                usize::from(model.obs_dim),
+                usize::from(model.act_dim),
+            )?;
+        }
         let needs = model.switching.since_version();
         if needs > version {
             return Err(FormatError::InvalidValue {
@@ -97,6 +124,7 @@ impl<'a> Policy<'a> {
         }
         Ok(Self {
             model,
+            wiring,
             version,
             file_len: bytes.len(),
             crc32: stored,
@@ -106,6 +134,27 @@ impl<'a> Policy<'a> {
     /// The decoded model; its tensors borrow the file.
     pub fn model(&self) -> &Model<F32Bytes<'a>> {
         &self.model
+    }
+
+    /// What a version-5 file says about itself; `None` for older files (whose weights
+    /// are f32).
+    pub fn wiring(&self) -> Option<&Wiring<'a, F32Bytes<'a>>> {
+        self.wiring.as_ref()
+    }
+
+    /// How the weight matrices are stored.
+    pub fn weights(&self) -> WeightEncoding {
+        self.wiring.map_or(WeightEncoding::F32, |w| w.weights)
+    }
+
+    /// Number of weights in `layer`'s matrix, whatever their encoding.
+    fn weight_count(&self, layer: &Dense<F32Bytes<'_>>) -> usize {
+        let bytes = layer.weight.byte_len();
+        match self.weights() {
+            WeightEncoding::F32 => bytes / 4,
+            WeightEncoding::F16 => bytes / 2,
+            WeightEncoding::Int8 => bytes.saturating_sub(4 * layer.bias.len()),
+        }
     }
 
     /// The format version the file was written in (from [`OLDEST_READABLE_VERSION`] to
@@ -132,21 +181,22 @@ impl<'a> Policy<'a> {
     /// is the repeatable measure of the work (time is noisy).
     pub fn multiply_adds_per_decision(&self) -> usize {
         let m = &self.model;
+        let count = |d: &Dense<F32Bytes<'_>>| self.weight_count(d);
         let weights = |layers: &[Dense<F32Bytes<'_>>]| -> usize {
-            layers.iter().map(|d| d.weight.len()).sum()
+            layers.iter().map(|d| self.weight_count(d)).sum()
         };
         let gate = match &m.switching {
-            Switching::Gate(g) => g.weight.len(),
+            Switching::Gate(g) => count(g),
             _ => 0,
         };
-        let actor = m.actor.prev_projection.weight.len()
+        let actor = count(&m.actor.prev_projection)
             + weights(&m.actor.trunk)
-            + m.actor.mean.weight.len()
-            + m.actor.log_std.weight.len()
+            + count(&m.actor.mean)
+            + count(&m.actor.log_std)
             + gate;
         let critics: usize = m
             .critics()
-            .map(|c| weights(&c.trunk) + c.output.weight.len())
+            .map(|c| weights(&c.trunk) + count(&c.output))
             .sum();
         let passes = match m.switching {
             Switching::Count(_) | Switching::Gate(_) => 1,
@@ -155,10 +205,10 @@ impl<'a> Policy<'a> {
         actor + passes * critics
     }
 
-    /// Number of `f32` parameters in the actor and critics.
+    /// Number of parameters (weights and biases) in the actor and critics.
     pub fn parameter_count(&self) -> usize {
         let m = &self.model;
-        let dense = |d: &Dense<F32Bytes<'_>>| d.weight.len() + d.bias.len();
+        let dense = |d: &Dense<F32Bytes<'_>>| self.weight_count(d) + d.bias.len();
         let actor = dense(&m.actor.prev_projection)
             + m.actor.trunk.iter().map(dense).sum::<usize>()
             + dense(&m.actor.mean)
@@ -233,36 +283,51 @@ fn decode_error(e: postcard::Error) -> FormatError {
     }
 }
 
-/// Size in bytes of the file [`encode`] writes for `model`.
+/// Size in bytes of the file [`encode`] writes for `model` and `wiring`.
 ///
 /// # Errors
 /// As [`encode`], except [`FormatError::BufferTooSmall`].
-pub fn encoded_len<T: Floats + Serialize>(model: &Model<T>) -> Result<usize, FormatError> {
-    validate(model)?;
-    let payload = payload_len(model)?;
+pub fn encoded_len<T: Floats + Serialize>(
+    model: &Model<T>,
+    wiring: &Wiring<'_, T>,
+) -> Result<usize, FormatError> {
+    validate(model, wiring.weights)?;
+    wiring::validate_wiring(
+        wiring,
+        usize::from(model.obs_dim),
+        usize::from(model.act_dim),
+    )?;
+    let payload = payload_len(model, wiring)?;
     Ok(head_len(payload)? + payload + 4)
 }
 
-/// Validates `model` and writes it as a policy file into `out`; returns the bytes written.
+/// Validates `model` and `wiring` and writes them as a policy file of version
+/// [`FORMAT_VERSION`] into `out`; returns the bytes written. The model's weight matrices
+/// must already be in `wiring.weights`' encoding ([`quantize`] makes them so).
 ///
 /// # Errors
 /// Any [`validate`] error (the encoder refuses to write a file the decoder would reject),
 /// or [`FormatError::BufferTooSmall`] with the size needed.
 pub fn encode<T: Floats + Serialize>(
     model: &Model<T>,
+    wiring: &Wiring<'_, T>,
     out: &mut [u8],
 ) -> Result<usize, FormatError> {
-    let needed = encoded_len(model)?;
+    let needed = encoded_len(model, wiring)?;
     let too_small = FormatError::BufferTooSmall {
         needed: u32::try_from(needed).unwrap_or(u32::MAX),
     };
     let out = out.get_mut(..needed).ok_or(too_small)?;
-    let payload = payload_len(model)?;
+    let payload = payload_len(model, wiring)?;
     let (head, body) = out
         .split_at_mut_checked(head_len(payload)?)
         .ok_or(too_small)?;
     write_head(payload, head)?;
-    postcard::to_slice(model, body.get_mut(..payload).ok_or(too_small)?).map_err(|_| too_small)?;
+    let body = body.get_mut(..payload).ok_or(too_small)?;
+    let used = postcard::to_slice(wiring, body)
+        .map_err(|_| too_small)?
+        .len();
+    postcard::to_slice(model, body.get_mut(used..).ok_or(too_small)?).map_err(|_| too_small)?;
     let (covered, crc) = out.split_at_mut_checked(needed - 4).ok_or(too_small)?;
     if let Some(crc) = crc.first_chunk_mut::<4>() {
         *crc = CRC32.checksum(covered).to_le_bytes();
@@ -311,22 +376,30 @@ pub fn is_c_identifier(name: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-/// Encodes `model` into a new vector (host tools only).
+/// Encodes `model` and `wiring` into a new vector (host tools only).
 ///
 /// # Errors
 /// As [`encode`], never [`FormatError::BufferTooSmall`].
 #[cfg(feature = "std")]
 pub fn encode_to_vec<T: Floats + Serialize>(
     model: &Model<T>,
+    wiring: &Wiring<'_, T>,
 ) -> Result<std::vec::Vec<u8>, FormatError> {
-    let mut out = std::vec![0u8; encoded_len(model)?];
-    let n = encode(model, &mut out)?;
+    let mut out = std::vec![0u8; encoded_len(model, wiring)?];
+    let n = encode(model, wiring, &mut out)?;
     out.truncate(n);
     Ok(out)
 }
 
-fn payload_len<T: Serialize>(model: &Model<T>) -> Result<usize, FormatError> {
-    postcard::serialize_with_flavor(model, Counter(0)).map_err(|_| FormatError::Malformed)
+fn payload_len<T: Serialize>(
+    model: &Model<T>,
+    wiring: &Wiring<'_, T>,
+) -> Result<usize, FormatError> {
+    let wiring =
+        postcard::serialize_with_flavor(wiring, Counter(0)).map_err(|_| FormatError::Malformed)?;
+    let model =
+        postcard::serialize_with_flavor(model, Counter(0)).map_err(|_| FormatError::Malformed)?;
+    Ok(wiring + model)
 }
 
 fn head_len(payload: usize) -> Result<usize, FormatError> {

@@ -82,17 +82,6 @@ impl<T> Switching<T> {
             _ => obs_dim + act_dim,
         }
     }
-
-    /// The same rule with `Gate`'s layer converted by `f`.
-    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Switching<U> {
-        match self {
-            Switching::Critic => Switching::Critic,
-            Switching::Always => Switching::Always,
-            Switching::Hold(n) => Switching::Hold(*n),
-            Switching::Count(n) => Switching::Count(*n),
-            Switching::Gate(layer) => Switching::Gate(layer.map(f)),
-        }
-    }
 }
 
 /// The rule in a few words, for inspection tools: `critic`, `always`, `hold N`, `count N`
@@ -210,22 +199,22 @@ impl<T> Dense<T> {
 
 fn map_layers<'s, T, U>(
     layers: &'s [Dense<T>],
-    f: &impl Fn(&'s T) -> U,
+    f: &impl Fn(&'s Dense<T>) -> Dense<U>,
 ) -> Vec<Dense<U>, MAX_HIDDEN_LAYERS> {
     let mut out = Vec::new();
     for layer in layers {
         // Cannot overflow: `layers` comes from a list of the same capacity.
-        let _ = out.push(layer.map(f));
+        let _ = out.push(f(layer));
     }
     out
 }
 
 impl<T> Critic<T> {
-    /// The same critic with each tensor converted by `f`.
-    pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Critic<U> {
+    /// The same critic with each layer converted by `f`.
+    pub fn map_dense<'s, U>(&'s self, f: &impl Fn(&'s Dense<T>) -> Dense<U>) -> Critic<U> {
         Critic {
             trunk: map_layers(&self.trunk, f),
-            output: self.output.map(f),
+            output: f(&self.output),
         }
     }
 }
@@ -235,30 +224,47 @@ impl<T> Model<T> {
     /// `Model<Vec<f32>>` viewed as the `Model<F32Slice>` that [`super::encode`] takes:
     /// `model.map(&|v| F32Slice(v))`.
     pub fn map<'s, U>(&'s self, f: &impl Fn(&'s T) -> U) -> Model<U> {
+        self.map_dense(&|d| d.map(f), f)
+    }
+
+    /// The same model with each layer converted by `layer` and every other tensor
+    /// (normalisation, bounds) by `other`: what a conversion needs that treats weight
+    /// matrices apart, such as quantisation.
+    pub fn map_dense<'s, U>(
+        &'s self,
+        layer: &impl Fn(&'s Dense<T>) -> Dense<U>,
+        other: &impl Fn(&'s T) -> U,
+    ) -> Model<U> {
         Model {
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
             hidden: self.hidden.clone(),
             activation: self.activation,
             obs_norm: self.obs_norm.as_ref().map(|n| ObsNorm {
-                mean: f(&n.mean),
-                std: f(&n.std),
+                mean: other(&n.mean),
+                std: other(&n.std),
             }),
-            action_low: f(&self.action_low),
-            action_high: f(&self.action_high),
+            action_low: other(&self.action_low),
+            action_high: other(&self.action_high),
             log_std_min: self.log_std_min,
             log_std_max: self.log_std_max,
             actor: Actor {
-                prev_projection: self.actor.prev_projection.map(f),
-                trunk: map_layers(&self.actor.trunk, f),
-                mean: self.actor.mean.map(f),
-                log_std: self.actor.log_std.map(f),
+                prev_projection: layer(&self.actor.prev_projection),
+                trunk: map_layers(&self.actor.trunk, layer),
+                mean: layer(&self.actor.mean),
+                log_std: layer(&self.actor.log_std),
             },
-            critic: self.critic.map(f),
-            critic2: self.critic2.as_ref().map(|c| c.map(f)),
+            critic: self.critic.map_dense(layer),
+            critic2: self.critic2.as_ref().map(|c| c.map_dense(layer)),
             switch_alpha: self.switch_alpha,
             advantage_clip: self.advantage_clip,
-            switching: self.switching.map(f),
+            switching: match &self.switching {
+                Switching::Critic => Switching::Critic,
+                Switching::Always => Switching::Always,
+                Switching::Hold(n) => Switching::Hold(*n),
+                Switching::Count(n) => Switching::Count(*n),
+                Switching::Gate(g) => Switching::Gate(layer(g)),
+            },
         }
     }
 }

@@ -1,6 +1,11 @@
 //! The two sides of a tensor in the file: [`F32Bytes`], a view over little-endian `f32`
 //! bytes read in place (possibly from flash), and [`F32Slice`], host floats to encode.
 //!
+//! In a file whose weights are f16 or int8 ([`super::WeightEncoding`]), each weight
+//! matrix is an [`F32Bytes`] too, holding that encoding's bytes: its [`Floats`] view of
+//! them as `f32` means nothing, and only the forward code (which knows the encoding)
+//! reads them.
+//!
 //! Both encode to the same bytes: a postcard byte string, i.e. a varint byte count
 //! (`4 * len`) followed by each value as 4 little-endian bytes. Encoding the count in
 //! bytes rather than in elements is what lets the decoder borrow the data instead of
@@ -18,6 +23,8 @@ pub trait Floats {
     /// All elements in order (a sequential scan, much faster than [`Floats::value`] per
     /// index when checking a whole tensor).
     fn values(&self) -> impl Iterator<Item = f32> + '_;
+    /// The tensor's bytes as the file stores them (how f16 and int8 weights are checked).
+    fn raw(&self) -> impl Iterator<Item = u8> + '_;
     /// Number of whole `f32` elements.
     fn len(&self) -> usize {
         self.byte_len() / 4
@@ -56,14 +63,6 @@ impl<'a> F32Bytes<'a> {
             .iter()
             .map(|b| f32::from_le_bytes(*b))
     }
-
-    /// Consecutive rows of `width` values each, as raw bytes (row-major weights).
-    /// A `width` of 0 yields nothing.
-    pub(crate) fn rows(&self, width: usize) -> impl Iterator<Item = &'a [u8]> + 'a {
-        let step = width.saturating_mul(4);
-        let usable = if step == 0 { &[][..] } else { self.bytes };
-        usable.chunks_exact(step.max(1))
-    }
 }
 
 impl Floats for F32Bytes<'_> {
@@ -73,6 +72,10 @@ impl Floats for F32Bytes<'_> {
 
     fn values(&self) -> impl Iterator<Item = f32> + '_ {
         self.iter()
+    }
+
+    fn raw(&self) -> impl Iterator<Item = u8> + '_ {
+        self.bytes.iter().copied()
     }
 
     fn value(&self, index: usize) -> Option<f32> {
@@ -107,6 +110,10 @@ impl Floats for F32Slice<'_> {
 
     fn values(&self) -> impl Iterator<Item = f32> + '_ {
         self.0.iter().copied()
+    }
+
+    fn raw(&self) -> impl Iterator<Item = u8> + '_ {
+        self.0.iter().flat_map(|v| v.to_le_bytes())
     }
 
     fn value(&self, index: usize) -> Option<f32> {

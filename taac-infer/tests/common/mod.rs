@@ -4,7 +4,7 @@
 
 use taac_infer::format::{
     Activation, Actor, Critic, Dense, F32Slice, MAX_HIDDEN_LAYERS, Model, ObsNorm, Switching,
-    encode_to_vec,
+    WeightEncoding, Wiring, encode_quantized, encode_to_vec,
 };
 
 pub type Owned = Model<Vec<f32>>;
@@ -260,8 +260,19 @@ pub fn view(m: &Owned) -> Model<F32Slice<'_>> {
     m.map(&|v: &Vec<f32>| F32Slice(v))
 }
 
+/// f32 weights, nothing said about the plant.
+pub fn unknown() -> Wiring<'static, F32Slice<'static>> {
+    Wiring::unknown(WeightEncoding::F32)
+}
+
+/// The file of `m` with f32 weights and nothing said about its plant.
 pub fn bytes(m: &Owned) -> Vec<u8> {
-    encode_to_vec(&view(m)).expect("encodes")
+    encode_to_vec(&view(m), &unknown()).expect("encodes")
+}
+
+/// The file of `m` with its weights quantised as `wiring` says.
+pub fn bytes_as(m: &Owned, wiring: &Wiring<'_, F32Slice<'_>>) -> Vec<u8> {
+    encode_quantized(&view(m), wiring).expect("encodes")
 }
 
 // ---- f64 reference, written for clarity rather than speed ----

@@ -405,8 +405,7 @@ pub fn fma_peak(passes: usize) -> Option<f64> {
         }
         return Some(8.0 * 2.0 * 16.0);
     }
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    {
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: AVX2 and FMA were detected just above; the loop touches only ymm0-ymm9
         // (declared clobbered), the named counter and the flags, and no memory.
         unsafe {

@@ -1,0 +1,216 @@
+//! How far a policy file with f16 or int8 weights may decide from its f32 networks, at
+//! one observation: the bound the export check holds a quantised file to.
+//!
+//! For a layer `y = W x + b` whose weights are stored as `W' = W + E` and whose input
+//! arrives as `x' = x + d`, `|y' - y| = |W' d + E x| <= |W'| |d| + |E| |x|` elementwise
+//! (exact arithmetic). ReLU and tanh are 1-Lipschitz, so the bound passes through them
+//! unchanged, and so does the action's tanh squash. Evaluated with the f32 networks'
+//! own activations `x` in f64, layer by layer, it bounds what quantisation alone can do
+//! at this observation; f32 rounding (the plain parity tolerance) comes on top.
+
+use taac_infer::format::{Activation, Dense, Model, Switching, WeightEncoding};
+
+type Layer = Dense<Vec<f32>>;
+
+/// Bounds at one observation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Bound {
+    /// On each element of the proposal, in network units.
+    pub action: f64,
+    /// On each critic value (min over the replicas), and under the gate rule on each
+    /// switch logit.
+    pub value: f64,
+}
+
+/// The bound at normalised observation `s` and previous action `prev` (network units)
+/// of `narrow` (the file's weights, widened to f32) against `wide` (the f32 networks).
+pub fn at(wide: &Model<Vec<f32>>, narrow: &Model<Vec<f32>>, s: &[f64], prev: &[f64]) -> Bound {
+    let act = wide.activation;
+    // a_prev's projection: exact input, so only E x
+    let (proj, d_proj) = layer(
+        &wide.actor.prev_projection,
+        &narrow.actor.prev_projection,
+        prev,
+        &vec![0.0; prev.len()],
+        None,
+    );
+    let x: Vec<f64> = s.iter().chain(&proj).copied().collect();
+    let dx: Vec<f64> = vec![0.0; s.len()].into_iter().chain(d_proj).collect();
+    let (h, dh) = trunk(&wide.actor.trunk, &narrow.actor.trunk, act, x, dx);
+    let (mean, d_mean) = layer(&wide.actor.mean, &narrow.actor.mean, &h, &dh, None);
+    let action = max(&d_mean);
+    let a_hat: Vec<f64> = mean.iter().map(|m| m.tanh()).collect();
+    let mut value = 0.0f64;
+    if let (Switching::Gate(g), Switching::Gate(gn)) = (&wide.switching, &narrow.switching) {
+        value = max(&layer(g, gn, &h, &dh, None).1);
+    }
+    // the critics at [s, a_hat] with a_hat off by `action`, and at [s, prev] exactly;
+    // under the gate rule at [s, prev, a_hat]
+    let inputs: Vec<(Vec<f64>, Vec<f64>)> = match wide.switching {
+        Switching::Gate(_) => vec![(
+            s.iter().chain(prev).chain(&a_hat).copied().collect(),
+            zeros(s.len() + prev.len())
+                .chain(d_mean.iter().copied())
+                .collect(),
+        )],
+        _ => vec![
+            (
+                s.iter().chain(prev).copied().collect(),
+                zeros(s.len() + prev.len()).collect(),
+            ),
+            (
+                s.iter().chain(&a_hat).copied().collect(),
+                zeros(s.len()).chain(d_mean.iter().copied()).collect(),
+            ),
+        ],
+    };
+    for (c, cn) in wide.critics().zip(narrow.critics()) {
+        for (x, dx) in &inputs {
+            let (h, dh) = trunk(&c.trunk, &cn.trunk, act, x.clone(), dx.clone());
+            value = value.max(max(&layer(&c.output, &cn.output, &h, &dh, None).1));
+        }
+    }
+    Bound { action, value }
+}
+
+/// How many of `narrow`'s weights are further from `wide`'s than storing them as
+/// `weights` rounds: f16 to nearest (half an ulp, `2^-11 |w|`, or `2^-25` among the
+/// subnormals), int8 within half its row's scale `max |w| / 127`, f32 not at all. Any
+/// is a file that is not these networks, however small its effect on the decisions.
+pub fn weights_off(
+    wide: &Model<Vec<f32>>,
+    narrow: &Model<Vec<f32>>,
+    weights: WeightEncoding,
+) -> usize {
+    let mut off = 0;
+    for (w, n) in layers(wide).into_iter().zip(layers(narrow)) {
+        let inputs = w.weight.len() / w.bias.len().max(1);
+        for (row, nrow) in w
+            .weight
+            .chunks(inputs.max(1))
+            .zip(n.weight.chunks(inputs.max(1)))
+        {
+            let max = row.iter().fold(0f32, |m, v| m.max(v.abs()));
+            for (&v, &q) in row.iter().zip(nrow) {
+                let allowed = match weights {
+                    WeightEncoding::F32 => 0.0,
+                    WeightEncoding::F16 => v.abs() * 2f32.powi(-11) + 2f32.powi(-25),
+                    WeightEncoding::Int8 => max / 127.0 * 0.5 + max * 1e-6,
+                };
+                // NaN counts as off
+                if (v - q)
+                    .abs()
+                    .partial_cmp(&allowed)
+                    .is_none_or(|o| o.is_gt())
+                {
+                    off += 1;
+                }
+            }
+        }
+    }
+    off
+}
+
+/// Every layer of `m` in file order.
+fn layers(m: &Model<Vec<f32>>) -> Vec<&Layer> {
+    let a = &m.actor;
+    let mut out: Vec<&Layer> = vec![&a.prev_projection];
+    out.extend(&a.trunk);
+    out.extend([&a.mean, &a.log_std]);
+    if let Switching::Gate(g) = &m.switching {
+        out.push(g);
+    }
+    for c in m.critics() {
+        out.extend(&c.trunk);
+        out.push(&c.output);
+    }
+    out
+}
+
+fn zeros(n: usize) -> impl Iterator<Item = f64> {
+    std::iter::repeat_n(0.0, n)
+}
+
+fn max(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(*x))
+}
+
+fn trunk(
+    wide: &[Layer],
+    narrow: &[Layer],
+    act: Activation,
+    x: Vec<f64>,
+    dx: Vec<f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    wide.iter()
+        .zip(narrow)
+        .fold((x, dx), |(x, dx), (w, n)| layer(w, n, &x, &dx, Some(act)))
+}
+
+/// `act(W x + b)` of the f32 layer `w`, and the bound `|W'| dx + |W' - W| |x|` on the
+/// narrow layer `n`'s deviation from it (unchanged by a 1-Lipschitz activation).
+fn layer(
+    w: &Layer,
+    n: &Layer,
+    x: &[f64],
+    dx: &[f64],
+    act: Option<Activation>,
+) -> (Vec<f64>, Vec<f64>) {
+    let inputs = x.len();
+    let rows = w
+        .weight
+        .chunks(inputs.max(1))
+        .zip(n.weight.chunks(inputs.max(1)));
+    rows.zip(&w.bias)
+        .map(|((wr, nr), b)| {
+            let mut y = f64::from(*b);
+            let mut d = 0.0;
+            for (((&wi, &ni), &xi), &dxi) in wr.iter().zip(nr).zip(x).zip(dx) {
+                let (wi, ni) = (f64::from(wi), f64::from(ni));
+                y += wi * xi;
+                d += ni.abs() * dxi + (ni - wi).abs() * xi.abs();
+            }
+            let y = match act {
+                Some(Activation::Relu) => y.max(0.0),
+                Some(Activation::Tanh) => y.tanh(),
+                None => y,
+            };
+            (y, d)
+        })
+        .unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dense(weight: &[f32], bias: &[f32]) -> Layer {
+        Dense {
+            weight: weight.to_vec(),
+            bias: bias.to_vec(),
+        }
+    }
+
+    #[test]
+    fn a_layer_bound_is_the_hand_computed_one() {
+        // W = [1, -2], W' = [1.25, -2], x = [2, 3], dx = [0.5, 0]: y = 2 - 6 + 1 = -3;
+        // bound = |1.25| 0.5 + |-2| 0 + 0.25 * 2 + 0 * 3 = 1.125
+        let (y, d) = layer(
+            &dense(&[1.0, -2.0], &[1.0]),
+            &dense(&[1.25, -2.0], &[1.0]),
+            &[2.0, 3.0],
+            &[0.5, 0.0],
+            None,
+        );
+        assert_eq!((y, d), (vec![-3.0], vec![1.125]));
+        // through ReLU the value is clipped, the bound kept
+        let (y, d) = layer(
+            &dense(&[1.0, -2.0], &[1.0]),
+            &dense(&[1.25, -2.0], &[1.0]),
+            &[2.0, 3.0],
+            &[0.5, 0.0],
+            Some(Activation::Relu),
+        );
+        assert_eq!((y, d), (vec![0.0], vec![1.125]));
+    }
+}
