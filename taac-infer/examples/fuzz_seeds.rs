@@ -53,10 +53,7 @@ fn main() -> std::io::Result<()> {
         }
     }
     for (name, bytes) in &files {
-        std::fs::write(
-            format!("fuzz/corpus/decode_then_decide/{name}.taac"),
-            bytes,
-        )?;
+        std::fs::write(format!("fuzz/corpus/decode_then_decide/{name}.taac"), bytes)?;
         std::fs::write(
             format!("fuzz/corpus/resealed_payload/{name}.bin"),
             &bytes[..bytes.len() - 4],
