@@ -3,10 +3,15 @@
 //!
 //! For a layer `y = W x + b` whose weights are stored as `W' = W + E` and whose input
 //! arrives as `x' = x + d`, `|y' - y| = |W' d + E x| <= |W'| |d| + |E| |x|` elementwise
-//! (exact arithmetic). ReLU and tanh are 1-Lipschitz, so the bound passes through them
-//! unchanged, and so does the action's tanh squash. Evaluated with the f32 networks'
-//! own activations `x` in f64, layer by layer, it bounds what quantisation alone can do
-//! at this observation; f32 rounding (the plain parity tolerance) comes on top.
+//! (exact arithmetic). Both sides compute in f32, each in its own summation order: a dot
+//! product of `n` terms (the bias counted) is within `gamma_n * sum |w_i x_i|` of exact,
+//! `gamma_n = n u / (1 - n u)`, `u = 2^-24` (Higham, Accuracy and Stability of Numerical
+//! Algorithms, section 3.1), so the two results differ by up to twice that. ReLU and tanh
+//! are 1-Lipschitz, so the bound passes through them (with a few ulps for tanh's own
+//! rounding), and so does the action's tanh squash. Evaluated along the f32 networks'
+//! activations `x` in f64, layer by layer, it bounds what quantisation and rounding can
+//! do at this observation: the export check's tolerance then only covers what no bound
+//! here models (the normalisation's division, libm against std).
 
 use taac_infer::format::{Activation, Dense, Model, Switching, WeightEncoding};
 
@@ -38,7 +43,8 @@ pub fn at(wide: &Model<Vec<f32>>, narrow: &Model<Vec<f32>>, s: &[f64], prev: &[f
     let dx: Vec<f64> = vec![0.0; s.len()].into_iter().chain(d_proj).collect();
     let (h, dh) = trunk(&wide.actor.trunk, &narrow.actor.trunk, act, x, dx);
     let (mean, d_mean) = layer(&wide.actor.mean, &narrow.actor.mean, &h, &dh, None);
-    let action = max(&d_mean);
+    // the squash's tanh: 1-Lipschitz, plus its own rounding on each side
+    let action = max(&d_mean) + 4.0 * UNIT_ROUNDOFF;
     let a_hat: Vec<f64> = mean.iter().map(|m| m.tanh()).collect();
     let mut value = 0.0f64;
     if let (Switching::Gate(g), Switching::Gate(gn)) = (&wide.switching, &narrow.switching) {
@@ -73,8 +79,8 @@ pub fn at(wide: &Model<Vec<f32>>, narrow: &Model<Vec<f32>>, s: &[f64], prev: &[f
     Bound { action, value }
 }
 
-/// How many of `narrow`'s weights are further from `wide`'s than storing them as
-/// `weights` rounds: f16 to nearest (half an ulp, `2^-11 |w|`, or `2^-25` among the
+/// How many of `narrow`'s parameters are further from `wide`'s than storing them as
+/// `weights` rounds (biases are always f32, so must be equal): f16 to nearest (half an ulp, `2^-11 |w|`, or `2^-25` among the
 /// subnormals), int8 within half its row's scale `max |w| / 127`, f32 not at all. Any
 /// is a file that is not these networks, however small its effect on the decisions.
 pub fn weights_off(
@@ -84,6 +90,13 @@ pub fn weights_off(
 ) -> usize {
     let mut off = 0;
     for (w, n) in layers(wide).into_iter().zip(layers(narrow)) {
+        // biases are f32 in every encoding: any difference is other networks
+        off += w
+            .bias
+            .iter()
+            .zip(&n.bias)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
         let inputs = w.weight.len() / w.bias.len().max(1);
         for (row, nrow) in w
             .weight
@@ -127,6 +140,15 @@ fn layers(m: &Model<Vec<f32>>) -> Vec<&Layer> {
     out
 }
 
+/// f32's unit roundoff, `2^-24`.
+const UNIT_ROUNDOFF: f64 = 5.960_464_477_539_063e-8;
+
+/// `gamma_n = n u / (1 - n u)`: the relative error bound of an `n`-term f32 sum.
+fn gamma(n: usize) -> f64 {
+    let nu = n as f64 * UNIT_ROUNDOFF;
+    nu / (1.0 - nu).max(f64::MIN_POSITIVE)
+}
+
 fn zeros(n: usize) -> impl Iterator<Item = f64> {
     std::iter::repeat_n(0.0, n)
 }
@@ -157,6 +179,7 @@ fn layer(
     act: Option<Activation>,
 ) -> (Vec<f64>, Vec<f64>) {
     let inputs = x.len();
+    let rounding = 2.0 * gamma(inputs + 1);
     let rows = w
         .weight
         .chunks(inputs.max(1))
@@ -165,17 +188,21 @@ fn layer(
         .map(|((wr, nr), b)| {
             let mut y = f64::from(*b);
             let mut d = 0.0;
+            // sum |w'_i x'_i| with |x'_i| <= |x_i| + dx_i, the bias counted
+            let mut magnitude = y.abs();
             for (((&wi, &ni), &xi), &dxi) in wr.iter().zip(nr).zip(x).zip(dx) {
                 let (wi, ni) = (f64::from(wi), f64::from(ni));
                 y += wi * xi;
                 d += ni.abs() * dxi + (ni - wi).abs() * xi.abs();
+                magnitude += ni.abs() * (xi.abs() + dxi);
             }
-            let y = match act {
-                Some(Activation::Relu) => y.max(0.0),
-                Some(Activation::Tanh) => y.tanh(),
-                None => y,
-            };
-            (y, d)
+            d += rounding * magnitude;
+            match act {
+                Some(Activation::Relu) => (y.max(0.0), d),
+                // libm's and std's tanh are each within an ulp or so: four in all
+                Some(Activation::Tanh) => (y.tanh(), d + 4.0 * UNIT_ROUNDOFF),
+                None => (y, d),
+            }
         })
         .unzip()
 }
@@ -194,7 +221,9 @@ mod tests {
     #[test]
     fn a_layer_bound_is_the_hand_computed_one() {
         // W = [1, -2], W' = [1.25, -2], x = [2, 3], dx = [0.5, 0]: y = 2 - 6 + 1 = -3;
-        // bound = |1.25| 0.5 + |-2| 0 + 0.25 * 2 + 0 * 3 = 1.125
+        // bound = |1.25| 0.5 + |-2| 0 + 0.25 * 2 + 0 * 3 = 1.125, plus the rounding
+        // 2 gamma_3 (|1| + 1.25 * 2.5 + 2 * 3) = 2 gamma_3 * 10.125
+        let rounding = 2.0 * gamma(3) * 10.125;
         let (y, d) = layer(
             &dense(&[1.0, -2.0], &[1.0]),
             &dense(&[1.25, -2.0], &[1.0]),
@@ -202,7 +231,7 @@ mod tests {
             &[0.5, 0.0],
             None,
         );
-        assert_eq!((y, d), (vec![-3.0], vec![1.125]));
+        assert_eq!((y, d), (vec![-3.0], vec![1.125 + rounding]));
         // through ReLU the value is clipped, the bound kept
         let (y, d) = layer(
             &dense(&[1.0, -2.0], &[1.0]),
@@ -211,6 +240,8 @@ mod tests {
             &[0.5, 0.0],
             Some(Activation::Relu),
         );
-        assert_eq!((y, d), (vec![0.0], vec![1.125]));
+        assert_eq!((y, d), (vec![0.0], vec![1.125 + rounding]));
+        // 3u / (1 - 3u): 3u to first order
+        assert!((gamma(3) / (3.0 * 2f64.powi(-24)) - 1.0).abs() < 1e-6);
     }
 }

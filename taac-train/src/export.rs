@@ -1,7 +1,9 @@
 //! Export of a trained policy as a `taac-infer` file, and the parity check that must
 //! pass before the file is written: on observations from real greedy episodes,
-//! `taac-infer`'s decision has the same switch and actions within `1e-5` as the
-//! trainer's own greedy policy.
+//! `taac-infer`'s decision has the same switch as the trainer's own greedy policy (but
+//! on near-ties), and actions within `1e-5` of it beyond what f32 rounding in two
+//! summation orders and the weights' encoding can explain ([`crate::bound`]). The
+//! file's parameters must also be the trainer's, to the encoding's rounding.
 //!
 //! TAAC policies keep their second stage ([`Switching::Critic`]). SAC policies become
 //! files whose rule is [`Switching::Always`]: the actor's previous-action input is
@@ -275,11 +277,11 @@ pub struct Parity {
     pub decisions: usize,
     /// Largest action difference, in network units, where both took the same branch.
     pub max_action_diff: f32,
-    /// Largest excess of an action difference over its quantisation bound
-    /// ([`crate::bound`]; zero for f32 weights, so this is `max_action_diff` there): what
-    /// the tolerance is held against.
+    /// Largest excess of an action difference over its bound ([`crate::bound`]: what the
+    /// weights' encoding and f32 rounding in two summation orders allow at that
+    /// decision): what the tolerance is held against.
     pub max_over_bound: f32,
-    /// Largest quantisation bound on an action seen (0 for f32 weights).
+    /// Largest bound on an action seen.
     pub max_action_bound: f32,
     /// Weights of the file further from the trainer's than their encoding rounds
     /// ([`bound::weights_off`]): a file of other networks.
@@ -503,11 +505,7 @@ fn compare(
                 held = choice.hold.saturating_sub(1);
                 choice
             };
-            let bound = if weights == WeightEncoding::F32 {
-                bound::Bound::default()
-            } else {
-                bound::at(&wide, &narrow, &normalised(&wide, &obs), &as_f64(&prev))
-            };
+            let bound = bound::at(&wide, &narrow, &normalised(&wide, &obs), &as_f64(&prev));
             let theirs = decider
                 .decide(&obs, InferMode::Greedy)
                 .map_err(|e| e.to_string())?;
