@@ -180,7 +180,7 @@ fn c_array(path: &std::path::Path, out: &std::path::Path, name: &str) -> ExitCod
     if let Err(e) = Policy::from_bytes(&bytes) {
         return bad_input(format!("{}: {e}{}", path.display(), hint(&e)));
     }
-    if let Err(e) = std::fs::write(out, taac_infer::format::c_array(&bytes, name)) {
+    if let Err(e) = std::fs::write(out, firmware_sim::policy_file::c_array(&bytes, name)) {
         return bad_input(format!("cannot write {}: {e}", out.display()));
     }
     firmware_sim::say!("wrote {} ({name}, {} bytes)", out.display(), bytes.len());

@@ -61,6 +61,36 @@ pub fn read_policy(path: &Path) -> Result<Vec<u8>, ReadError> {
     Ok(bytes)
 }
 
+/// `bytes` (a policy file) as a C header defining `const uint8_t NAME[]` and
+/// `NAME_LEN`, for firmware that has no file system: the array is the file, byte for
+/// byte, to hand to `taac_decider_init` (`taac-c`) or `Decider::from_bytes` (host tools
+/// only). `name` must be a C identifier ([`taac_infer::format::is_c_identifier`]).
+pub fn c_array(bytes: &[u8], name: &str) -> String {
+    use core::fmt::Write as _;
+    let mut out = String::new();
+    let guard = name.to_ascii_uppercase();
+    let version = taac_infer::Policy::from_bytes(bytes).map_or(0, |p| p.version());
+    let _ = writeln!(
+        out,
+        "/* A taac policy file as a C array: {} bytes, format version {version}. */",
+        bytes.len()
+    );
+    let _ = writeln!(out, "#ifndef {guard}_H\n#define {guard}_H\n");
+    let _ = writeln!(out, "#include <stddef.h>\n#include <stdint.h>\n");
+    let _ = writeln!(out, "static const uint8_t {name}[{}] = {{", bytes.len());
+    for line in bytes.chunks(12) {
+        let cells: std::vec::Vec<String> = line.iter().map(|b| format!("0x{b:02x}")).collect();
+        let _ = writeln!(out, "    {},", cells.join(", "));
+    }
+    let _ = writeln!(
+        out,
+        "}};\nstatic const size_t {name}_LEN = {};\n",
+        bytes.len()
+    );
+    let _ = writeln!(out, "#endif /* {guard}_H */");
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -342,7 +342,7 @@ fn export_file(
                 parity.near_ties
             );
             if let Some(header) = c_array {
-                let text = taac_infer::format::c_array(&bytes, "taac_policy");
+                let text = firmware_sim::policy_file::c_array(&bytes, "taac_policy");
                 if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
                     return bad_input(format!("cannot write {}: {e}", header.display()));
                 }

@@ -335,38 +335,6 @@ pub fn encode<T: Floats + Serialize>(
     Ok(needed)
 }
 
-/// `bytes` (a policy file) as a C header defining `const uint8_t NAME[]` and
-/// `NAME_LEN`, for firmware that has no file system: the array is the file, byte for
-/// byte, to hand to `taac_decider_init` (`taac-c`) or `Decider::from_bytes` (host tools
-/// only). `name` must be a C identifier.
-#[cfg(feature = "std")]
-pub fn c_array(bytes: &[u8], name: &str) -> std::string::String {
-    use core::fmt::Write as _;
-    let mut out = std::string::String::new();
-    let guard = name.to_ascii_uppercase();
-    let version = Policy::from_bytes(bytes).map_or(0, |p| p.version());
-    let _ = writeln!(
-        out,
-        "/* A taac policy file as a C array: {} bytes, format version {version}. */",
-        bytes.len()
-    );
-    let _ = writeln!(out, "#ifndef {guard}_H\n#define {guard}_H\n");
-    let _ = writeln!(out, "#include <stddef.h>\n#include <stdint.h>\n");
-    let _ = writeln!(out, "static const uint8_t {name}[{}] = {{", bytes.len());
-    for line in bytes.chunks(12) {
-        let cells: std::vec::Vec<std::string::String> =
-            line.iter().map(|b| std::format!("0x{b:02x}")).collect();
-        let _ = writeln!(out, "    {},", cells.join(", "));
-    }
-    let _ = writeln!(
-        out,
-        "}};\nstatic const size_t {name}_LEN = {};\n",
-        bytes.len()
-    );
-    let _ = writeln!(out, "#endif /* {guard}_H */");
-    out
-}
-
 /// Whether `name` can name a C array: letters, digits and `_`, not starting with a digit.
 pub fn is_c_identifier(name: &str) -> bool {
     let mut chars = name.chars();
