@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use firmware_sim::sil;
 use std::process::ExitCode;
 use taac_infer::Policy;
+use taac_infer::format::Floats as _;
 
 #[derive(Parser)]
 #[command(
@@ -199,16 +200,17 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
     let m = policy.model();
     let wiring = policy.wiring();
     let known = |t: Option<&str>| t.filter(|t| !t.is_empty()).map(str::to_owned);
-    // one entry per channel in the networks' order: label, and range where known
-    // (a JSON null for an infinite end)
-    let channels = |labels: Vec<&str>, low: Vec<f32>, high: Vec<f32>, n: u16| {
+    // one entry per channel in the networks' order: its label, and its range where the
+    // file records one (a JSON null for an infinite end)
+    let channels = |labels: Vec<&str>, range: Option<(Vec<f32>, Vec<f32>)>, n: u16| {
         (0..usize::from(n))
             .map(|i| {
-                serde_json::json!({
-                    "label": labels.get(i),
-                    "low": low.get(i).filter(|v| v.is_finite()),
-                    "high": high.get(i).filter(|v| v.is_finite()),
-                })
+                let mut c = serde_json::json!({ "label": labels.get(i) });
+                if let Some((low, high)) = &range {
+                    c["low"] = serde_json::json!(low.get(i).filter(|v| v.is_finite()));
+                    c["high"] = serde_json::json!(high.get(i).filter(|v| v.is_finite()));
+                }
+                c
             })
             .collect::<Vec<_>>()
     };
@@ -216,23 +218,28 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         wiring
             .map(|w| w.observation_labels().collect())
             .unwrap_or_default(),
-        wiring
-            .map(|w| w.observation_low.iter().collect())
-            .unwrap_or_default(),
-        wiring
-            .map(|w| w.observation_high.iter().collect())
-            .unwrap_or_default(),
+        wiring.filter(|w| !w.observation_low.is_empty()).map(|w| {
+            (
+                w.observation_low.iter().collect(),
+                w.observation_high.iter().collect(),
+            )
+        }),
         m.obs_dim,
     );
     let actions = channels(
         wiring
             .map(|w| w.action_labels().collect())
             .unwrap_or_default(),
-        m.action_low.iter().collect(),
-        m.action_high.iter().collect(),
+        Some((
+            m.action_low.iter().collect(),
+            m.action_high.iter().collect(),
+        )),
         m.act_dim,
     );
+    let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
+    let state = taac_infer::state_bytes(usize::from(m.obs_dim), usize::from(m.act_dim), hid);
     let info = serde_json::json!({
+        "schema": "taac.inspect/1",
         "file": path.display().to_string(),
         "format_version": policy.version(),
         "bytes": bytes.len(),
@@ -255,15 +262,90 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         "switch_alpha": m.switch_alpha,
         "advantage_clip": m.advantage_clip,
         "switching": m.switching.to_string(),
+        "decider_capacities": { "obs": m.obs_dim, "act": m.act_dim, "hidden": hid },
+        "decision_state_bytes": state,
     });
     if json {
         firmware_sim::say!("{info}");
-    } else if let Some(map) = info.as_object() {
-        for (k, v) in map {
-            firmware_sim::say!("{k:16} {v}");
-        }
+    } else {
+        firmware_sim::say!("{}", summary(&info));
     }
     ExitCode::SUCCESS
+}
+
+/// `inspect`'s JSON as a person reads it: what the file is, what it was trained on, how
+/// to wire it (each channel in the networks' order) and what a firmware must reserve.
+fn summary(info: &serde_json::Value) -> String {
+    use std::fmt::Write as _;
+    let text = |k: &str| match &info[k] {
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => "not recorded".into(),
+        v => v.to_string(),
+    };
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{}: policy format version {}, {} bytes, crc32 {}",
+        text("file"),
+        text("format_version"),
+        text("bytes"),
+        text("crc32")
+    );
+    let period = info["control_period_s"]
+        .as_f64()
+        .map_or("not recorded".into(), |p| format!("{} s", p as f32));
+    let _ = writeln!(
+        out,
+        "plant {}, method {}, control period {period}",
+        text("plant"),
+        text("method")
+    );
+    let hidden: Vec<String> = info["hidden"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|h| h.to_string())
+        .collect();
+    let _ = writeln!(
+        out,
+        "networks: {} weights, hidden ({}) {}, {} critic replica(s), {} parameters, switch rule {}",
+        text("weights"),
+        hidden.join(", "),
+        text("activation").to_lowercase(),
+        text("critic_replicas"),
+        text("parameters"),
+        text("switching")
+    );
+    for (side, key) in [("observations", "observations"), ("actions", "actions")] {
+        let channels = info[key].as_array().cloned().unwrap_or_default();
+        let _ = writeln!(out, "{side} ({}), in the networks' order:", channels.len());
+        for (i, c) in channels.iter().enumerate() {
+            let end = |k: &str, inf: &str| {
+                c[k].as_f64()
+                    .map_or(inf.into(), |v| format!("{}", v as f32))
+            };
+            let label = c["label"].as_str().unwrap_or("(no label)");
+            let range = if c.get("low").is_some() {
+                format!("[{}, {}]", end("low", "-inf"), end("high", "inf"))
+            } else {
+                "(range not recorded)".into()
+            };
+            let _ = writeln!(out, "  {i:>2}  {label:<44} {range}");
+        }
+    }
+    let caps = &info["decider_capacities"];
+    let _ = write!(
+        out,
+        "a decider needs capacities OBS >= {}, ACT >= {}, HID >= {} (Decider<'_, {}, {}, {}>: {} bytes of decision state)",
+        caps["obs"],
+        caps["act"],
+        caps["hidden"],
+        caps["obs"],
+        caps["act"],
+        caps["hidden"],
+        text("decision_state_bytes")
+    );
+    out
 }
 
 /// Where `run` writes traces, and the files it wrote.

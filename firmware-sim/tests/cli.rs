@@ -60,7 +60,40 @@ fn plants_and_inspect_print_json() {
     assert_eq!(info["switching"], "critic");
     assert_eq!(info["hidden"], serde_json::json!([16, 16]));
     assert_eq!(info["bytes"], std::fs::metadata(&policy).unwrap().len());
+    assert_eq!(info["schema"], "taac.inspect/1");
+    assert_eq!(
+        info["decider_capacities"],
+        serde_json::json!({"obs": 2, "act": 1, "hidden": 16})
+    );
     std::fs::remove_dir_all(dir).unwrap();
+
+    // a version-5 file that says what it was trained on: the summary says it too, with
+    // each channel's label and range and the capacities a firmware must compile in
+    let golden = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../taac-infer/tests/data/tiny-int8-v5.taac"
+    );
+    let out = firmware_sim(&["inspect", golden]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for expected in [
+        "policy format version 5, 276 bytes",
+        "plant tiny, method taac, control period 0.05 s",
+        "networks: int8 weights, hidden (2) relu",
+        "position (m)",
+        "[-1.2, 0.6]",
+        "velocity (m/s)",
+        "[-inf, inf]",
+        "force (N)",
+        "Decider<'_, 2, 1, 2>: 192 bytes of decision state",
+    ] {
+        assert!(text.contains(expected), "{expected:?} not in:\n{text}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&firmware_sim(&["inspect", golden, "--json"]).stdout).unwrap();
+    assert_eq!(json["weights"], "int8");
+    assert_eq!(json["observations"][1]["label"], "velocity (m/s)");
+    assert_eq!(json["observations"][1]["high"], serde_json::Value::Null);
 }
 
 #[test]
