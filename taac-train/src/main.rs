@@ -137,6 +137,19 @@ enum Command {
         /// Runs at once (default: one per two cores, as each run uses two threads).
         #[arg(long)]
         parallel: Option<usize>,
+        /// Run nothing here: write DIR/sweep.sbatch, a Slurm array job of one task per run
+        /// (each resumes its run from its checkpoint), to submit with `sbatch`.
+        #[arg(long, value_name = "DIR")]
+        slurm: Option<std::path::PathBuf>,
+        /// With --slurm: an `#SBATCH --KEY=VALUE` line, e.g. `time=04:00:00` or
+        /// `partition=short` (repeatable; replaces the default of the same key:
+        /// job-name, array, cpus-per-task=2, output, requeue).
+        #[arg(long = "slurm-option", value_name = "KEY=VALUE", value_parser = slurm_option, requires = "slurm")]
+        slurm_options: Vec<(String, String)>,
+        /// Run only the N-th run of the plan (from 0, plant by plant, then method, then
+        /// seed): what each task of the --slurm script runs.
+        #[arg(long, value_name = "N", conflicts_with = "slurm")]
+        task: Option<usize>,
     },
     /// Summarise runs: final scores over seeds, n-scores, repeat ratios, learning curves.
     Report {
@@ -233,6 +246,15 @@ fn tolerance(text: &str) -> Result<f32, String> {
         Ok(t) if t > 0.0 && t <= 0.1 => Ok(t),
         _ => Err(format!("'{text}' is not a tolerance in (0, 0.1]")),
     }
+}
+
+/// `--slurm-option`: `KEY=VALUE`, or a bare `KEY` for a flag.
+fn slurm_option(text: &str) -> Result<(String, String), String> {
+    let (key, value) = text.split_once('=').unwrap_or((text, ""));
+    if key.is_empty() {
+        return Err(format!("'{text}' is not KEY=VALUE"));
+    }
+    Ok((key.to_string(), value.to_string()))
 }
 
 /// `--weights`: an encoding's name.
@@ -409,10 +431,61 @@ fn stopped(out: &std::path::Path, frame: u64, err: &taac_train::error::StepError
     ))
 }
 
+/// Writes `dir/sweep.sbatch` for `plan` with runs under `out` (see
+/// [`taac_train::sweep::slurm_script`]).
+fn slurm_script(
+    plan: &taac_train::sweep::Plan,
+    out: &std::path::Path,
+    dir: &std::path::Path,
+    options: Vec<(String, String)>,
+) -> ExitCode {
+    if let Err(e) = plan.validate() {
+        return bad_input(e);
+    }
+    let absolute = |p: &std::path::Path| -> Result<std::path::PathBuf, String> {
+        std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+        p.canonicalize()
+            .map_err(|e| format!("cannot resolve {}: {e}", p.display()))
+    };
+    let (root, dir) = match (absolute(out), absolute(dir)) {
+        (Ok(r), Ok(d)) => (r, d),
+        (Err(e), _) | (_, Err(e)) => return bad_input(e),
+    };
+    let exe = match std::env::current_exe().and_then(|p| p.canonicalize()) {
+        Ok(p) => p,
+        Err(e) => return failed(format!("cannot find this program: {e}")),
+    };
+    let slurm = taac_train::sweep::Slurm { root, exe, options };
+    let script = match taac_train::sweep::slurm_script(plan, &slurm) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    // Slurm opens each task's output file there before the task runs
+    let logs = slurm.root.join("logs");
+    if let Err(e) = std::fs::create_dir_all(&logs) {
+        return bad_input(format!("cannot create {}: {e}", logs.display()));
+    }
+    let path = dir.join("sweep.sbatch");
+    if let Err(e) = rundir::write_atomically(&path, script.as_bytes()) {
+        return bad_input(format!("cannot write {}: {e}", path.display()));
+    }
+    let runs = plan.jobs(&slurm.root).len();
+    firmware_sim::say!(
+        "wrote {} ({runs} array tasks, one per run, under {}); submit with: sbatch {}\nthen, when they are done: taac-train report {} --out {}/report",
+        path.display(),
+        slurm.root.display(),
+        path.display(),
+        slurm.root.display(),
+        slurm.root.display()
+    );
+    ExitCode::SUCCESS
+}
+
 fn sweep(
     plan: &taac_train::sweep::Plan,
     out: &std::path::Path,
     parallel: Option<usize>,
+    task: Option<usize>,
 ) -> ExitCode {
     if let Err(e) = plan.validate() {
         return bad_input(e);
@@ -429,7 +502,7 @@ fn sweep(
     }
     let start = std::time::Instant::now();
     let print = |line: &str| firmware_sim::say!("{:>7.0} s  {line}", start.elapsed().as_secs_f64());
-    let outcomes = match taac_train::sweep::run(plan, out, parallel, &exe, &print) {
+    let outcomes = match taac_train::sweep::run(plan, out, parallel, task, &exe, &print) {
         Ok(o) => o,
         Err(e) => return bad_input(e),
     };
@@ -859,6 +932,9 @@ fn main() -> ExitCode {
             budget,
             out,
             parallel,
+            slurm,
+            slurm_options,
+            task,
         } => {
             let plan = taac_train::sweep::Plan {
                 methods,
@@ -868,7 +944,10 @@ fn main() -> ExitCode {
                 preset: budget.preset,
                 overrides: budget.set,
             };
-            sweep(&plan, &out, parallel)
+            match slurm {
+                Some(dir) => slurm_script(&plan, &out, &dir, slurm_options),
+                None => sweep(&plan, &out, parallel, task),
+            }
         }
         Command::Report { runs, out, json } => report(&runs, &out, json),
         Command::Bench { updates, json } => {

@@ -5,6 +5,10 @@
 //!
 //! Resumable: a run with a `summary.json` for the budget is skipped, a
 //! started one (its `config.json` written) is resumed, any other is started afresh.
+//!
+//! On a cluster, [`slurm_script`] writes the same plan as a Slurm array job: each task is
+//! this sweep narrowed to one run (`--task N`), so a pre-empted or failed task that is
+//! requeued, or the script submitted again, resumes its run and skips finished ones.
 
 use crate::rundir::{self, RunArgs};
 use std::collections::VecDeque;
@@ -230,24 +234,37 @@ fn run_one(exe: &Path, job: &Job) -> Result<(), String> {
     }
 }
 
-/// Runs every job of `plan` under `root`, `parallel` at a time, with the `taac-train`
-/// program `exe`; `report` is called as each run starts and ends.
+/// Runs every job of `plan` under `root` (or only job `task`, counted from 0 in
+/// [`Plan::jobs`] order, as a Slurm array task does), `parallel` at a time, with the
+/// `taac-train` program `exe`; `report` is called as each run starts and ends.
 ///
 /// # Errors
-/// The root or log directory cannot be created. Runs that fail are reported in their
-/// [`Outcome`], and the others go on.
+/// The root or log directory cannot be created, or `task` is not a job of the plan.
+/// Runs that fail are reported in their [`Outcome`], and the others go on.
 pub fn run(
     plan: &Plan,
     root: &Path,
     parallel: usize,
+    task: Option<usize>,
     exe: &Path,
     report: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<Outcome>, String> {
-    std::fs::create_dir_all(root.join("logs"))
-        .map_err(|e| format!("cannot create {}: {e}", root.join("logs").display()))?;
     let jobs = plan.jobs(root);
     let total = jobs.len();
-    let queue = Mutex::new(jobs.into_iter().enumerate().collect::<VecDeque<_>>());
+    if let Some(t) = task.filter(|&t| t >= total) {
+        return Err(format!(
+            "--task {t} is not a run of this sweep (it has {total}: 0 to {})",
+            total - 1
+        ));
+    }
+    std::fs::create_dir_all(root.join("logs"))
+        .map_err(|e| format!("cannot create {}: {e}", root.join("logs").display()))?;
+    let queue = Mutex::new(
+        jobs.into_iter()
+            .enumerate()
+            .filter(|(i, _)| task.is_none_or(|t| t == *i))
+            .collect::<VecDeque<_>>(),
+    );
     let outcomes = Mutex::new(Vec::with_capacity(total));
     std::thread::scope(|scope| {
         for _ in 0..parallel.max(1) {
@@ -295,9 +312,175 @@ pub fn run(
         .unwrap_or_else(std::sync::PoisonError::into_inner))
 }
 
+/// What `sweep --slurm` writes besides the plan: where the runs go, the program that
+/// runs them, and `#SBATCH` options the user adds or overrides.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Slurm {
+    /// The sweep's directory, absolute (the tasks may start anywhere).
+    pub root: PathBuf,
+    /// The `taac-train` program, absolute.
+    pub exe: PathBuf,
+    /// `KEY=VALUE` pairs, each written as `#SBATCH --KEY=VALUE`; a key given here
+    /// replaces the default of the same name.
+    pub options: Vec<(String, String)>,
+}
+
+/// Cores per task: a run trains its two critic replicas on two threads.
+pub const SLURM_CPUS_PER_TASK: usize = 2;
+
+/// The `sbatch` script of `plan`: one array task per run, each the same `sweep` command
+/// narrowed to its run by `--task $SLURM_ARRAY_TASK_ID`, so that a task resumes its run
+/// from the last checkpoint when it is requeued (pre-empted, failed, or the script
+/// submitted again) and does nothing once the run is finished.
+///
+/// # Errors
+/// An option that is not `KEY=VALUE` with a key of letters, digits and `-`, or a sweep
+/// directory whose path has whitespace.
+pub fn slurm_script(plan: &Plan, slurm: &Slurm) -> Result<String, String> {
+    if slurm
+        .root
+        .display()
+        .to_string()
+        .contains(char::is_whitespace)
+    {
+        return Err(format!(
+            "--out {}: a sweep for Slurm needs a path without spaces (the #SBATCH --output line cannot carry one)",
+            slurm.root.display()
+        ));
+    }
+    let n = plan.jobs(&slurm.root).len();
+    let logs = slurm.root.join("logs");
+    let mut options: Vec<(String, String)> = vec![
+        ("job-name".into(), "taac-sweep".into()),
+        ("array".into(), format!("0-{}", n.saturating_sub(1))),
+        ("cpus-per-task".into(), SLURM_CPUS_PER_TASK.to_string()),
+        (
+            "output".into(),
+            logs.join("slurm-%A_%a.out").display().to_string(),
+        ),
+        ("requeue".into(), String::new()),
+    ];
+    for (key, value) in &slurm.options {
+        if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || c == '-') {
+            return Err(format!(
+                "--slurm-option '{key}={value}': the key must be an sbatch option's name (letters, digits, -)"
+            ));
+        }
+        match options.iter_mut().find(|(k, _)| k == key) {
+            Some(slot) => slot.1.clone_from(value),
+            None => options.push((key.clone(), value.clone())),
+        }
+    }
+    let mut args: Vec<String> = vec![
+        slurm.exe.display().to_string(),
+        "sweep".into(),
+        "--methods".into(),
+        plan.methods.join(","),
+        "--plants".into(),
+        plan.plants.join(","),
+        "--seeds".into(),
+        plan.seeds
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(","),
+        "--frames".into(),
+        plan.frames.to_string(),
+        "--preset".into(),
+        plan.preset.clone(),
+    ];
+    for o in &plan.overrides {
+        args.extend(["--set".to_string(), o.clone()]);
+    }
+    args.extend(["--out".to_string(), slurm.root.display().to_string()]);
+    let mut script = String::from("#!/bin/bash\n");
+    script.push_str(&format!(
+        "# taac-train sweep: {n} runs, one array task each; submit with `sbatch {}`.\n\
+         # A task resumes its run from the last checkpoint; a finished run is skipped.\n",
+        slurm.root.join("sweep.sbatch").display()
+    ));
+    for (key, value) in &options {
+        if value.is_empty() {
+            script.push_str(&format!("#SBATCH --{key}\n"));
+        } else {
+            script.push_str(&format!("#SBATCH --{key}={value}\n"));
+        }
+    }
+    script.push_str("set -euo pipefail\nexec");
+    for a in &args {
+        script.push(' ');
+        script.push_str(&shell_quote(a));
+    }
+    script.push_str(" --task \"$SLURM_ARRAY_TASK_ID\"\n");
+    Ok(script)
+}
+
+/// `s` as one word for a POSIX shell.
+fn shell_quote(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./,=:+@%".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_slurm_script_runs_one_task_per_run_with_the_same_plan() {
+        let slurm = Slurm {
+            root: PathBuf::from("/shared/runs/it's"),
+            exe: PathBuf::from("/opt/taac/taac-train"),
+            options: vec![
+                ("time".into(), "04:00:00".into()),
+                ("cpus-per-task".into(), "4".into()),
+            ],
+        };
+        let script = slurm_script(&plan(), &slurm).unwrap();
+        let n = plan().jobs(Path::new("/")).len();
+        assert!(script.starts_with("#!/bin/bash\n"), "{script}");
+        for line in [
+            format!("#SBATCH --array=0-{}", n - 1),
+            "#SBATCH --cpus-per-task=4".into(),
+            "#SBATCH --time=04:00:00".into(),
+            "#SBATCH --requeue".into(),
+            "#SBATCH --output=/shared/runs/it's/logs/slurm-%A_%a.out".into(),
+        ] {
+            assert!(script.lines().any(|l| l == line), "{line} not in\n{script}");
+        }
+        assert_eq!(script.matches("--cpus-per-task").count(), 1, "{script}");
+        let exec = script.lines().last().unwrap();
+        assert!(
+            exec.starts_with("exec /opt/taac/taac-train sweep --methods "),
+            "{exec}"
+        );
+        assert!(exec.contains("--out '/shared/runs/it'\\''s'"), "{exec}");
+        assert!(exec.ends_with("--task \"$SLURM_ARRAY_TASK_ID\""), "{exec}");
+        let bad = Slurm {
+            options: vec![("time; rm -rf /".into(), "1".into())],
+            ..slurm.clone()
+        };
+        assert!(
+            slurm_script(&plan(), &bad)
+                .unwrap_err()
+                .contains("sbatch option")
+        );
+        let spaced = Slurm {
+            root: PathBuf::from("/shared/my runs"),
+            ..slurm
+        };
+        assert!(
+            slurm_script(&plan(), &spaced)
+                .unwrap_err()
+                .contains("without spaces")
+        );
+        assert_eq!(shell_quote("it's"), "'it'\\''s'");
+    }
 
     fn plan() -> Plan {
         Plan {

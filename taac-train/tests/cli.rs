@@ -325,6 +325,55 @@ fn bad_input_is_one_line_and_exit_status_2() {
         "the frame budget must be between 1 and 10000000000",
     );
     assert!(!out.exists(), "nothing is written for a bad command");
+    // a sweep's task out of range, a Slurm option without --slurm, and a bad option key
+    let sweep = |extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--plants",
+            "Pendulum-v1",
+            "--methods",
+            "taac",
+            "--seeds",
+            "0",
+            "--out",
+            o,
+        ];
+        args.extend_from_slice(extra);
+        taac_train(&args)
+    };
+    assert_bad_input(
+        &sweep(&["--task", "7"]),
+        "--task 7 is not a run of this sweep (it has 1: 0 to 0)",
+    );
+    assert_bad_input(
+        &sweep(&["--slurm-option", "time=1:00:00"]),
+        "required arguments were not provided",
+    );
+    let script_dir = dir.join("slurm");
+    assert_bad_input(
+        &sweep(&[
+            "--slurm",
+            script_dir.to_str().unwrap(),
+            "--slurm-option",
+            "a b=1",
+        ]),
+        "sbatch option",
+    );
+    assert!(!script_dir.join("sweep.sbatch").exists());
+    let out_slurm = sweep(&[
+        "--slurm",
+        script_dir.to_str().unwrap(),
+        "--slurm-option",
+        "partition=short",
+    ]);
+    assert!(out_slurm.status.success(), "{out_slurm:?}");
+    let script = std::fs::read_to_string(script_dir.join("sweep.sbatch")).unwrap();
+    assert!(
+        script.contains("#SBATCH --array=0-0\n#SBATCH --cpus-per-task=2"),
+        "{script}"
+    );
+    assert!(script.contains("#SBATCH --partition=short\n"), "{script}");
+    std::fs::remove_dir_all(&out).unwrap();
     let missing = dir.join("missing");
     let m = missing.to_str().unwrap();
     assert_bad_input(&taac_train(&["eval", "--run", m]), "missing");
