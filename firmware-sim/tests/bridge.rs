@@ -195,6 +195,56 @@ fn several_environments_share_a_process_and_a_message() {
     assert_eq!(obs[..3], first[..3]);
 }
 
+/// A plant written in Python by the user, as `gym:module:EnvId`: Gymnasium imports the
+/// module (which registers the id), and the bridge serves it like any other.
+#[test]
+fn a_python_plant_of_ones_own_runs_as_module_and_id() {
+    if gym_python().is_none() {
+        return;
+    }
+    let tests = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/bridge");
+    // the module must be importable by the bridge's Python: PYTHONPATH names its folder
+    // (set by a wrapper for the child alone, as the tests of this binary share the process
+    // environment)
+    let path = match std::env::var_os("PYTHONPATH") {
+        Some(p) => format!("{}:{}", tests.display(), p.to_string_lossy()),
+        None => tests.display().to_string(),
+    };
+    let mut env = {
+        let python = firmware_sim::bridge::python();
+        let wrapper = cli::scratch("own-env").join("python");
+        std::fs::write(
+            &wrapper,
+            format!("#!/bin/sh\nPYTHONPATH='{path}' exec '{python}' \"$@\"\n"),
+        )
+        .unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let (bridge, spec) = GymBridge::spawn_with(
+            wrapper.to_str().unwrap(),
+            Duration::from_secs(60),
+            "own_env:Integrator-v0",
+            1,
+        )
+        .unwrap();
+        assert_eq!(spec.name, "gym:own_env:Integrator-v0");
+        assert_eq!((spec.obs_dim, spec.max_steps, spec.dt), (1, 50, 0.1));
+        assert_eq!(
+            (spec.action_low.clone(), spec.action_high.clone()),
+            (vec![-2.0], vec![2.0])
+        );
+        GymEnv::handles(bridge, &spec).pop().unwrap()
+    };
+    let mut obs = [0.0f32];
+    env.reset(3, &mut obs).unwrap();
+    let x0 = obs[0];
+    assert!((-1.0..=1.0).contains(&x0));
+    // +1 in network units is the action space's top, u = 2: x moves by dt * 2 = 0.2
+    let step = env.step(&[1.0], &mut obs).unwrap();
+    assert!((obs[0] - (x0 + 0.2)).abs() < 1e-6, "{x0} -> {}", obs[0]);
+    assert!((step.reward + f64::from(obs[0]).powi(2)).abs() < 1e-6);
+}
+
 fn stand_in(script: &str) -> PathBuf {
     let dir = cli::scratch(&format!("stand-in-{script}"));
     let target = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
