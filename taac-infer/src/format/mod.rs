@@ -314,6 +314,17 @@ pub fn encode<T: Floats + Serialize>(
     out: &mut [u8],
 ) -> Result<usize, FormatError> {
     let needed = encoded_len(model, wiring)?;
+    write(model, wiring, needed, out)
+}
+
+/// Writes the file of `needed` bytes ([`encoded_len`], which has validated both) into
+/// `out`; returns `needed`.
+fn write<T: Floats + Serialize>(
+    model: &Model<T>,
+    wiring: &Wiring<'_, T>,
+    needed: usize,
+    out: &mut [u8],
+) -> Result<usize, FormatError> {
     let too_small = FormatError::BufferTooSmall {
         needed: u32::try_from(needed).unwrap_or(u32::MAX),
     };
@@ -353,9 +364,9 @@ pub fn encode_to_vec<T: Floats + Serialize>(
     model: &Model<T>,
     wiring: &Wiring<'_, T>,
 ) -> Result<std::vec::Vec<u8>, FormatError> {
-    let mut out = std::vec![0u8; encoded_len(model, wiring)?];
-    let n = encode(model, wiring, &mut out)?;
-    out.truncate(n);
+    let needed = encoded_len(model, wiring)?;
+    let mut out = std::vec![0u8; needed];
+    write(model, wiring, needed, &mut out)?;
     Ok(out)
 }
 
