@@ -443,6 +443,7 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         firmware_sim::say!(
             "{}",
             serde_json::json!({
+                "schema": "taac.run/1",
                 "plant": plant, "episodes": episodes, "seed": seed,
                 "mean_return": report.mean_return(), "returns": report.returns, "steps": report.steps,
                 "success_rate": report.success_rate(), "successes": report.successes,

@@ -222,7 +222,7 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
     if json {
         firmware_sim::say!(
             "{}",
-            serde_json::json!({"plant": args.plant, "method": args.method, "frames": trainer.frames,
+            serde_json::json!({"schema": "taac.eval/1", "plant": args.plant, "method": args.method, "frames": trainer.frames,
                 "sampled": sampled, "mean_return": e.mean(), "returns": e.returns, "repeat_ratio": e.repeat_ratio})
         );
     } else {
