@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's long learning claims, checked: trains each claim's run (resumable: a
+# The long learning claims of docs/results.md, checked: trains each claim's run (resumable: a
 # finished run in runs/claims/ is not trained again) and prints PASS or FAIL against the
 # claim's bar, then exits 1 if any failed. Hours on 2 cores, so a benchmark, not a test;
 # CI checks the short claim (taac-train/tests/learns_pendulum.rs).
@@ -8,7 +8,7 @@
 #   scripts/check-claims.sh mcc        # one: mcc, llc
 #
 # The bars are the tasks' solved thresholds (Gymnasium's reward_threshold), which the
-# README's runs passed: MountainCarContinuous TAAC seed 0 scored 94.23 (bar 90),
+# docs/results.md's runs passed: MountainCarContinuous TAAC seed 0 scored 94.23 (bar 90),
 # LunarLanderContinuous TAAC seed 0 220.84 (bar 200; needs scripts/setup-gym.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's learning results, from scratch: the runs (hours on 2 cores; each run is
+# The learning results of docs/results.md, from scratch: the runs (hours on 2 cores; each run is
 # resumable, and finished runs are skipped), the report under docs/results/, and the
 # main job's policy in the loop under ideal, noisy, delayed and faulty conditions.
 set -euo pipefail

@@ -863,7 +863,7 @@ fn duration(seconds: f64) -> String {
 
 /// What the initial collection found: the episodes that met the plant's success
 /// criterion, and on a goal task a warning when none did (then the learner starts without
-/// ever having seen the goal; on MountainCar that is when TAAC fails, README "Learning
+/// ever having seen the goal; on MountainCar that is when TAAC fails, docs/results.md "Learning
 /// results").
 fn warmup_line(trainer: &Trainer) -> String {
     let (episodes, successes) = trainer.warmup();

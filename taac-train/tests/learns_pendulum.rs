@@ -5,7 +5,7 @@
 //! `initial_collect_steps=1000`, (64, 64) networks, mini-batches of 64 and f32 products
 //! (the same numbers on every machine of one instruction set), the final greedy
 //! evaluation over 10 episodes, seeds 0, 1, 2. Measured on this project's machine
-//! (seeds 0 to 4, README "Testing"):
+//! (seeds 0 to 4, docs/engineering.md "Testing"):
 //!
 //! | method | final greedy return, seeds 0..4 | repeat ratio |
 //! |---|---|---|

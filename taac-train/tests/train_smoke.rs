@@ -1,6 +1,6 @@
 //! The training loop end to end at toy sizes (seconds, not minutes): every method
 //! collects, updates and evaluates on a real plant without error. Learning results are
-//! measured by the runs in the README, not here.
+//! measured by the runs in docs/results.md, not here.
 
 use rand::SeedableRng;
 use taac_infer::format::Switching;
