@@ -13,7 +13,7 @@
 //! never a panic.
 
 use crate::format::{Activation, Critic, Dense, F32Bytes, Floats, WeightEncoding};
-use crate::weights::{Row, row, rows};
+use crate::weights::{Row, biases, row, rows};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
 
@@ -34,6 +34,16 @@ impl Net {
 
     fn rows<'a>(self, layer: &Layer<'a>, inputs: usize) -> impl Iterator<Item = Row<'a>> + 'a {
         rows(&layer.weight, self.weights, inputs)
+    }
+
+    /// `layer`'s biases, widened to f32.
+    fn biases<'a>(self, layer: &Layer<'a>) -> impl Iterator<Item = f32> + 'a {
+        biases(&layer.bias, self.weights)
+    }
+
+    /// `layer`'s outputs.
+    fn outputs(self, layer: &Layer<'_>) -> usize {
+        layer.bias.byte_len() / self.weights.bias_bytes()
     }
 }
 
@@ -110,7 +120,7 @@ pub fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
 
 /// `out = W x + b` (no activation).
 pub fn linear(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
-    let rows = net.rows(layer, x.len()).zip(layer.bias.iter());
+    let rows = net.rows(layer, x.len()).zip(net.biases(layer));
     for (o, (row, b)) in out.iter_mut().zip(rows) {
         *o = b + x.dot(row);
     }
@@ -131,14 +141,14 @@ fn last_with_heads<const N: usize>(
     x: Input<'_>,
     heads: [(&Layer<'_>, &mut [f32]); N],
 ) {
-    let width = last.bias.len();
+    let width = net.outputs(last);
     let mut heads = heads;
     for (head, out) in heads.iter_mut() {
-        for (o, b) in out.iter_mut().zip(head.bias.iter()) {
+        for (o, b) in out.iter_mut().zip(net.biases(head)) {
             *o = b;
         }
     }
-    let rows = net.rows(last, x.len()).zip(last.bias.iter());
+    let rows = net.rows(last, x.len()).zip(net.biases(last));
     for (j, (r, b)) in rows.enumerate() {
         let g = net.activate(b + x.dot(r));
         for (head, out) in heads.iter_mut() {
@@ -164,10 +174,10 @@ pub fn mlp<const N: usize>(
         return last_with_heads(net, last, input, heads);
     };
     let [mut cur, mut next] = bufs;
-    let mut width = first.bias.len();
+    let mut width = net.outputs(first);
     hidden(net, first, input, prefix_mut(cur, width));
     for layer in middle {
-        let out = layer.bias.len();
+        let out = net.outputs(layer);
         hidden(
             net,
             layer,
@@ -203,9 +213,9 @@ pub fn critic_pair(
         ),
         [first, last] => {
             let [b0, b1] = bufs;
-            let width = first.bias.len();
+            let width = net.outputs(first);
             let (h0, h1) = (prefix_mut(b0, width), prefix_mut(b1, width));
-            let rows = net.rows(first, s.len() + a0.len()).zip(first.bias.iter());
+            let rows = net.rows(first, s.len() + a0.len()).zip(net.biases(first));
             let x = Pair {
                 shared: s,
                 lane0: a0,
@@ -249,12 +259,12 @@ pub fn critic_pair(
 
 /// The last hidden layer fused with a scalar output, for two inputs at once.
 fn last_with_output_pair(net: Net, last: &Layer<'_>, x: Pair<'_>, out: &Layer<'_>) -> (f32, f32) {
-    let b_out = out.bias.iter().next().unwrap_or(0.0);
+    let b_out = net.biases(out).next().unwrap_or(0.0);
     let (mut q0, mut q1) = (b_out, b_out);
-    let width = last.bias.len();
+    let width = net.outputs(last);
     let rows = net
         .rows(last, x.len())
-        .zip(last.bias.iter())
+        .zip(net.biases(last))
         .zip(row(&out.weight, net.weights, width, 0).values());
     for ((r, b), w) in rows {
         let (d0, d1) = x.dot(r);

@@ -124,3 +124,16 @@ pub fn row<'a>(
         .unwrap_or(&[]);
     Row::new(encoding, bytes)
 }
+
+/// The biases in `bias`: f32 in an f32 file, halves in a narrow one.
+pub fn biases<'a>(bias: &F32Bytes<'a>, encoding: WeightEncoding) -> impl Iterator<Item = f32> + 'a {
+    let halves = encoding != WeightEncoding::F32;
+    let width = encoding.bias_bytes();
+    bias.as_bytes()
+        .chunks_exact(width)
+        .map(move |b| match (halves, b) {
+            (true, [lo, hi]) => f16_to_f32(u16::from_le_bytes([*lo, *hi])),
+            (false, [a, b, c, d]) => f32::from_le_bytes([*a, *b, *c, *d]),
+            _ => 0.0,
+        })
+}

@@ -5,7 +5,7 @@ mod common;
 use common::Shape;
 use proptest::prelude::*;
 use taac_infer::format::{
-    Activation, Dense, F32Bytes, F32Slice, Floats, WeightEncoding, Wiring, widened,
+    Activation, Dense, F32Bytes, F32Slice, Floats, WeightEncoding, Wiring, widened, widened_bias,
 };
 use taac_infer::{DecideError, Decider, Mode, Policy};
 
@@ -75,8 +75,8 @@ fn widened_model(policy: &Policy<'_>) -> common::Owned {
     let w = policy.weights();
     policy.model().map_dense(
         &|d: &Dense<F32Bytes<'_>>| Dense {
-            weight: widened(d.weight.as_bytes(), w, d.bias.len()),
-            bias: owned(&d.bias),
+            weight: widened(d.weight.as_bytes(), w, d.bias.byte_len() / w.bias_bytes()),
+            bias: widened_bias(d.bias.as_bytes(), w),
         },
         &owned,
     )
@@ -87,7 +87,8 @@ proptest! {
 
     /// f16 and int8 weights are within their rounding of the originals: f16 to nearest
     /// (half an ulp, 2^-11 relative, or 2^-25 among the subnormals); int8 within half of
-    /// the row's scale `max |w| / 127`. Everything else is kept exactly.
+    /// the row's scale `max |w| / 127`; a narrow file's biases are halves. Everything
+    /// else is kept exactly.
     #[test]
     fn narrow_weights_are_within_their_rounding(
         shape in shape(), seed in any::<u64>(), w in encoding(),
@@ -101,7 +102,13 @@ proptest! {
             let mut out = Vec::new();
             let mut push = |x: &Dense<Vec<f32>>, y: &Dense<Vec<f32>>| {
                 out.push((x.weight.clone(), y.weight.clone(), x.bias.len()));
-                assert_eq!(x.bias, y.bias);
+                for (b, q) in x.bias.iter().zip(&y.bias) {
+                    let bound = match w {
+                        WeightEncoding::F32 => 0.0,
+                        _ => b.abs() * 2f32.powi(-11) + 2f32.powi(-25),
+                    };
+                    assert!((b - q).abs() <= bound, "bias {b} -> {q} ({w})");
+                }
             };
             push(&a.actor.prev_projection, &b.actor.prev_projection);
             for (x, y) in a.actor.trunk.iter().zip(&b.actor.trunk) { push(x, y); }

@@ -80,9 +80,10 @@ pub fn at(wide: &Model<Vec<f32>>, narrow: &Model<Vec<f32>>, s: &[f64], prev: &[f
 }
 
 /// How many of `narrow`'s parameters are further from `wide`'s than storing them as
-/// `weights` rounds (biases are always f32, so must be equal): f16 to nearest (half an ulp, `2^-11 |w|`, or `2^-25` among the
-/// subnormals), int8 within half its row's scale `max |w| / 127`, f32 not at all. Any
-/// is a file that is not these networks, however small its effect on the decisions.
+/// `weights` rounds: weights in f16 to nearest (half an ulp, `2^-11 |w|`, or `2^-25`
+/// among the subnormals), in int8 within half the row's scale `max |w| / 127`, in f32
+/// not at all; biases as halves in both narrow encodings, equal in f32. Any is a file
+/// that is not these networks, however small its effect on the decisions.
 pub fn weights_off(
     wide: &Model<Vec<f32>>,
     narrow: &Model<Vec<f32>>,
@@ -90,12 +91,21 @@ pub fn weights_off(
 ) -> usize {
     let mut off = 0;
     for (w, n) in layers(wide).into_iter().zip(layers(narrow)) {
-        // biases are f32 in every encoding: any difference is other networks
+        // biases: f32 in an f32 file (equal), halves in a narrow one (to nearest)
+        let bias_allowed = |b: f32| match weights {
+            WeightEncoding::F32 => 0.0,
+            _ => b.abs() * 2f32.powi(-11) + 2f32.powi(-25),
+        };
         off += w
             .bias
             .iter()
             .zip(&n.bias)
-            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .filter(|&(&b, &q)| {
+                (b - q)
+                    .abs()
+                    .partial_cmp(&bias_allowed(b))
+                    .is_none_or(|o| o.is_gt())
+            })
             .count();
         let inputs = w.weight.len() / w.bias.len().max(1);
         for (row, nrow) in w
@@ -184,10 +194,11 @@ fn layer(
         .weight
         .chunks(inputs.max(1))
         .zip(n.weight.chunks(inputs.max(1)));
-    rows.zip(&w.bias)
-        .map(|((wr, nr), b)| {
+    rows.zip(w.bias.iter().zip(&n.bias))
+        .map(|((wr, nr), (b, nb))| {
             let mut y = f64::from(*b);
-            let mut d = 0.0;
+            // a narrow file's bias is a half: its own error first
+            let mut d = (f64::from(*nb) - y).abs();
             // sum |w'_i x'_i| with |x'_i| <= |x_i| + dx_i, the bias counted
             let mut magnitude = y.abs();
             for (((&wi, &ni), &xi), &dxi) in wr.iter().zip(nr).zip(x).zip(dx) {

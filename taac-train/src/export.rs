@@ -24,6 +24,7 @@ use rand::SeedableRng;
 use taac_infer::format::{
     Activation, Actor as InferActor, Critic, Dense, F32Bytes, F32Slice, Floats, MAX_HIDDEN_LAYERS,
     MAX_HOLD_COUNTS, Model, Switching, WeightEncoding, Wiring, encode_quantized, widened,
+    widened_bias,
 };
 use taac_infer::{Decider, Mode as InferMode};
 
@@ -465,8 +466,12 @@ fn compare(
     let wide = to_model(learner, &spec)?;
     let narrow = decider.policy().model().map_dense(
         &|d: &Dense<F32Bytes<'_>>| Dense {
-            weight: widened(d.weight.as_bytes(), weights, d.bias.len()),
-            bias: d.bias.iter().collect(),
+            weight: widened(
+                d.weight.as_bytes(),
+                weights,
+                d.bias.byte_len() / weights.bias_bytes(),
+            ),
+            bias: widened_bias(d.bias.as_bytes(), weights),
         },
         &|t: &F32Bytes<'_>| t.iter().collect(),
     );

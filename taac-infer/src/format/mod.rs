@@ -24,7 +24,7 @@ pub use model::{
     Activation, Actor, Critic, Dense, MAX_HIDDEN_LAYERS, MAX_HOLD_COUNTS, Model, ObsNorm, Switching,
 };
 #[cfg(feature = "std")]
-pub use quantize::{Owned, encode_quantized, quantize, widened};
+pub use quantize::{Owned, encode_quantized, quantize, widened, widened_bias};
 pub use tensor::{F32Bytes, F32Slice, Floats};
 pub use validate::validate;
 pub use wiring::{MAX_LABEL_BYTES, MAX_NAME_BYTES, WeightEncoding, Wiring};
@@ -153,8 +153,13 @@ impl<'a> Policy<'a> {
         match self.weights() {
             WeightEncoding::F32 => bytes / 4,
             WeightEncoding::F16 => bytes / 2,
-            WeightEncoding::Int8 => bytes.saturating_sub(4 * layer.bias.len()),
+            WeightEncoding::Int8 => bytes.saturating_sub(4 * self.bias_count(layer)),
         }
+    }
+
+    /// Number of biases (outputs) of `layer`.
+    fn bias_count(&self, layer: &Dense<F32Bytes<'_>>) -> usize {
+        layer.bias.byte_len() / self.weights().bias_bytes()
     }
 
     /// The format version the file was written in (from [`OLDEST_READABLE_VERSION`] to
@@ -208,7 +213,7 @@ impl<'a> Policy<'a> {
     /// Number of parameters (weights and biases) in the actor and critics.
     pub fn parameter_count(&self) -> usize {
         let m = &self.model;
-        let dense = |d: &Dense<F32Bytes<'_>>| self.weight_count(d) + d.bias.len();
+        let dense = |d: &Dense<F32Bytes<'_>>| self.weight_count(d) + self.bias_count(d);
         let actor = dense(&m.actor.prev_projection)
             + m.actor.trunk.iter().map(dense).sum::<usize>()
             + dense(&m.actor.mean)

@@ -13,7 +13,8 @@ use crate::error::FormatError;
 /// for [`super::encode`] with `model.map(&|b| F32Bytes::new(b))`.
 pub type Owned = Model<Vec<u8>>;
 
-/// `model` with its weight matrices stored as `weights` and every other tensor as `f32`.
+/// `model` with its layers stored as `weights` (weight matrices, and biases as halves
+/// for the narrow encodings) and every other tensor as `f32`.
 ///
 /// f16 rounds to nearest, ties to even; a weight beyond f16's range (65 504) becomes
 /// infinite, which [`super::encode`] then refuses naming the tensor and the index. int8 is
@@ -24,7 +25,10 @@ pub fn quantize<T: Floats>(model: &Model<T>, weights: WeightEncoding) -> Owned {
     model.map_dense(
         &|d: &Dense<T>| Dense {
             weight: encode_weights(&d.weight, weights, d.bias.len()),
-            bias: f32_bytes(&d.bias),
+            bias: match weights {
+                WeightEncoding::F32 => f32_bytes(&d.bias),
+                _ => f16_bytes(&d.bias),
+            },
         },
         &f32_bytes,
     )
@@ -85,6 +89,21 @@ pub fn encode_quantized<T: Floats>(
         actions: wiring.actions,
     };
     super::encode_to_vec(&model.map(&|b: &Vec<u8>| F32Bytes::new(b)), &wiring)
+}
+
+/// A layer's biases widened back to `f32` (a narrow file stores them as halves).
+pub fn widened_bias(bias: &[u8], weights: WeightEncoding) -> Vec<f32> {
+    match weights {
+        WeightEncoding::F32 => widened(bias, WeightEncoding::F32, 1),
+        _ => widened(bias, WeightEncoding::F16, 1),
+    }
+}
+
+fn f16_bytes<T: Floats>(values: &T) -> Vec<u8> {
+    values
+        .values()
+        .flat_map(|v| half::f16::from_f32(v).to_bits().to_le_bytes())
+        .collect()
 }
 
 fn f32_bytes<T: Floats>(values: &T) -> Vec<u8> {

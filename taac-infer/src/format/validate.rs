@@ -144,7 +144,10 @@ impl<T: Floats> Checked<'_, T> {
             WeightEncoding::F32 => vector(&layer.weight, inputs * outputs, id(Param::Weight))?,
             encoding => narrow(&layer.weight, encoding, inputs, outputs, id(Param::Weight))?,
         }
-        vector(&layer.bias, outputs, id(Param::Bias))
+        match self.weights {
+            WeightEncoding::F32 => vector(&layer.bias, outputs, id(Param::Bias)),
+            _ => halves(&layer.bias, outputs, id(Param::Bias)),
+        }
     }
 }
 
@@ -170,15 +173,7 @@ fn narrow<T: Floats>(
     }
     let mut bytes = weight.raw();
     match encoding {
-        WeightEncoding::F16 => {
-            let mut index = 0u32;
-            while let (Some(lo), Some(hi)) = (bytes.next(), bytes.next()) {
-                if u16::from_le_bytes([lo, hi]) & 0x7c00 == 0x7c00 {
-                    return Err(FormatError::NonFinite { tensor, index });
-                }
-                index += 1;
-            }
-        }
+        WeightEncoding::F16 => finite_halves(bytes, tensor)?,
         _ => {
             for r in 0..outputs {
                 let mut scale = [0u8; 4];
@@ -202,6 +197,32 @@ fn narrow<T: Floats>(
                 }
             }
         }
+    }
+    Ok(())
+}
+
+/// Length and finiteness of a tensor of `expected` halves (a narrow file's biases).
+fn halves<T: Floats>(values: &T, expected: usize, tensor: Tensor) -> Result<(), FormatError> {
+    let expected_bytes = expected as u64 * 2;
+    let found_bytes = values.byte_len() as u64;
+    if found_bytes != expected_bytes {
+        return Err(FormatError::LengthMismatch {
+            tensor,
+            expected_bytes,
+            found_bytes,
+        });
+    }
+    finite_halves(values.raw(), tensor)
+}
+
+/// No half among `bytes` (little-endian pairs) has an all-ones exponent.
+fn finite_halves(mut bytes: impl Iterator<Item = u8>, tensor: Tensor) -> Result<(), FormatError> {
+    let mut index = 0u32;
+    while let (Some(lo), Some(hi)) = (bytes.next(), bytes.next()) {
+        if u16::from_le_bytes([lo, hi]) & 0x7c00 == 0x7c00 {
+            return Err(FormatError::NonFinite { tensor, index });
+        }
+        index += 1;
     }
     Ok(())
 }

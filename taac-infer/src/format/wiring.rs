@@ -16,18 +16,20 @@ pub const MAX_NAME_BYTES: usize = 128;
 /// Longest label of one observation or action channel, in bytes.
 pub const MAX_LABEL_BYTES: usize = 64;
 
-/// How a file stores its weight matrices (every `Dense::weight`). Biases,
-/// normalisation, bounds and scalars are always `f32`.
+/// How a file stores its layers' parameters (every `Dense`'s weight matrix and bias).
+/// Normalisation, bounds and scalars are always `f32`.
 ///
-/// | encoding | one row of `inputs` weights |
-/// |---|---|
-/// | `F32` | `4 * inputs` bytes, little-endian IEEE single |
-/// | `F16` | `2 * inputs` bytes, little-endian IEEE half |
-/// | `Int8` | a little-endian `f32` scale `s`, then `inputs` signed bytes `q`; the weight is `s * q` |
+/// | encoding | one row of `inputs` weights | biases |
+/// |---|---|---|
+/// | `F32` | `4 * inputs` bytes, little-endian IEEE single | f32 |
+/// | `F16` | `2 * inputs` bytes, little-endian IEEE half | f16 |
+/// | `Int8` | a little-endian `f32` scale `s`, then `inputs` signed bytes `q`; the weight is `s * q` | f16 |
 ///
 /// `Int8` is symmetric per output channel (one scale per row, no zero point). Only the
-/// weights are quantised: the activations stay `f32`, so a decision costs the same
-/// multiply-adds and the flash is 2 or 4 times smaller.
+/// parameters are narrowed: the activations stay `f32`, so a decision costs the same
+/// multiply-adds and the flash is about 2 or 4 times smaller. (An int8 file's biases are
+/// halves because they are a tenth of a small network's bytes, and a half's error,
+/// `2^-11` relative, is a twentieth of an int8 weight's.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum WeightEncoding {
@@ -50,6 +52,14 @@ impl WeightEncoding {
             Self::F32 => 4 * inputs,
             Self::F16 => 2 * inputs,
             Self::Int8 => 4 + inputs,
+        }
+    }
+
+    /// Bytes of one bias.
+    pub const fn bias_bytes(self) -> usize {
+        match self {
+            Self::F32 => 4,
+            Self::F16 | Self::Int8 => 2,
         }
     }
 
