@@ -518,7 +518,29 @@ fn main() -> ExitCode {
             if json {
                 let list: Vec<_> = plants
                     .iter()
-                    .map(|(n, d)| serde_json::json!({"name": n, "description": d}))
+                    .map(|(n, d)| {
+                        let mut entry = serde_json::json!({"name": n, "description": d});
+                        // a built-in plant's interface, as a firmware wires it
+                        if let Ok(env) = firmware_sim::make(n) {
+                            let spec = env.spec();
+                            let finite = |v: &[f32]| -> Vec<Option<f32>> {
+                                v.iter().map(|x| x.is_finite().then_some(*x)).collect()
+                            };
+                            entry["obs_dim"] = spec.obs_dim.into();
+                            entry["act_dim"] = spec.act_dim().into();
+                            entry["obs_labels"] = spec.obs_labels.into();
+                            entry["obs_low"] = finite(&spec.obs_low).into();
+                            entry["obs_high"] = finite(&spec.obs_high).into();
+                            entry["action_labels"] = spec.action_labels.into();
+                            entry["action_low"] = spec.action_low.clone().into();
+                            entry["action_high"] = spec.action_high.clone().into();
+                            entry["dt"] = spec.dt.into();
+                            entry["max_steps"] = spec.max_steps.into();
+                            entry["success"] = spec.success.to_string().into();
+                            entry["reward_threshold"] = spec.reward_threshold.into();
+                        }
+                        entry
+                    })
                     .collect();
                 firmware_sim::say!("{}", serde_json::Value::Array(list));
             } else {

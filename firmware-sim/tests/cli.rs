@@ -42,13 +42,27 @@ fn every_subcommand_has_help() {
 fn plants_and_inspect_print_json() {
     let out = firmware_sim(&["plants", "--json"]);
     let plants: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(
-        plants
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|p| p["name"] == "MountainCarContinuous-v0")
+    let mcc = plants
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "MountainCarContinuous-v0")
+        .expect("MountainCar is listed");
+    // what a firmware wires: dimensions, labels, ranges, period, time limit, success
+    assert_eq!(
+        (mcc["obs_dim"].clone(), mcc["act_dim"].clone()),
+        (2.into(), 1.into())
     );
+    assert_eq!(
+        mcc["obs_labels"],
+        serde_json::json!(["car position", "car velocity"])
+    );
+    assert_eq!(
+        (mcc["dt"].clone(), mcc["max_steps"].clone()),
+        (1.0.into(), 999.into())
+    );
+    assert_eq!(mcc["success"], "reached the goal");
+    assert_eq!(mcc["action_low"], serde_json::json!([-1.0]));
 
     let dir = scratch("inspect");
     let policy = mcc_policy(&dir);
@@ -77,7 +91,7 @@ fn plants_and_inspect_print_json() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     for expected in [
-        "policy format version 5, 276 bytes",
+        "policy format version 5, 252 bytes",
         "plant tiny, method taac, control period 0.05 s",
         "networks: int8 weights, hidden (2) relu",
         "position (m)",
