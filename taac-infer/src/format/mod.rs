@@ -308,7 +308,7 @@ pub fn encoded_len<T: Floats + Serialize>(
 
 /// Validates `model` and `wiring` and writes them as a policy file of version
 /// [`FORMAT_VERSION`] into `out`; returns the bytes written. The model's weight matrices
-/// must already be in `wiring.weights`' encoding ([`quantize`] makes them so).
+/// must already be in `wiring.weights`' encoding (`quantize`, feature `std`, makes them so).
 ///
 /// # Errors
 /// Any [`validate`] error (the encoder refuses to write a file the decoder would reject),
