@@ -43,7 +43,11 @@ impl Net {
 
     /// `layer`'s outputs.
     fn outputs(self, layer: &Layer<'_>) -> usize {
-        layer.bias.byte_len() / self.weights.bias_bytes()
+        layer
+            .bias
+            .byte_len()
+            .checked_div(self.weights.bias_bytes())
+            .unwrap_or(0)
     }
 }
 

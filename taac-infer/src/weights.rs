@@ -126,14 +126,20 @@ pub fn row<'a>(
 }
 
 /// The biases in `bias`: f32 in an f32 file, halves in a narrow one.
+///
+/// An index range, not `chunks_exact`: zipped with a layer's rows, a `ChunksExact`
+/// divides by its chunk size to size the zip, a division the optimiser cannot prove
+/// safe, and so a panic path the no-panic link check refuses.
 pub fn biases<'a>(bias: &F32Bytes<'a>, encoding: WeightEncoding) -> impl Iterator<Item = f32> + 'a {
-    let halves = encoding != WeightEncoding::F32;
+    let bytes = bias.as_bytes();
     let width = encoding.bias_bytes();
-    bias.as_bytes()
-        .chunks_exact(width)
-        .map(move |b| match (halves, b) {
-            (true, [lo, hi]) => f16_to_f32(u16::from_le_bytes([*lo, *hi])),
-            (false, [a, b, c, d]) => f32::from_le_bytes([*a, *b, *c, *d]),
-            _ => 0.0,
-        })
+    let n = bytes.len().checked_div(width).unwrap_or(0);
+    (0..n).map(move |i| {
+        let at = i.saturating_mul(width);
+        let b = |k: usize| bytes.get(at.saturating_add(k)).copied().unwrap_or(0);
+        match encoding {
+            WeightEncoding::F32 => f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
+            _ => f16_to_f32(u16::from_le_bytes([b(0), b(1)])),
+        }
+    })
 }

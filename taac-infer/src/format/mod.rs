@@ -159,7 +159,11 @@ impl<'a> Policy<'a> {
 
     /// Number of biases (outputs) of `layer`.
     fn bias_count(&self, layer: &Dense<F32Bytes<'_>>) -> usize {
-        layer.bias.byte_len() / self.weights().bias_bytes()
+        layer
+            .bias
+            .byte_len()
+            .checked_div(self.weights().bias_bytes())
+            .unwrap_or(0)
     }
 
     /// The format version the file was written in (from [`OLDEST_READABLE_VERSION`] to
