@@ -236,8 +236,8 @@ fn inspect(path: &std::path::Path, json: bool) -> ExitCode {
         )),
         m.act_dim,
     );
-    let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
-    let state = taac_infer::state_bytes(usize::from(m.obs_dim), usize::from(m.act_dim), hid);
+    let (_, _, hid) = policy.capacities();
+    let state = policy.state_bytes();
     let info = serde_json::json!({
         "schema": "taac.inspect/1",
         "file": path.display().to_string(),

@@ -242,10 +242,8 @@ pub fn closed_loop_with(
     conditions.validate().map_err(SilError::Conditions)?;
     let policy = Policy::from_bytes(bytes)?;
     check_fit(&policy, env)?;
-    let m = policy.model();
-    let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
-    let (o, a) = (usize::from(m.obs_dim), usize::from(m.act_dim));
-    let activation_bytes = taac_infer::state_bytes(o, a, hid);
+    let (o, a, _) = policy.capacities();
+    let activation_bytes = policy.state_bytes();
     let multiply_adds_per_decision = policy.multiply_adds_per_decision();
     let spec = env.spec().clone();
     let mut report = Report {

@@ -43,11 +43,7 @@ impl Net {
 
     /// `layer`'s outputs.
     fn outputs(self, layer: &Layer<'_>) -> usize {
-        layer
-            .bias
-            .byte_len()
-            .checked_div(self.weights.bias_bytes())
-            .unwrap_or(0)
+        self.weights.biases_in(layer.bias.byte_len())
     }
 }
 

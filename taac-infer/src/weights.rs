@@ -125,21 +125,12 @@ pub fn row<'a>(
     Row::new(encoding, bytes)
 }
 
-/// The biases in `bias`: f32 in an f32 file, halves in a narrow one.
+/// The biases in `bias`: f32 in an f32 file, halves in a narrow one, read as a row of
+/// their own encoding.
 ///
-/// An index range, not `chunks_exact`: zipped with a layer's rows, a `ChunksExact`
-/// divides by its chunk size to size the zip, a division the optimiser cannot prove
-/// safe, and so a panic path the no-panic link check refuses.
+/// By index ([`Row::values`]), not `chunks_exact`: zipped with a layer's rows, a
+/// `ChunksExact` divides by its chunk size to size the zip, a division the optimiser
+/// cannot prove safe, and so a panic path the no-panic link check refuses.
 pub fn biases<'a>(bias: &F32Bytes<'a>, encoding: WeightEncoding) -> impl Iterator<Item = f32> + 'a {
-    let bytes = bias.as_bytes();
-    let width = encoding.bias_bytes();
-    let n = bytes.len().checked_div(width).unwrap_or(0);
-    (0..n).map(move |i| {
-        let at = i.saturating_mul(width);
-        let b = |k: usize| bytes.get(at.saturating_add(k)).copied().unwrap_or(0);
-        match encoding {
-            WeightEncoding::F32 => f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
-            _ => f16_to_f32(u16::from_le_bytes([b(0), b(1)])),
-        }
-    })
+    Row::new(encoding.bias_encoding(), bias.as_bytes()).values()
 }

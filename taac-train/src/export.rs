@@ -469,7 +469,7 @@ fn compare(
             weight: widened(
                 d.weight.as_bytes(),
                 weights,
-                d.bias.byte_len() / weights.bias_bytes(),
+                weights.biases_in(d.bias.byte_len()),
             ),
             bias: widened_bias(d.bias.as_bytes(), weights),
         },

@@ -159,11 +159,7 @@ impl<'a> Policy<'a> {
 
     /// Number of biases (outputs) of `layer`.
     fn bias_count(&self, layer: &Dense<F32Bytes<'_>>) -> usize {
-        layer
-            .bias
-            .byte_len()
-            .checked_div(self.weights().bias_bytes())
-            .unwrap_or(0)
+        self.weights().biases_in(layer.bias.byte_len())
     }
 
     /// The format version the file was written in (from [`OLDEST_READABLE_VERSION`] to
@@ -212,6 +208,21 @@ impl<'a> Policy<'a> {
             _ => 2,
         };
         actor + passes * critics
+    }
+
+    /// The smallest `Decider` capacities that hold this policy: `(OBS, ACT, HID)`, the
+    /// observation and action dimensions and the widest hidden layer.
+    pub fn capacities(&self) -> (usize, usize, usize) {
+        let m = &self.model;
+        let hid = m.hidden.iter().copied().max().map_or(0, usize::from);
+        (usize::from(m.obs_dim), usize::from(m.act_dim), hid)
+    }
+
+    /// Bytes of decision state a `Decider` of exactly [`Policy::capacities`] needs
+    /// ([`crate::state_bytes`]).
+    pub fn state_bytes(&self) -> usize {
+        let (obs, act, hid) = self.capacities();
+        crate::state_bytes(obs, act, hid)
     }
 
     /// Number of parameters (weights and biases) in the actor and critics.

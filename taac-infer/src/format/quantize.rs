@@ -25,10 +25,7 @@ pub fn quantize<T: Floats>(model: &Model<T>, weights: WeightEncoding) -> Owned {
     model.map_dense(
         &|d: &Dense<T>| Dense {
             weight: encode_weights(&d.weight, weights, d.bias.len()),
-            bias: match weights {
-                WeightEncoding::F32 => f32_bytes(&d.bias),
-                _ => f16_bytes(&d.bias),
-            },
+            bias: encode_weights(&d.bias, weights.bias_encoding(), 1),
         },
         &f32_bytes,
     )
@@ -93,17 +90,7 @@ pub fn encode_quantized<T: Floats>(
 
 /// A layer's biases widened back to `f32` (a narrow file stores them as halves).
 pub fn widened_bias(bias: &[u8], weights: WeightEncoding) -> Vec<f32> {
-    match weights {
-        WeightEncoding::F32 => widened(bias, WeightEncoding::F32, 1),
-        _ => widened(bias, WeightEncoding::F16, 1),
-    }
-}
-
-fn f16_bytes<T: Floats>(values: &T) -> Vec<u8> {
-    values
-        .values()
-        .flat_map(|v| half::f16::from_f32(v).to_bits().to_le_bytes())
-        .collect()
+    widened(bias, weights.bias_encoding(), 1)
 }
 
 fn f32_bytes<T: Floats>(values: &T) -> Vec<u8> {

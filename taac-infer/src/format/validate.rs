@@ -161,16 +161,11 @@ fn narrow<T: Floats>(
     outputs: usize,
     tensor: Tensor,
 ) -> Result<(), FormatError> {
-    let row = encoding.row_bytes(inputs);
-    let expected_bytes = row as u64 * outputs as u64;
-    let found_bytes = weight.byte_len() as u64;
-    if found_bytes != expected_bytes {
-        return Err(FormatError::LengthMismatch {
-            tensor,
-            expected_bytes,
-            found_bytes,
-        });
-    }
+    sized(
+        weight,
+        encoding.row_bytes(inputs) as u64 * outputs as u64,
+        tensor,
+    )?;
     let mut bytes = weight.raw();
     match encoding {
         WeightEncoding::F16 => finite_halves(bytes, tensor)?,
@@ -203,16 +198,26 @@ fn narrow<T: Floats>(
 
 /// Length and finiteness of a tensor of `expected` halves (a narrow file's biases).
 fn halves<T: Floats>(values: &T, expected: usize, tensor: Tensor) -> Result<(), FormatError> {
-    let expected_bytes = expected as u64 * 2;
+    sized(values, expected as u64 * 2, tensor)?;
+    finite_halves(values.raw(), tensor)
+}
+
+/// `LengthMismatch` unless `values` is `expected_bytes` long.
+pub(crate) fn sized<T: Floats>(
+    values: &T,
+    expected_bytes: u64,
+    tensor: Tensor,
+) -> Result<(), FormatError> {
     let found_bytes = values.byte_len() as u64;
-    if found_bytes != expected_bytes {
-        return Err(FormatError::LengthMismatch {
+    if found_bytes == expected_bytes {
+        Ok(())
+    } else {
+        Err(FormatError::LengthMismatch {
             tensor,
             expected_bytes,
             found_bytes,
-        });
+        })
     }
-    finite_halves(values.raw(), tensor)
 }
 
 /// No half among `bytes` (little-endian pairs) has an all-ones exponent.
@@ -229,15 +234,7 @@ fn finite_halves(mut bytes: impl Iterator<Item = u8>, tensor: Tensor) -> Result<
 
 /// Length and finiteness of one tensor.
 fn vector<T: Floats>(values: &T, expected: usize, tensor: Tensor) -> Result<(), FormatError> {
-    let expected_bytes = expected as u64 * 4;
-    let found_bytes = values.byte_len() as u64;
-    if found_bytes != expected_bytes {
-        return Err(FormatError::LengthMismatch {
-            tensor,
-            expected_bytes,
-            found_bytes,
-        });
-    }
+    sized(values, expected as u64 * 4, tensor)?;
     match values.values().position(|v| !v.is_finite()) {
         Some(i) => Err(FormatError::NonFinite {
             tensor,

@@ -55,11 +55,24 @@ impl WeightEncoding {
         }
     }
 
+    /// How a layer's biases are stored: f32 in an f32 file, f16 in a narrow one.
+    pub const fn bias_encoding(self) -> Self {
+        match self {
+            Self::F32 => Self::F32,
+            Self::F16 | Self::Int8 => Self::F16,
+        }
+    }
+
     /// Bytes of one bias.
     pub const fn bias_bytes(self) -> usize {
-        match self {
-            Self::F32 => 4,
-            Self::F16 | Self::Int8 => 2,
+        self.bias_encoding().row_bytes(1)
+    }
+
+    /// The number of biases (a layer's outputs) in `byte_len` bytes of them.
+    pub const fn biases_in(self, byte_len: usize) -> usize {
+        match byte_len.checked_div(self.bias_bytes()) {
+            Some(n) => n,
+            None => 0,
         }
     }
 
@@ -160,18 +173,12 @@ pub(crate) fn validate_wiring<T: Floats>(
         return Ok(());
     }
     for (tensor, layer) in [(low, Layer::ObsLow), (high, Layer::ObsHigh)] {
-        let found_bytes = tensor.byte_len() as u64;
-        if found_bytes != 4 * obs as u64 {
-            return Err(FormatError::LengthMismatch {
-                tensor: Tensor {
-                    net: Net::Header,
-                    layer,
-                    param: Param::Values,
-                },
-                expected_bytes: 4 * obs as u64,
-                found_bytes,
-            });
-        }
+        let id = Tensor {
+            net: Net::Header,
+            layer,
+            param: Param::Values,
+        };
+        super::validate::sized(tensor, 4 * obs as u64, id)?;
     }
     // a NaN end is not ordered with the other, so this refuses it too
     let ordered = |lo: f32, hi: f32| matches!(lo.partial_cmp(&hi), Some(o) if o.is_le());
