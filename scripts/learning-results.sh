@@ -21,11 +21,11 @@ $T sweep --methods taac,sac --plants gym:LunarLanderContinuous-v3,gym:InvertedDo
   --seeds 0,1,2 --frames 100000 --out runs/results
 $K runs/results docs/results/runs
 $T report runs/results --out docs/results
-# issue 15: the paper's eight methods on its three SimpleControl tasks, bf16 on AMX (many
-# hours here; finished runs' records are in docs/comparison/runs)
+# issue 15: the paper's eight methods on its three SimpleControl tasks, f32 (many hours
+# here; finished runs' records are in docs/comparison/runs)
 $T sweep --methods taac,taac-1td,taac-ntd,sac-nrep,sac-krep,sac-ez,sac-hybrid,sac \
   --plants MountainCarContinuous-v0,gym:LunarLanderContinuous-v3,gym:InvertedDoublePendulum-v5 \
-  --seeds 0,1,2 --frames 100000 --set precision=bf16 --out runs/comparison
+  --seeds 0,1,2 --frames 100000 --set precision=f32 --out runs/comparison --parallel 1
 $K runs/comparison docs/comparison/runs
 $T report runs/comparison --out docs/comparison
 mcc=MountainCarContinuous-v0

@@ -5,11 +5,18 @@
 //! plant into an [`Env`]: it validates and scales actions, counts steps against the time
 //! limit, and refuses to step a finished episode, so every plant gets the same contract.
 
-use rand::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
+/// The random generator plants draw their initial states from: Gymnasium's, so that a
+/// native plant's seeded reset starts where the reference's does.
+pub type Rng = crate::gym_random::GymRng;
 
-/// The random generator plants draw their initial states from.
-pub type Rng = Xoshiro256PlusPlus;
+/// The reset seed of the first evaluation episode in every command (`taac-train train`'s
+/// evaluations, `taac-train eval`, `firmware-sim run`): episode `i` starts from seed
+/// `FIRST_EVAL_SEED + i`, so the same policy scores the same episodes everywhere.
+pub const FIRST_EVAL_SEED: u64 = 0;
+
+/// Set in every training episode's reset seed and in no evaluation seed below 2^63, so
+/// that evaluation never replays an episode the policy trained on.
+pub const TRAINING_SEED_BIT: u64 = 1 << 63;
 
 /// What a plant is, for users and for the code that drives it.
 #[derive(Clone, Debug, PartialEq)]
@@ -149,7 +156,8 @@ pub trait Env: Send {
     fn spec(&self) -> &Spec;
 
     /// Starts an episode whose initial state depends only on `seed`; writes the first
-    /// observation into `obs`.
+    /// observation into `obs`. A native plant draws the initial state Gymnasium's
+    /// `reset(seed=seed)` draws (see [`crate::gym_random`]).
     ///
     /// # Errors
     /// [`EnvError::ObsBufferLength`].
@@ -174,7 +182,7 @@ pub fn write_obs(obs: &mut [f32], values: impl IntoIterator<Item = f64>) {
 pub trait Plant: Send {
     /// What this plant is.
     fn spec(&self) -> Spec;
-    /// Draws an initial state.
+    /// Draws an initial state, with the draws (kind and order) of the reference's reset.
     fn reset(&mut self, rng: &mut Rng);
     /// Applies `action`, in the plant's units, exactly as the reference does (including
     /// its own clipping); returns the reward and whether the state is terminal.
@@ -290,7 +298,7 @@ impl<P: Plant> Env for Episode<P> {
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), EnvError> {
         self.check_obs(obs)?;
-        self.plant.reset(&mut Rng::seed_from_u64(seed));
+        self.plant.reset(&mut Rng::new(seed));
         self.plant.observe(obs);
         self.steps = 0;
         self.running = true;

@@ -10,6 +10,7 @@ pub mod bridge;
 pub mod cli;
 pub mod conditions;
 pub mod env;
+pub mod gym_random;
 pub mod pil;
 pub mod pipe;
 pub mod plants;
@@ -19,5 +20,7 @@ pub mod registry;
 pub mod sil;
 pub mod trace;
 
-pub use env::{Env, EnvError, Episode, Plant, Spec, Step, Success};
+pub use env::{
+    Env, EnvError, Episode, FIRST_EVAL_SEED, Plant, Spec, Step, Success, TRAINING_SEED_BIT,
+};
 pub use registry::{MakeError, PLANTS, UnknownPlant, list, make, make_many};

@@ -57,8 +57,9 @@ enum Command {
         /// Episodes.
         #[arg(long, allow_negative_numbers = true, default_value_t = 10)]
         episodes: usize,
-        /// Seed of the first episode's initial state (episode i uses seed + i).
-        #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
+        /// Seed of the first episode's initial state (episode i uses seed + i); the
+        /// default is the one every command evaluates on, disjoint from training's.
+        #[arg(long, allow_negative_numbers = true, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
         seed: u64,
         #[command(flatten)]
         conditions: ConditionArgs,

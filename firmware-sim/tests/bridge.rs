@@ -1,5 +1,7 @@
 //! The Gymnasium bridge against Gymnasium itself (round trip, flags, several
-//! environments per process and per message) and against children that fail.
+//! environments per process and per message) and against children that fail; and
+//! Gymnasium's seeded draws as `firmware_sim::gym_random` reproduces them, against numpy
+//! and every native Gymnasium plant's reset against the real environment's.
 //!
 //! The round-trip tests need the bridge's venv (`scripts/setup-gym.sh`); without it they
 //! say so and pass, unless `TAAC_REQUIRE_GYM` is set, as CI sets it.
@@ -10,6 +12,7 @@ mod cli;
 mod skip;
 
 use firmware_sim::bridge::{BridgeError, GymBridge, GymEnv};
+use firmware_sim::gym_random::GymRng;
 use firmware_sim::{Env, EnvError, Step, Success};
 use std::path::PathBuf;
 use std::process::Command;
@@ -40,13 +43,18 @@ fn reference(python: &str, id: &str, seed: u64, actions: &[f32]) -> serde_json::
          \x20   out['obs'].append(obs.astype(np.float32).tolist()); out['rewards'].append(float(r)); out['flags'].append([bool(te), bool(tr)])\n\
          print(json.dumps(out))\n"
     );
-    let out = Command::new(python).args(["-c", &code]).output().unwrap();
+    serde_json::from_slice(&python_stdout(python, &code)).unwrap()
+}
+
+/// What `code` printed, run by `python`, which must succeed.
+fn python_stdout(python: &str, code: &str) -> Vec<u8> {
+    let out = Command::new(python).args(["-c", code]).output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap()
+    out.stdout
 }
 
 fn f32s(v: &serde_json::Value) -> Vec<f32> {
@@ -338,4 +346,105 @@ fn handshakes_that_describe_no_sane_environment_are_refused() {
     let python = cli::misbehaving_python("none", 0);
     let (_, spec) = GymBridge::spawn_with(python.to_str().unwrap(), quick, "Fake-v0", 1).unwrap();
     assert_eq!((spec.obs_dim, spec.max_steps), (1, 10));
+}
+
+/// Seeds that exercise one- and two-word entropy, and the top of the range (where
+/// training's episode seeds lie).
+const SEEDS: [u64; 7] = [
+    0,
+    1,
+    123,
+    4_294_967_295,
+    (1 << 32) + 5,
+    (1 << 63) + 7,
+    u64::MAX,
+];
+
+/// What `code` printed, one value per line.
+fn python_lines(python: &str, code: &str) -> Vec<String> {
+    String::from_utf8(python_stdout(python, code))
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// numpy's draws for `seed` through Gymnasium's own seeding: `raw` random_raw values,
+/// then `n` each of random(), uniform(-0.6, -0.4) and standard_normal(), all as the
+/// hexadecimal bits of u64 / f64.
+fn numpy_draws(python: &str, seed: u64, raw: usize, n: usize) -> Vec<u64> {
+    let code = format!(
+        "import numpy as np\n\
+         from gymnasium.utils import seeding\n\
+         def g():\n\
+         \x20   return seeding.np_random({seed})[0]\n\
+         for v in g().bit_generator.random_raw({raw}): print(int(v))\n\
+         for v in g().random({n}).view(np.uint64): print(int(v))\n\
+         for v in g().uniform(-0.6, -0.4, {n}).view(np.uint64): print(int(v))\n\
+         for v in g().standard_normal({n}).view(np.uint64): print(int(v))\n"
+    );
+    python_lines(python, &code)
+        .iter()
+        .map(|l| l.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn draws_equal_numpys_bit_for_bit() {
+    let Some(python) = gym_python() else { return };
+    // Enough normals that the rare paths (the wedges, ~0.7 %, and the tail beyond r,
+    // ~0.03 %) are taken many times.
+    for (seed, n) in SEEDS
+        .iter()
+        .map(|&s| (s, if s == 0 { 200_000 } else { 2_000 }))
+    {
+        let want = numpy_draws(&python, seed, 64, n);
+        let mut got = Vec::with_capacity(want.len());
+        let mut rng = GymRng::new(seed);
+        got.extend((0..64).map(|_| rng.next_u64()));
+        let mut rng = GymRng::new(seed);
+        got.extend((0..n).map(|_| rng.next_f64().to_bits()));
+        let mut rng = GymRng::new(seed);
+        got.extend((0..n).map(|_| rng.uniform(-0.6, -0.4).to_bits()));
+        let mut rng = GymRng::new(seed);
+        got.extend((0..n).map(|_| rng.standard_normal().to_bits()));
+        assert_eq!(got.len(), want.len());
+        if let Some(i) = got.iter().zip(&want).position(|(a, b)| a != b) {
+            panic!(
+                "seed {seed}: draw {i} differs: {:#x} against numpy's {:#x}",
+                got[i], want[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn native_resets_start_where_gymnasiums_do() {
+    let Some(python) = gym_python() else { return };
+    for id in [
+        "Pendulum-v1",
+        "MountainCarContinuous-v0",
+        "InvertedPendulum-v5",
+        "InvertedDoublePendulum-v5",
+    ] {
+        let code = format!(
+            "import gymnasium as gym, numpy as np\n\
+             env = gym.make('{id}')\n\
+             for s in {SEEDS:?}:\n\
+             \x20   obs, _ = env.reset(seed=s)\n\
+             \x20   print(' '.join(str(int(v)) for v in obs.astype(np.float32).view(np.uint32)))\n"
+        );
+        let want = python_lines(&python, &code);
+        let mut env = firmware_sim::make(id).unwrap();
+        let mut obs = vec![0.0f32; env.spec().obs_dim];
+        for (seed, line) in SEEDS.iter().zip(&want) {
+            env.reset(*seed, &mut obs).unwrap();
+            let got: Vec<String> = obs.iter().map(|v| v.to_bits().to_string()).collect();
+            assert_eq!(
+                got.join(" "),
+                *line,
+                "{id} reset(seed={seed}): native {obs:?}"
+            );
+        }
+    }
 }

@@ -72,8 +72,10 @@ enum Command {
         /// Sample actions and switches as in rollout instead of taking the mode.
         #[arg(long)]
         sampled: bool,
-        /// Seed of the first episode (episode i uses seed + i).
-        #[arg(long, default_value_t = 0)]
+        /// Seed of the first episode (episode i uses seed + i); the default is the one
+        /// every command evaluates on (as `train` and `firmware-sim run`), disjoint from
+        /// training's.
+        #[arg(long, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
         seed: u64,
         /// Print as JSON.
         #[arg(long)]

@@ -130,14 +130,21 @@ pub fn count_once(records: Vec<Record>) -> (Vec<Record>, Vec<String>) {
 }
 
 /// The settings that make runs of one method on one plant comparable as seeds: the
-/// preset, the overrides and the frame budget.
-type Setting = (String, Vec<String>, u64);
+/// preset, the overrides, the frame budget, and the trainer and backend that made them
+/// (one comparison comes from one trainer version and one precision).
+type Setting = (String, Vec<String>, u64, Option<String>, Option<String>);
 
 /// A plant and a method.
 type TaskMethod = (String, String);
 
 fn settings(args: &RunArgs) -> Setting {
-    (args.preset.clone(), args.overrides.clone(), args.frames)
+    (
+        args.preset.clone(),
+        args.overrides.clone(),
+        args.frames,
+        args.trainer.clone(),
+        args.backend.clone(),
+    )
 }
 
 fn describe(args: &RunArgs) -> String {
@@ -146,8 +153,16 @@ fn describe(args: &RunArgs) -> String {
     } else {
         format!("overrides {}", args.overrides.join(" "))
     };
+    let made_by = match (&args.trainer, &args.backend) {
+        (None, None) => String::new(),
+        (trainer, backend) => format!(
+            " by {} on {}",
+            trainer.as_deref().unwrap_or("an unrecorded trainer"),
+            backend.as_deref().unwrap_or("an unrecorded backend")
+        ),
+    };
     format!(
-        "preset {}, {overrides}, {} frames",
+        "preset {}, {overrides}, {} frames{made_by}",
         args.preset, args.frames
     )
 }
@@ -194,6 +209,8 @@ pub fn set_apart(records: Vec<Record>) -> (Vec<Record>, Vec<String>) {
                     preset: setting.0.clone(),
                     overrides: setting.1.clone(),
                     frames: setting.2,
+                    trainer: setting.3.clone(),
+                    backend: setting.4.clone(),
                     ..r.args.clone()
                 })
             ));
@@ -753,6 +770,27 @@ mod tests {
         assert_eq!(notes.len(), 1);
         assert!(
             notes[0].starts_with("runs/odd set apart: sac on Pendulum-v1 with preset simple-control, overrides lr=1e-3, 1500 frames, where the 2 run(s) reported have preset simple-control, no overrides, 3000 frames"),
+            "{}",
+            notes[0]
+        );
+        // a run of another trainer or precision is another experiment
+        let made = |seed, trainer: &str, backend: &str| {
+            let mut r = record("LunarLander", "taac", seed, &[200.0]);
+            r.args.trainer = Some(trainer.into());
+            r.args.backend = Some(backend.into());
+            r.dir = format!("runs/{trainer}-{backend}-{seed}").into();
+            r
+        };
+        let (kept, notes) = set_apart(vec![
+            made(0, "numerics 3", "faer-f32"),
+            made(1, "numerics 3", "faer-f32"),
+            made(2, "numerics 2", "faer-f32"),
+            made(2, "numerics 3", "bf16-amx"),
+        ]);
+        assert_eq!(kept.len(), 2);
+        assert_eq!(notes.len(), 2, "{notes:?}");
+        assert!(
+            notes[0].contains("100 frames by numerics 2 on faer-f32, where the 2 run(s) reported have preset simple-control, no overrides, 100 frames by numerics 3 on faer-f32"),
             "{}",
             notes[0]
         );

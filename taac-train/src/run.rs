@@ -824,12 +824,13 @@ impl Trainer {
         })
     }
 
-    /// `episodes` greedy episodes on seeds disjoint from training's.
+    /// `episodes` greedy episodes on the evaluation seeds every command uses
+    /// ([`firmware_sim::FIRST_EVAL_SEED`] on), disjoint from training's.
     ///
     /// # Errors
     /// A failed (bridged) environment.
     pub fn evaluate(&mut self, episodes: usize) -> Result<Evaluation, StepError> {
-        self.evaluate_from(u64::MAX - self.seed.wrapping_mul(1_000), episodes)
+        self.evaluate_from(firmware_sim::FIRST_EVAL_SEED, episodes)
     }
 
     /// `episodes` greedy episodes, episode `i` reset with seed `first_seed + i` (the
@@ -905,7 +906,29 @@ impl Trainer {
 }
 
 /// The reset seed of episode `k` of environment `env` in run `seed`: distinct for every
-/// episode of every stream.
+/// episode of every stream (`k < 2^40`, `env < 2^23`: the two parts never overlap and
+/// leave the top bit alone), and with [`firmware_sim::TRAINING_SEED_BIT`] set, so never an
+/// evaluation seed.
 fn episode_seed(seed: u64, env: usize, k: u64) -> u64 {
-    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ ((env as u64) << 40) ^ k
+    (seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ ((env as u64) << 40) ^ k)
+        | firmware_sim::TRAINING_SEED_BIT
+}
+
+#[cfg(test)]
+mod tests {
+    use super::episode_seed;
+
+    #[test]
+    fn training_seeds_are_distinct_and_never_evaluation_seeds() {
+        let mut seen = std::collections::HashSet::new();
+        for run in [0, 1, 2, u64::MAX] {
+            for env in 0..4 {
+                for k in 0..500 {
+                    let s = episode_seed(run, env, k);
+                    assert!(s >= firmware_sim::TRAINING_SEED_BIT, "{s}");
+                    assert!(seen.insert((run, s)), "run {run}: seed {s} twice");
+                }
+            }
+        }
+    }
 }

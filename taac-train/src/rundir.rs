@@ -273,8 +273,10 @@ pub struct RunArgs {
 /// same settings and seed train differently, so that records of one comparison can be
 /// told to come from one trainer. 1: everything before it was recorded; 2: the bias
 /// gradients' summation order (16 running sums), SAC-EZ's schedule from the end of the
-/// collection, and the bf16 backend.
-pub const NUMERICS: u32 = 2;
+/// collection, and the bf16 backend; 3: native plants' resets draw as Gymnasium's
+/// (`firmware_sim::gym_random`), training episodes' seeds have the top bit set and every
+/// evaluation runs on seeds 0, 1, ... (`firmware_sim::FIRST_EVAL_SEED`).
+pub const NUMERICS: u32 = 3;
 
 /// This build's trainer as `config.json` records it: the crate's version and
 /// [`NUMERICS`].

@@ -8,7 +8,6 @@
 use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
 use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use nalgebra::SVector;
-use rand_distr::{Distribution, StandardNormal, Uniform};
 use std::f64::consts::PI;
 
 const DT: f64 = 0.01;
@@ -115,19 +114,19 @@ impl Plant for Cartpole {
     }
 
     fn reset(&mut self, rng: &mut Rng) {
-        let mut normal = || -> f64 { StandardNormal.sample(rng) };
         match self.task {
             Task::Swingup => {
-                self.q = SVector::from([0.01 * normal(), PI + 0.01 * normal()]);
+                let (x, th) = (rng.standard_normal(), rng.standard_normal());
+                self.q = SVector::from([0.01 * x, PI + 0.01 * th]);
             }
             Task::Balance => {
-                let x = Uniform::new(-0.1, 0.1).map_or(0.0, |u| u.sample(rng));
-                let th = Uniform::new(-0.034, 0.034).map_or(0.0, |u| u.sample(rng));
+                let x = rng.uniform(-0.1, 0.1);
+                let th = rng.uniform(-0.034, 0.034);
                 self.q = SVector::from([x, th]);
             }
         }
-        let mut normal = || -> f64 { StandardNormal.sample(rng) };
-        self.qd = SVector::from([0.01 * normal(), 0.01 * normal()]);
+        let (xd, thd) = (rng.standard_normal(), rng.standard_normal());
+        self.qd = SVector::from([0.01 * xd, 0.01 * thd]);
     }
 
     fn step(&mut self, action: &[f32]) -> (f64, bool) {

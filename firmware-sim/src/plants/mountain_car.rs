@@ -6,7 +6,6 @@
 //! drifts by about 1e-5 in position over an episode.
 
 use crate::env::{Plant, Rng, Spec, Success, write_obs};
-use rand_distr::{Distribution, Uniform};
 
 const POWER: f64 = 0.0015;
 const MAX_SPEED: f64 = 0.07;
@@ -63,8 +62,7 @@ impl Plant for MountainCar {
     }
 
     fn reset(&mut self, rng: &mut Rng) {
-        let start = Uniform::new(-0.6, -0.4).map_or(-0.5, |u| u.sample(rng));
-        self.position = start;
+        self.position = rng.uniform(-0.6, -0.4);
         self.velocity = 0.0;
         self.fresh = true;
     }

@@ -9,7 +9,6 @@
 use super::chain::{Body, Chain, SoftLimit, set_state_of, state_of};
 use crate::env::{Plant, Rng, Spec, Success, write_obs};
 use nalgebra::SVector;
-use rand_distr::{Distribution, StandardNormal, Uniform};
 
 /// A capsule pole of Gymnasium's XML, 0.6 m long.
 fn pole(mass: f64, inertia: f64, com_x: f64) -> Body {
@@ -42,7 +41,7 @@ fn slider_limit(margin: f64, timestep: f64, invweight: f64) -> SoftLimit {
 }
 
 fn uniform(rng: &mut Rng, scale: f64) -> f64 {
-    Uniform::new(-scale, scale).map_or(0.0, |u| u.sample(rng))
+    rng.uniform(-scale, scale)
 }
 
 /// `InvertedPendulum-v5`: state `[x, theta, x_dot, theta_dot]`.
@@ -198,8 +197,8 @@ impl Plant for InvertedDoublePendulum {
     fn reset(&mut self, rng: &mut Rng) {
         self.constraint = 0.0;
         self.q = SVector::from([uniform(rng, 0.1), uniform(rng, 0.1), uniform(rng, 0.1)]);
-        let mut normal = || -> f64 { StandardNormal.sample(rng) };
-        self.qd = SVector::from([0.1 * normal(), 0.1 * normal(), 0.1 * normal()]);
+        let mut normal = || rng.standard_normal();
+        self.qd = SVector::from([normal() * 0.1, normal() * 0.1, normal() * 0.1]);
     }
 
     fn step(&mut self, action: &[f32]) -> (f64, bool) {

@@ -2,7 +2,6 @@
 //! reward to within an ulp, as NumPy's f32 `u**2` is not always the rounded `u * u`).
 
 use crate::env::{Plant, Rng, Spec, Success, write_obs};
-use rand_distr::{Distribution, Uniform};
 use std::f64::consts::PI;
 
 const MAX_SPEED: f64 = 8.0;
@@ -59,8 +58,9 @@ impl Plant for Pendulum {
     }
 
     fn reset(&mut self, rng: &mut Rng) {
-        self.theta = Uniform::new(-PI, PI).map_or(0.0, |u| u.sample(rng));
-        self.theta_dot = Uniform::new(-1.0, 1.0).map_or(0.0, |u| u.sample(rng));
+        // Gymnasium: `np_random.uniform(low=-high, high=high)`, high = [pi, 1].
+        self.theta = rng.uniform(-PI, PI);
+        self.theta_dot = rng.uniform(-1.0, 1.0);
     }
 
     fn step(&mut self, action: &[f32]) -> (f64, bool) {
