@@ -33,7 +33,7 @@ mcc=MountainCarContinuous-v0
 # deterministic per seed, so training it again gives the same file)
 policy=runs/mcc-taac-0/policy.taac
 if [ ! -f "$policy" ]; then
-  if [ -f runs/mcc-taac-0/checkpoint.json ]; then
+  if [ -f runs/mcc-taac-0/checkpoint.bin ] || [ -f runs/mcc-taac-0/checkpoint.json ]; then
     $T train --resume --out runs/mcc-taac-0
   else
     $T train --plant $mcc --method taac --seed 0 --frames 100000 --out runs/mcc-taac-0

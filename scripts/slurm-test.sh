@@ -40,7 +40,7 @@ echo "the array job $job: 4 of 4 tasks completed (jobcomp)"
 job=$(sbatch --parsable "$work/kill/sweep.sbatch")
 run=$work/slurm-runs/Pendulum-v1/taac-s5
 for _ in $(seq 1 600); do
-  [ -f "$run/checkpoint.json" ] && break
+  [ -f "$run/checkpoint.bin" ] && break
   sleep 0.1
 done
 scancel --signal=KILL "$job"

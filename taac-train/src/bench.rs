@@ -306,3 +306,103 @@ fn pendulum_like_replay(rng: &mut impl rand::Rng) -> Replay {
     }
     replay
 }
+
+/// What writing and reading one plant's checkpoint costs at a run's end.
+#[derive(Clone, Debug)]
+pub struct CheckpointCost {
+    /// The plant.
+    pub plant: String,
+    /// Replay rows (every stream's).
+    pub rows: usize,
+    /// The binary checkpoint's size.
+    pub bytes: u64,
+    /// Seconds to write it (serialise, write, sync, rename).
+    pub save_seconds: f64,
+    /// Seconds to read, check and restore it.
+    pub restore_seconds: f64,
+    /// The JSON checkpoint of builds before the binary one: its size.
+    pub json_bytes: u64,
+    /// Seconds to write it.
+    pub json_save_seconds: f64,
+}
+
+/// Checkpoint costs of TAAC at the simple-control preset on each of `plants` with a
+/// replay of `rows` rows (filled with noise: the bytes are the same as trained ones'),
+/// written into `dir`. A plant that cannot be made (a bridged one without its venv) is
+/// named in the error list instead.
+pub fn checkpoints(
+    plants: &[&str],
+    rows: usize,
+    dir: &std::path::Path,
+) -> (Vec<CheckpointCost>, Vec<String>) {
+    use crate::config::{Hyper, Method};
+    use rand::SeedableRng;
+    let (mut out, mut errors) = (Vec::new(), Vec::new());
+    for plant in plants {
+        let make = || {
+            Hyper::preset("simple-control")
+                .and_then(|h| crate::run::Trainer::new(plant, Method::Taac, h, 0))
+        };
+        let (mut trainer, mut fresh) = match (make(), make()) {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => {
+                errors.push(format!("{plant}: {e}"));
+                continue;
+            }
+        };
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        trainer.fill_replay_with_noise(rows, &mut rng);
+        let (bin, json) = (
+            dir.join("bench-checkpoint.bin"),
+            dir.join("bench-checkpoint.json"),
+        );
+        let timed = |f: &mut dyn FnMut() -> Result<(), String>| {
+            let start = std::time::Instant::now();
+            f().map(|()| start.elapsed().as_secs_f64())
+        };
+        let measured = (|| {
+            let save_seconds = timed(&mut || trainer.save_checkpoint(&bin))?;
+            let restore_seconds = timed(&mut || fresh.restore_file(&bin))?;
+            let json_save_seconds =
+                timed(&mut || crate::checkpoint::save(&json, &trainer.state()))?;
+            let size = |p: &std::path::Path| std::fs::metadata(p).map_or(0, |m| m.len());
+            Ok::<_, String>(CheckpointCost {
+                plant: (*plant).to_string(),
+                rows: trainer.stored(),
+                bytes: size(&bin),
+                save_seconds,
+                restore_seconds,
+                json_bytes: size(&json),
+                json_save_seconds,
+            })
+        })();
+        for p in [&bin, &json] {
+            let _ = std::fs::remove_file(p);
+        }
+        match measured {
+            Ok(c) => out.push(c),
+            Err(e) => errors.push(format!("{plant}: {e}")),
+        }
+    }
+    (out, errors)
+}
+
+/// The checkpoint costs as a markdown table.
+pub fn checkpoints_markdown(costs: &[CheckpointCost]) -> String {
+    let mut s = String::from(
+        "| plant | replay rows | binary MB | save s | restore s | JSON MB (before) | JSON save s |\n|---|---|---|---|---|---|---|\n",
+    );
+    for c in costs {
+        s += &format!(
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {:.1} | {:.2} |\n",
+            c.plant,
+            c.rows,
+            c.bytes as f64 / 1e6,
+            c.save_seconds,
+            c.restore_seconds,
+            c.json_bytes as f64 / 1e6,
+            c.json_save_seconds
+        );
+    }
+    s
+}

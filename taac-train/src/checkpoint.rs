@@ -1,8 +1,15 @@
 //! Checkpoints of a training run: every learned parameter, optimiser moment, normaliser
-//! statistic, stored transition and the generator's state, as one JSON document written
-//! atomically and durably, so that an interrupted run resumes from its last checkpoint
-//! and a crash mid-write loses nothing; and read back trusting nothing in it
-//! ([`load_checked`]).
+//! statistic, stored transition and the generator's state, written atomically and
+//! durably, so that an interrupted run resumes from its last checkpoint and a crash
+//! mid-write loses nothing; and read back trusting nothing in it.
+//!
+//! A checkpoint is binary ([`save_binary`], [`read_binary`]): the magic `TAACCKPT`, a
+//! format version (u32), the payload's length (u64), the payload (the state in postcard:
+//! f32 as its four bytes, lengths as varints; the replay holds its filled rows only) and
+//! a CRC-32 (ISO-HDLC, as policy files) of everything before it, all little-endian. Its
+//! structure is then compared with a fresh run's ([`same_shape`]). Checkpoints of
+//! before it, JSON of the whole replay at full capacity (17 MB after 3 000 frames of
+//! Pendulum), are still read ([`load`]-like, bounded), so older runs resume.
 //!
 //! An episode in progress at the checkpoint is not kept: a resumed run starts fresh
 //! episodes, and the counts of frames and updates go on from the checkpoint.
@@ -67,6 +74,139 @@ pub fn save<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), Strin
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
+/// The first bytes of a binary checkpoint.
+pub const MAGIC: &[u8; 8] = b"TAACCKPT";
+
+/// The binary checkpoint's format version this build writes and reads.
+pub const BINARY_VERSION: u32 = 1;
+
+/// Magic, version and payload length.
+const HEADER_BYTES: usize = 8 + 4 + 8;
+
+const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// Writes `value` as a binary checkpoint to `path`, atomically and durably.
+///
+/// # Errors
+/// Any I/O or serialisation error; `path` is then unchanged.
+pub fn save_binary<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), String> {
+    let payload = postcard::to_allocvec(value)
+        .map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
+    let mut bytes = Vec::with_capacity(HEADER_BYTES + payload.len() + 4);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&BINARY_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    bytes.extend_from_slice(&CRC32.checksum(&bytes).to_le_bytes());
+    crate::rundir::write_atomically(path, &bytes)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The encoded size of `value` in a binary checkpoint.
+///
+/// # Errors
+/// The serialiser's.
+pub fn binary_len<T: Serialize>(value: &T) -> Result<u64, String> {
+    postcard::experimental::serialized_size(value)
+        .map(|n| (HEADER_BYTES + n + 4) as u64)
+        .map_err(|e| format!("cannot serialise the run's state: {e}"))
+}
+
+/// Reads the binary checkpoint at `path`, no larger than `max` bytes: its magic,
+/// version, length and CRC, then the payload as a `T`, every byte of it.
+///
+/// # Errors
+/// A message naming the file and what is wrong with it.
+pub fn read_binary<T: for<'de> Deserialize<'de>>(
+    path: &std::path::Path,
+    max: u64,
+) -> Result<T, String> {
+    let bytes = read_bounded(path, max)?;
+    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
+    let Some((body, crc)) = bytes.split_last_chunk::<4>() else {
+        return Err(bad(format!("{} bytes, too short", bytes.len())));
+    };
+    let Some((header, payload)) = body.split_first_chunk::<HEADER_BYTES>() else {
+        return Err(bad(format!("{} bytes, too short", bytes.len())));
+    };
+    if &header[..8] != MAGIC {
+        return Err(bad("it does not start with TAACCKPT".into()));
+    }
+    let version = u32::from_le_bytes([header[8], header[9], header[10], header[11]]);
+    if version != BINARY_VERSION {
+        return Err(bad(format!(
+            "its format version is {version}; this build reads {BINARY_VERSION}"
+        )));
+    }
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&header[12..]);
+    if u64::from_le_bytes(len) != payload.len() as u64 {
+        return Err(bad(format!(
+            "it declares {} payload bytes and holds {} (cut short?)",
+            u64::from_le_bytes(len),
+            payload.len()
+        )));
+    }
+    if CRC32.checksum(body) != u32::from_le_bytes(*crc) {
+        return Err(bad("its CRC does not match (corrupted)".into()));
+    }
+    match postcard::take_from_bytes::<T>(payload) {
+        Ok((value, [])) => Ok(value),
+        Ok((_, rest)) => Err(bad(format!("{} bytes after the state", rest.len()))),
+        Err(e) => Err(bad(e.to_string())),
+    }
+}
+
+/// Checks a state read from `path` against `fresh` (a just-built trainer's state, of the
+/// same configuration), both without their bulk (the replay's rows, which the trainer
+/// checks itself): the same structure, the same length for every array (every weight
+/// matrix, bias and optimiser moment), the same value for every setting the
+/// configuration fixes ([`FIXED`]), and finite numbers that fit in an `f32` where
+/// `fresh` has a fraction.
+///
+/// # Errors
+/// A message naming the file and the first place where it differs from `fresh`.
+pub fn same_shape<F: Serialize, T: Serialize>(
+    path: &std::path::Path,
+    fresh: &F,
+    found: &T,
+) -> Result<(), String> {
+    let expected = serde_json::to_value(fresh)
+        .map_err(|e| format!("cannot serialise the run's state: {e}"))?;
+    let found =
+        serde_json::to_value(found).map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
+    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
+    same_structure(&expected, &found, &mut String::from("checkpoint")).map_err(bad)
+}
+
+/// Whether the file at `path` starts as a binary checkpoint (else it is taken for a
+/// JSON one of an older build).
+///
+/// # Errors
+/// An unreadable file, named.
+pub fn is_binary(path: &std::path::Path) -> Result<bool, String> {
+    use std::io::Read;
+    let mut start = [0u8; 8];
+    let n = std::fs::File::open(path)
+        .and_then(|f| f.take(8).read(&mut start))
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    Ok(n > 0 && start[0] != b'{' && !start[..n].iter().all(u8::is_ascii_whitespace))
+}
+
+/// Reads a checkpoint written as JSON by builds before the binary format, no larger
+/// than `max` bytes.
+///
+/// # Errors
+/// An unreadable, oversized or malformed file, named.
+pub fn read_json<T: for<'de> Deserialize<'de>>(
+    path: &std::path::Path,
+    max: u64,
+) -> Result<T, String> {
+    let text = read_bounded(path, max)?;
+    serde_json::from_slice(&text)
+        .map_err(|e| format!("{} is not a checkpoint of this run: {e}", path.display()))
+}
+
 /// Reads a small JSON file written by [`save`] (a run's configuration or summary).
 ///
 /// # Errors
@@ -79,32 +219,6 @@ pub fn load<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T, S
 /// The largest configuration or summary [`load`] reads: far above any real one (a few
 /// hundred bytes), far below what would hurt.
 const SMALL_FILE_BYTES: u64 = 1 << 20;
-
-/// Reads a checkpoint of the run that `fresh` (a just-built trainer's state, of the
-/// same configuration) is the start of, trusting none of it: the file may be no larger
-/// than such a checkpoint can be, and its JSON must have `fresh`'s structure, the
-/// same length for every array (every weight matrix, bias, optimiser moment and replay
-/// column), the same value for every setting the configuration fixes ([`FIXED`]), and
-/// numbers that fit in an `f32` where `fresh` has a fraction. What the structure cannot
-/// say (replay positions, counters, the generator) the trainer checks on restore.
-///
-/// # Errors
-/// A message naming the file and the first place where it differs from `fresh`.
-pub fn load_checked<T, F>(path: &std::path::Path, fresh: &F) -> Result<T, String>
-where
-    T: for<'de> Deserialize<'de>,
-    F: Serialize,
-{
-    let expected = serde_json::to_value(fresh)
-        .map_err(|e| format!("cannot serialise the run's state: {e}"))?;
-    let fresh_len = serde_json::to_vec(&expected).map_or(0, |v| v.len() as u64);
-    // a learned float takes at most ~16 characters where a fresh zero takes 3
-    let text = read_bounded(path, 8 * fresh_len + SMALL_FILE_BYTES)?;
-    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
-    let found: serde_json::Value = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
-    same_structure(&expected, &found, &mut String::from("checkpoint")).map_err(bad)?;
-    serde_json::from_value(found).map_err(|e| bad(e.to_string()))
-}
 
 /// Settings that a run's configuration determines and a checkpoint repeats: sizes of
 /// matrices and buffers, and the optimisers' and normaliser's constants.
@@ -128,7 +242,7 @@ fn numbers(found: &serde_json::Value, at: &str) -> Result<(), String> {
     }
 }
 
-/// Checks `found` against `expected` (see [`load_checked`]); `at` is the path so far.
+/// Checks `found` against `expected` (see [`same_shape`]); `at` is the path so far.
 fn same_structure(
     expected: &serde_json::Value,
     found: &serde_json::Value,

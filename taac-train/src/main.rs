@@ -173,7 +173,44 @@ enum Command {
         /// Print the results as JSON.
         #[arg(long)]
         json: bool,
+        /// Measure checkpoints instead: writing, reading and the size of TAAC's
+        /// checkpoint at the end of a 1e5-frame run (a full replay) on MountainCar and,
+        /// with the Gymnasium venv, LunarLander, beside the JSON format of before.
+        #[arg(long)]
+        checkpoints: bool,
     },
+}
+
+/// `bench --checkpoints`: the table (or JSON) of [`bench::checkpoints`], in a scratch
+/// directory of its own.
+fn bench_checkpoints(json: bool) -> ExitCode {
+    let dir = std::env::temp_dir().join(format!("taac-bench-checkpoints-{}", std::process::id()));
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return failed(format!("cannot make {}: {e}", dir.display()));
+    }
+    let plants = ["MountainCarContinuous-v0", "gym:LunarLanderContinuous-v3"];
+    let (costs, errors) = bench::checkpoints(&plants, 100_000, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    if json {
+        let rows: Vec<_> = costs
+            .iter()
+            .map(|c| {
+                serde_json::json!({"plant": c.plant, "rows": c.rows, "bytes": c.bytes,
+                    "save_seconds": c.save_seconds, "restore_seconds": c.restore_seconds,
+                    "json_bytes": c.json_bytes, "json_save_seconds": c.json_save_seconds})
+            })
+            .collect();
+        firmware_sim::say!(
+            "{}",
+            serde_json::json!({"schema": "taac.bench-checkpoints/1", "rows": rows, "skipped": errors})
+        );
+    } else {
+        firmware_sim::say!("{}", bench::checkpoints_markdown(&costs).trim_end());
+        for e in &errors {
+            firmware_sim::say!("skipped {e}");
+        }
+    }
+    ExitCode::SUCCESS
 }
 
 /// A one-line error and exit status 2, for bad input.
@@ -193,13 +230,12 @@ fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
     let args = rundir::read_args(dir)?;
     let (method, hyper) = args.resolve()?;
     let mut trainer = Trainer::new(&args.plant, method, hyper, args.seed)?;
-    let path = dir.join(rundir::CHECKPOINT);
-    if !path.exists() {
+    let Some(path) = rundir::checkpoint_in(dir) else {
         return Err(format!(
             "{} has no checkpoint yet (resume it to write one)",
             dir.display()
         ));
-    }
+    };
     trainer.restore_file(&path)?;
     Ok((args, trainer))
 }
@@ -591,7 +627,7 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
 /// `train`: a fresh run into `out`, or with `resume` the run there continued; `frames`
 /// is `--frames` as given (a resumed run keeps its own budget unless it is given).
 fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool) -> ExitCode {
-    use rundir::{CHECKPOINT, CONFIG, METRICS, POLICY, SUMMARY};
+    use rundir::{CHECKPOINT, CONFIG, JSON_CHECKPOINT, METRICS, POLICY, SUMMARY};
     // the directory is locked before anything in it is read or written, and stays
     // locked until this process ends
     let held = if resume {
@@ -645,8 +681,8 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
     };
     let mut rows: Vec<metrics::Row> = Vec::new();
     // a directory killed before its first checkpoint starts again from its config
-    if resume && dir.file(CHECKPOINT).exists() {
-        if let Err(e) = trainer.restore_file(&dir.file(CHECKPOINT)) {
+    if let Some(checkpoint) = rundir::checkpoint_in(out).filter(|_| resume) {
+        if let Err(e) = trainer.restore_file(&checkpoint) {
             return bad_input(format!("cannot resume: {e}"));
         }
         rows = match metrics::read(out) {
@@ -771,9 +807,11 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
             if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
                 return bad_input(e);
             }
-            if let Err(e) = taac_train::checkpoint::save(&dir.file(CHECKPOINT), &trainer.state()) {
+            if let Err(e) = trainer.save_checkpoint(&dir.file(CHECKPOINT)) {
                 return bad_input(e);
             }
+            // an older build's JSON checkpoint is superseded (gone already, mostly)
+            let _ = std::fs::remove_file(dir.file(JSON_CHECKPOINT));
         }
     }
     bar.finish();
@@ -952,7 +990,12 @@ fn main() -> ExitCode {
             }
         }
         Command::Report { runs, out, json } => report(&runs, &out, json),
-        Command::Bench { updates, json } => {
+        Command::Bench {
+            checkpoints: true,
+            json,
+            ..
+        } => bench_checkpoints(json),
+        Command::Bench { updates, json, .. } => {
             if updates == 0 {
                 eprintln!("error: --updates must be at least 1");
                 return ExitCode::from(2);

@@ -35,7 +35,9 @@ pub struct Transition<'a> {
     pub frames: u16,
 }
 
-/// One environment's ring buffer.
+/// One environment's ring buffer. Its columns hold the filled rows only: they grow
+/// from slot 0 until the capacity, then the oldest row is overwritten, so a
+/// checkpoint of an early run carries what it stored and no padding.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 struct Stream {
     obs: Vec<f32>,
@@ -51,6 +53,20 @@ struct Stream {
     head: usize,
     /// Filled slots.
     len: usize,
+}
+
+impl Stream {
+    /// Reserves the columns' growth up to `capacity` rows.
+    fn reserve(&mut self, capacity: usize, obs_dim: usize, act_dim: usize) {
+        let more = capacity.saturating_sub(self.len);
+        self.obs.reserve_exact(more * obs_dim);
+        self.next_obs.reserve_exact(more * obs_dim);
+        self.prev_action.reserve_exact(more * act_dim);
+        self.action.reserve_exact(more * act_dim);
+        self.reward.reserve_exact(more);
+        self.flags.reserve_exact(more);
+        self.frames.reserve_exact(more);
+    }
 }
 
 const SWITCHED: u8 = 1;
@@ -96,16 +112,24 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// `envs` streams of `capacity` steps each.
+    /// `envs` streams of `capacity` steps each (reserved, not yet touched).
     pub fn new(envs: usize, capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        let mut replay = Self::empty_like(envs, capacity, obs_dim, act_dim);
+        for s in &mut replay.streams {
+            s.reserve(capacity, obs_dim, act_dim);
+        }
+        replay
+    }
+
+    fn empty_like(envs: usize, capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
         let stream = Stream {
-            obs: vec![0.0; capacity * obs_dim],
-            next_obs: vec![0.0; capacity * obs_dim],
-            prev_action: vec![0.0; capacity * act_dim],
-            action: vec![0.0; capacity * act_dim],
-            reward: vec![0.0; capacity],
-            flags: vec![0; capacity],
-            frames: vec![1; capacity],
+            obs: Vec::new(),
+            next_obs: Vec::new(),
+            prev_action: Vec::new(),
+            action: Vec::new(),
+            reward: Vec::new(),
+            flags: Vec::new(),
+            frames: Vec::new(),
             head: 0,
             len: 0,
         };
@@ -117,6 +141,46 @@ impl Replay {
         }
     }
 
+    /// The same streams, capacity and dimensions with no rows: what a checkpoint's
+    /// structure is compared on, without its bulk.
+    pub fn shape(&self) -> Self {
+        Self::empty_like(
+            self.streams.len(),
+            self.capacity,
+            self.obs_dim,
+            self.act_dim,
+        )
+    }
+
+    /// The most bytes the replay's rows can take in a binary checkpoint: every stream
+    /// full, each row's floats at four bytes, its flags at one and its frame count at up
+    /// to three (a varint), and each column's length prefix.
+    pub fn max_bytes(&self) -> u64 {
+        let row = 4 * (2 * self.obs_dim + 2 * self.act_dim + 1) + 1 + 3;
+        let stream = self.capacity * row + 7 * 10 + 2 * 10;
+        (self.streams.len() * stream) as u64
+    }
+
+    /// Brings a replay read from a checkpoint to the form [`Replay::push`] expects: the
+    /// columns of a JSON checkpoint (format 0) held every slot, zeros included, and
+    /// those from before the frames column none of it; both are cut or filled to the
+    /// filled rows. Then the growth up to the capacity is reserved. Call after
+    /// [`Replay::check`].
+    pub fn settle(&mut self) {
+        let (o, a, cap) = (self.obs_dim, self.act_dim, self.capacity);
+        for s in &mut self.streams {
+            let n = s.len;
+            s.obs.truncate(n * o);
+            s.next_obs.truncate(n * o);
+            s.prev_action.truncate(n * a);
+            s.action.truncate(n * a);
+            s.reward.truncate(n);
+            s.flags.truncate(n);
+            s.frames.resize(n, 1);
+            s.reserve(cap, o, a);
+        }
+    }
+
     /// Checks what a checkpoint's structure cannot: every stream's position and fill
     /// are inside its capacity and agree (a stream fills from slot 0, so until full its
     /// next slot is its length), flags hold known bits only, and every stored row ran
@@ -125,8 +189,25 @@ impl Replay {
     /// # Errors
     /// The first stream that breaks one, named.
     pub fn check(&self) -> Result<(), String> {
-        let cap = self.capacity;
+        let (o, a, cap) = (self.obs_dim, self.act_dim, self.capacity);
         for (e, s) in self.streams.iter().enumerate() {
+            // the filled rows, or (a JSON checkpoint) every slot; frames may be absent
+            let rows = |column: usize, width: usize| {
+                s.len.checked_mul(width) == Some(column)
+                    || (cap.checked_mul(width) == Some(column) && cap > s.len)
+            };
+            let sized = [(s.obs.len(), o), (s.next_obs.len(), o)]
+                .into_iter()
+                .chain([(s.prev_action.len(), a), (s.action.len(), a)])
+                .chain([(s.reward.len(), 1), (s.flags.len(), 1)])
+                .all(|(n, w)| rows(n, w))
+                && (s.frames.is_empty() || rows(s.frames.len(), 1));
+            if !sized {
+                return Err(format!(
+                    "its replay stream {e} has columns of another length than its {} rows",
+                    s.len
+                ));
+            }
             let placed = s.len <= cap && s.head < cap.max(1) && (s.len == cap || s.head == s.len);
             let flags = s
                 .flags
@@ -172,20 +253,29 @@ impl Replay {
         );
         let s = &mut self.streams[env];
         let i = s.head;
-        s.obs[i * o..(i + 1) * o].copy_from_slice(t.obs);
-        s.next_obs[i * o..(i + 1) * o].copy_from_slice(t.next_obs);
-        s.prev_action[i * a..(i + 1) * a].copy_from_slice(t.prev_action);
-        s.action[i * a..(i + 1) * a].copy_from_slice(t.action);
-        s.reward[i] = t.reward;
-        s.flags[i] = (u8::from(t.switched) * SWITCHED)
+        let flags = (u8::from(t.switched) * SWITCHED)
             | (u8::from(t.terminated) * TERMINATED)
             | (u8::from(t.truncated) * TRUNCATED);
-        if s.frames.len() != cap {
-            s.frames = vec![1; cap]; // a restored checkpoint of before the column
+        if s.len < cap {
+            // still filling: slot i is the next row of every column
+            s.obs.extend_from_slice(t.obs);
+            s.next_obs.extend_from_slice(t.next_obs);
+            s.prev_action.extend_from_slice(t.prev_action);
+            s.action.extend_from_slice(t.action);
+            s.reward.push(t.reward);
+            s.flags.push(flags);
+            s.frames.push(t.frames);
+            s.len += 1;
+        } else {
+            s.obs[i * o..(i + 1) * o].copy_from_slice(t.obs);
+            s.next_obs[i * o..(i + 1) * o].copy_from_slice(t.next_obs);
+            s.prev_action[i * a..(i + 1) * a].copy_from_slice(t.prev_action);
+            s.action[i * a..(i + 1) * a].copy_from_slice(t.action);
+            s.reward[i] = t.reward;
+            s.flags[i] = flags;
+            s.frames[i] = t.frames;
         }
-        s.frames[i] = t.frames;
         s.head = (i + 1) % cap;
-        s.len = (s.len + 1).min(cap);
     }
 
     /// A batch buffer for `segments` segments of `length` steps.
@@ -255,7 +345,7 @@ impl Replay {
                 batch.switched[row] = s.flags[i] & SWITCHED != 0;
                 batch.terminated[row] = s.flags[i] & TERMINATED != 0;
                 batch.truncated[row] = s.flags[i] & TRUNCATED != 0;
-                batch.frames[row] = s.frames.get(i).copied().unwrap_or(1);
+                batch.frames[row] = s.frames[i];
             }
         }
         true

@@ -185,8 +185,10 @@ pub enum LearnerState {
 }
 
 /// Everything a run needs to resume (besides its configuration, in `config.json`).
+/// `R` is how the replay is held: owned, or borrowed for a checkpoint written without
+/// copying it.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct TrainerState {
+pub struct TrainerState<R = Replay> {
     frames: u64,
     updates: u64,
     recent_returns: Vec<f64>,
@@ -198,7 +200,7 @@ pub struct TrainerState {
     #[serde(default)]
     warmup: (u64, u64),
     rng: Rng,
-    replay: Replay,
+    replay: R,
     learner: LearnerState,
     /// What the run was built from, so that a configuration edited after the
     /// checkpoint is refused rather than silently continued (absent in older ones).
@@ -664,6 +666,11 @@ impl Trainer {
 
     /// The run's state for a checkpoint.
     pub fn state(&self) -> TrainerState {
+        self.state_with(self.replay.clone())
+    }
+
+    /// The state with `replay` in place of the trainer's own.
+    fn state_with<R>(&self, replay: R) -> TrainerState<R> {
         TrainerState {
             frames: self.frames,
             updates: self.updates,
@@ -673,7 +680,7 @@ impl Trainer {
             pending: self.pending,
             warmup: self.warmup,
             rng: self.rng.clone(),
-            replay: self.replay.clone(),
+            replay,
             learner: match &self.learner {
                 Learner::Taac(t) => LearnerState::Taac(Box::new(t.state())),
                 Learner::Sac(s) => LearnerState::Sac(Box::new(s.state())),
@@ -764,6 +771,7 @@ impl Trainer {
         self.warmup = s.warmup;
         self.rng = s.rng;
         self.replay = s.replay;
+        self.replay.settle();
         for (e, (stream, episodes)) in self.streams.iter_mut().zip(s.episodes).enumerate() {
             stream.episodes = episodes + 1;
             stream.episode_return = 0.0;
@@ -778,15 +786,75 @@ impl Trainer {
         Ok(())
     }
 
-    /// Continues from the checkpoint file at `path`, read with
-    /// [`crate::checkpoint::load_checked`] against this (fresh) trainer and restored.
+    /// Fills every stream's replay to `rows` random transitions and counts them as
+    /// frames, as a run of that many frames would have them: for measuring checkpoints of
+    /// a long run without training one (`taac-train bench --checkpoints`).
+    pub fn fill_replay_with_noise(&mut self, rows: usize, rng: &mut impl rand::Rng) {
+        use rand::RngExt as _;
+        let spec = self.eval_env.spec().clone();
+        let mut noise = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random::<f32>()).collect() };
+        for env in 0..self.streams.len() {
+            for t in 0..rows {
+                let (obs, next) = (noise(spec.obs_dim), noise(spec.obs_dim));
+                let (prev, action) = (noise(spec.act_dim()), noise(spec.act_dim()));
+                self.replay.push(
+                    env,
+                    &crate::replay::Transition {
+                        obs: &obs,
+                        prev_action: &prev,
+                        action: &action,
+                        switched: t % 2 == 0,
+                        reward: obs[0],
+                        terminated: false,
+                        truncated: t % 1000 == 999,
+                        next_obs: &next,
+                        frames: 1,
+                    },
+                );
+            }
+        }
+        self.frames = self.frames.max((rows * self.streams.len()) as u64);
+    }
+
+    /// Writes the run's checkpoint to `path` (binary, [`crate::checkpoint`]), atomically
+    /// and durably, without copying the replay.
+    ///
+    /// # Errors
+    /// Any I/O error; `path` is then unchanged.
+    pub fn save_checkpoint(&self, path: &std::path::Path) -> Result<(), String> {
+        crate::checkpoint::save_binary(path, &self.state_with(&self.replay))
+    }
+
+    /// Continues from the checkpoint file at `path`, trusting nothing in it: a binary
+    /// checkpoint no larger than one of this run can be (or a JSON one of an older
+    /// build), whose structure without the replay's rows is this fresh trainer's
+    /// ([`crate::checkpoint::same_shape`]), and whose replay and counters
+    /// [`Trainer::restore`] checks.
     ///
     /// # Errors
     /// An unreadable checkpoint, or one that is not of this run.
     pub fn restore_file(&mut self, path: &std::path::Path) -> Result<(), String> {
-        let state = crate::checkpoint::load_checked(path, &self.state())?;
+        use crate::checkpoint as ck;
+        let fresh = self.state_with(self.replay.shape());
+        let small = ck::binary_len(&fresh)?;
+        let mut state: TrainerState = if ck::is_binary(path)? {
+            // floats take their four bytes however trained; varints and the rows vary
+            ck::read_binary(path, 2 * small + self.replay.max_bytes() + (1 << 20))?
+        } else {
+            // JSON: a learned float takes at most ~16 characters
+            ck::read_json(path, 16 * (small + self.replay.max_bytes()) + (1 << 20))?
+        };
+        let shape = state.replay.shape();
+        let replay = std::mem::replace(&mut state.replay, shape);
+        ck::same_shape(path, &fresh, &state)?;
+        state.replay = replay;
         self.restore(state)
             .map_err(|e| format!("{} is not a checkpoint of this run: {e}", path.display()))
+    }
+
+    /// Rows stored in the replay, all streams together.
+    pub fn stored(&self) -> usize {
+        self.replay.len()
     }
 
     /// True while the initial collection runs (no updates yet).

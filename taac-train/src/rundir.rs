@@ -12,8 +12,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What the run was started with ([`RunArgs`]).
 pub const CONFIG: &str = "config.json";
-/// Everything to resume from ([`crate::run::TrainerState`]), rewritten at every evaluation.
-pub const CHECKPOINT: &str = "checkpoint.json";
+/// Everything to resume from ([`crate::run::TrainerState`], binary: [`crate::checkpoint`]),
+/// rewritten at every evaluation.
+pub const CHECKPOINT: &str = "checkpoint.bin";
+/// The checkpoint as builds before the binary format wrote it (JSON): resumed from
+/// where no [`CHECKPOINT`] exists, and removed once one is written.
+pub const JSON_CHECKPOINT: &str = "checkpoint.json";
 /// One row per evaluation ([`crate::metrics::Row`]).
 pub const METRICS: &str = "metrics.csv";
 /// The final evaluation ([`Summary`]): present once the run has finished.
@@ -23,7 +27,16 @@ pub const POLICY: &str = "policy.taac";
 /// Held locked by the process training in the directory (its pid inside, for messages).
 pub const LOCK: &str = "run.lock";
 /// The run's own files, which nothing else may overwrite.
-pub const OWN_FILES: [&str; 5] = [CONFIG, CHECKPOINT, METRICS, SUMMARY, LOCK];
+pub const OWN_FILES: [&str; 6] = [CONFIG, CHECKPOINT, JSON_CHECKPOINT, METRICS, SUMMARY, LOCK];
+
+/// The checkpoint the run in `dir` resumes from, if it has one: the binary one, else an
+/// older build's JSON one.
+pub fn checkpoint_in(dir: &Path) -> Option<PathBuf> {
+    [CHECKPOINT, JSON_CHECKPOINT]
+        .iter()
+        .map(|name| dir.join(name))
+        .find(|path| path.exists())
+}
 
 /// Writes `bytes` to `path` so that neither a kill nor a power cut leaves a torn file:
 /// into a temporary file of this writer's own in the same directory, flushed to the

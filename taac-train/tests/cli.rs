@@ -175,7 +175,7 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     for file in [
         "config.json",
         "metrics.csv",
-        "checkpoint.json",
+        "checkpoint.bin",
         "policy.taac",
     ] {
         assert!(run.join(file).exists(), "{file}");
@@ -248,7 +248,7 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
         "config.json",
         "metrics.csv",
         "summary.json",
-        "checkpoint.json",
+        "checkpoint.bin",
         "policy.taac",
     ];
     let before: Vec<Vec<u8>> = files
@@ -266,7 +266,7 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     }
     // nor can export write over the run's own files
     for own in [
-        "checkpoint.json",
+        "checkpoint.bin",
         "config.json",
         "metrics.csv",
         "summary.json",
@@ -386,7 +386,7 @@ fn bad_input_is_one_line_and_exit_status_2() {
     // a run directory whose checkpoint is corrupt
     let broken = dir.join("broken");
     ok(&train(&broken, "sac", "200"));
-    std::fs::write(broken.join("checkpoint.json"), b"{").unwrap();
+    std::fs::write(broken.join("checkpoint.bin"), b"TAACCKPT cut short").unwrap();
     let b = broken.to_str().unwrap();
     assert_bad_input(
         &taac_train(&["export", "--run", b, "--out", o]),
@@ -510,7 +510,7 @@ fn a_sweep_runs_resumes_and_reports() {
     };
     assert!(keep(&root, &records).contains("4 finished run(s) copied"));
     assert!(keep(&root, &records).contains("0 finished run(s) copied"));
-    assert!(!records.join("Pendulum-v1/taac-s0/checkpoint.json").exists());
+    assert!(!records.join("Pendulum-v1/taac-s0/checkpoint.bin").exists());
     let fresh = dir.join("fresh");
     keep(&records, &fresh);
     let mut again = args.clone();

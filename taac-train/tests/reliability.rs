@@ -418,6 +418,57 @@ fn mutate(text: &[u8], kind: u8, pick: usize, value: u8) -> Vec<u8> {
     serde_json::to_vec(&doc).unwrap()
 }
 
+/// One mutation of a binary checkpoint: `kind` picks what, `pick` where, `value` with
+/// what. Most reseal the file (its payload length and CRC made right again), so that the
+/// damage reaches the decoder and the checks behind it rather than stopping at the CRC.
+fn mutate_binary(bytes: &[u8], kind: u8, pick: usize, value: u8) -> Vec<u8> {
+    const HEADER: usize = 20;
+    let mut t = bytes.to_vec();
+    let payload = HEADER..t.len() - 4;
+    let at = payload.start + pick % payload.len();
+    match kind {
+        0 => {
+            t.truncate(pick % bytes.len());
+            return t;
+        }
+        1 => {
+            t[pick % bytes.len()] ^= 1 << (value % 8);
+            return t;
+        }
+        2 => t[at] ^= 1 << (value % 8),
+        3 => {
+            // a word of ones, a NaN or a huge length where a float or a length was
+            let word: [u8; 4] = match value % 3 {
+                0 => [0xff; 4],
+                1 => 0x7fc0_0000u32.to_le_bytes(),
+                _ => [0xff, 0xff, 0xff, 0x0f],
+            };
+            let end = (at + 4).min(payload.end);
+            t[at..end].copy_from_slice(&word[..end - at]);
+        }
+        4 => {
+            let end = (at + 1 + usize::from(value)).min(payload.end);
+            t.drain(at..end);
+        }
+        5 => {
+            let extra = vec![value; 1 + pick % 9];
+            t.splice(at..at, extra);
+        }
+        _ => {
+            // the header: another version, magic or declared length
+            t[pick % HEADER] ^= 1 << (value % 8);
+        }
+    }
+    let body = t.len() - 4;
+    if kind != 6 {
+        let len = (body - HEADER) as u64;
+        t[12..HEADER].copy_from_slice(&len.to_le_bytes());
+    }
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&t[..body]);
+    t[body..].copy_from_slice(&crc.to_le_bytes());
+    t
+}
+
 proptest! {
     // a fixed seed, so that CI runs the same 200 mutations every time (a random one
     // found the unbounded budget of an edited config.json once, now refused); set
@@ -443,9 +494,14 @@ proptest! {
         for (name, bytes) in snapshot(template) {
             std::fs::write(dir.join(name), bytes).unwrap();
         }
-        let file = dir.join(if in_config { "config.json" } else { "checkpoint.json" });
+        let file = dir.join(if in_config { "config.json" } else { "checkpoint.bin" });
         let text = std::fs::read(&file).unwrap();
-        std::fs::write(&file, mutate(&text, kind, pick, value)).unwrap();
+        let mutated = if in_config {
+            mutate(&text, kind, pick, value)
+        } else {
+            mutate_binary(&text, kind, pick, value)
+        };
+        std::fs::write(&file, mutated).unwrap();
         let d = dir.to_str().unwrap();
         let policy = case.join("p.taac");
         for args in [

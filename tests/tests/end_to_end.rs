@@ -266,39 +266,73 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     }
     let dir = std::env::temp_dir().join(format!("taac-resume-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("checkpoint.json");
-    taac_train::checkpoint::save(&path, &t.state()).unwrap();
+    let path = dir.join("checkpoint.bin");
+    t.save_checkpoint(&path).unwrap();
     let mut resumed = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
-    let fresh = resumed.state();
-    resumed
-        .restore(taac_train::checkpoint::load_checked(&path, &fresh).unwrap())
-        .unwrap();
+    resumed.restore_file(&path).unwrap();
     assert_eq!((resumed.frames, resumed.updates), (t.frames, t.updates));
     // the same networks: the same greedy evaluation
     assert_eq!(
         resumed.evaluate_from(9, 2).unwrap(),
         t.evaluate_from(9, 2).unwrap()
     );
-    // and training goes on
+    // an older build's JSON checkpoint, whose replay columns held every slot (zeros
+    // included) and, older still, no frames column, resumes to the same run
+    let mut legacy = serde_json::to_value(t.state()).unwrap();
+    let capacity = legacy["replay"]["capacity"].as_u64().unwrap() as usize;
+    for stream in legacy["replay"]["streams"].as_array_mut().unwrap() {
+        for (column, width) in [
+            ("obs", 3),
+            ("next_obs", 3),
+            ("prev_action", 1),
+            ("action", 1),
+            ("reward", 1),
+            ("flags", 1),
+        ] {
+            let values = stream[column].as_array_mut().unwrap();
+            values.resize(capacity * width, serde_json::json!(0));
+        }
+        stream.as_object_mut().unwrap().remove("frames");
+    }
+    let json = dir.join("checkpoint.json");
+    taac_train::checkpoint::save(&json, &legacy).unwrap();
+    let binary = std::fs::metadata(&path).unwrap().len();
+    let text = std::fs::metadata(&json).unwrap().len();
+    assert!(
+        10 * binary < text,
+        "binary {binary} B, JSON of every slot {text} B"
+    );
+    let mut from_json = Trainer::new("Pendulum-v1", Method::Taac, h.clone(), 4).unwrap();
+    from_json.restore_file(&json).unwrap();
+    assert_eq!(
+        from_json.evaluate_from(9, 2).unwrap(),
+        t.evaluate_from(9, 2).unwrap()
+    );
+    // the two go on alike: their next checkpoints are the same bytes
     while resumed.frames < 400 {
         resumed.step().unwrap();
+        from_json.step().unwrap();
     }
     assert_eq!(resumed.updates, t.updates + 100);
-    // a checkpoint of another method is refused
-    let sac = Trainer::new("Pendulum-v1", Method::Sac, h, 4).unwrap();
-    let err = taac_train::checkpoint::load_checked::<taac_train::run::TrainerState, _>(
-        &path,
-        &sac.state(),
-    )
-    .unwrap_err();
+    let (a, b) = (dir.join("a.bin"), dir.join("b.bin"));
+    resumed.save_checkpoint(&a).unwrap();
+    from_json.save_checkpoint(&b).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // a checkpoint of another method is refused, and so is a damaged one
+    let mut sac = Trainer::new("Pendulum-v1", Method::Sac, h.clone(), 4).unwrap();
+    let err = sac.restore_file(&path).unwrap_err();
     assert!(
         err.ends_with("checkpoint.learner has `Taac`, which this run's has not"),
         "{err}"
     );
-    std::fs::write(&path, b"{ not json").unwrap();
-    let err =
-        taac_train::checkpoint::load_checked::<taac_train::run::TrainerState, _>(&path, &fresh)
-            .unwrap_err();
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[100] ^= 4;
+    std::fs::write(&path, &bytes).unwrap();
+    let mut fresh = Trainer::new("Pendulum-v1", Method::Taac, h, 4).unwrap();
+    let err = fresh.restore_file(&path).unwrap_err();
+    assert!(err.ends_with("its CRC does not match (corrupted)"), "{err}");
+    std::fs::write(&json, b"{ not json").unwrap();
+    let err = fresh.restore_file(&json).unwrap_err();
     assert!(err.contains("is not a checkpoint of this run"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
