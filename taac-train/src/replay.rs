@@ -162,7 +162,7 @@ impl Replay {
     }
 
     /// Brings a replay read from a checkpoint to the form [`Replay::push`] expects: the
-    /// columns of a JSON checkpoint (format 0) held every slot, zeros included, and
+    /// columns of a JSON checkpoint (older builds) held every slot, zeros included, and
     /// those from before the frames column none of it; both are cut or filled to the
     /// filled rows. Then the growth up to the capacity is reserved. Call after
     /// [`Replay::check`].
