@@ -150,6 +150,55 @@ impl Default for Conditions {
 /// episode, and small enough that the delay line it allocates stays a few megabytes.
 pub const MAX_DELAY: usize = 100_000;
 
+impl std::fmt::Display for FaultWindow {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (start, end) = (self.start, self.end);
+        match self.fault {
+            Fault::Dropout => write!(f, "dropout {start}..{end}"),
+            Fault::Nan => write!(f, "NaN {start}..{end}"),
+            Fault::Inf => write!(f, "inf {start}..{end}"),
+            Fault::OutOfRange(v) => write!(f, "reading {v} {start}..{end}"),
+            Fault::Stuck => write!(f, "stuck {start}..{end}"),
+            Fault::LossOfAuthority(k) => write!(f, "authority x{k} {start}..{end}"),
+        }
+    }
+}
+
+/// One line a user can read back: what the sensor, the actuator and the faults do, or
+/// "ideal" where nothing is set. Ticks are counted from each episode's start.
+impl std::fmt::Display for Conditions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut parts = Vec::new();
+        if let Some((bits, range)) = self.quantize {
+            parts.push(format!("{bits}-bit readings over +-{range}"));
+        }
+        if self.noise > 0.0 {
+            parts.push(format!("noise sd {} (seed {})", self.noise, self.seed));
+        }
+        if self.bias != 0.0 {
+            parts.push(format!("bias {}", self.bias));
+        }
+        if self.hold > 1 {
+            parts.push(format!("a new reading every {} ticks", self.hold));
+        }
+        if let Some(s) = self.saturation {
+            parts.push(format!("command saturated at {s}"));
+        }
+        if let Some(r) = self.rate_limit {
+            parts.push(format!("command rate <= {r} per tick"));
+        }
+        if self.delay > 0 {
+            parts.push(format!("command delayed {} ticks", self.delay));
+        }
+        parts.extend(self.faults.iter().map(|w| format!("fault {w}")));
+        if parts.is_empty() {
+            f.write_str("ideal (no sensor, actuator or fault model)")
+        } else {
+            f.write_str(&parts.join(", "))
+        }
+    }
+}
+
 impl Conditions {
     /// Checks every setting before a run, so that a bad one is a message instead of a
     /// panic in a clamp or an allocation of the delay line; each message names the
@@ -334,6 +383,30 @@ mod tests {
         let mut ch = Channel::new(&c, 0, 2, 1);
         assert_eq!(ch.sense(0, &[0.3, -0.2]), &[0.3, -0.2]);
         assert_eq!(ch.actuate(0, &[0.7]), &[0.7]);
+    }
+
+    #[test]
+    fn conditions_read_back_as_one_line() {
+        assert_eq!(
+            Conditions::default().to_string(),
+            "ideal (no sensor, actuator or fault model)"
+        );
+        let c = Conditions {
+            quantize: Some((12, 10.0)),
+            noise: 0.05,
+            seed: 3,
+            delay: 2,
+            faults: vec![
+                Fault::parse("dropout:50:60").unwrap(),
+                Fault::parse("authority:100:200:0.5").unwrap(),
+            ],
+            ..Conditions::default()
+        };
+        assert_eq!(
+            c.to_string(),
+            "12-bit readings over +-10, noise sd 0.05 (seed 3), command delayed 2 ticks, \
+             fault dropout 50..60, fault authority x0.5 100..200"
+        );
     }
 
     #[test]

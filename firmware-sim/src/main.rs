@@ -61,6 +61,10 @@ enum Command {
         /// default is the one every command evaluates on, disjoint from training's.
         #[arg(long, allow_negative_numbers = true, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
         seed: u64,
+        /// Sample actions and switches as in rollout (from a generator seeded with --seed)
+        /// instead of taking the mode; in this process only, not with --pil.
+        #[arg(long)]
+        sampled: bool,
         #[command(flatten)]
         conditions: ConditionArgs,
         /// Write each episode's trace into this directory: episode-NNN.csv (every tick) and
@@ -371,6 +375,7 @@ struct RunArgs<'a> {
     plant: &'a str,
     episodes: usize,
     seed: u64,
+    sampled: bool,
     conditions: &'a ConditionArgs,
     trace: Option<&'a std::path::Path>,
     pil: Option<&'a std::path::Path>,
@@ -388,6 +393,16 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
     if episodes == 0 {
         return bad_input("--episodes must be at least 1");
     }
+    if args.sampled && args.pil.is_some() {
+        return bad_input(
+            "--sampled decides on the host; the firmware build under --pil decides greedily",
+        );
+    }
+    let mode = if args.sampled {
+        taac_infer::Mode::Sampled
+    } else {
+        taac_infer::Mode::Greedy
+    };
     let conditions = match args.conditions.build() {
         Ok(c) => c,
         Err(e) => return bad_input(e),
@@ -410,11 +425,20 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
                 sil::closed_loop_with(&bytes, env.as_mut(), episodes, seed, &conditions, t, keep)?;
             Ok((report, traces))
         }),
-        None => match args.trace {
-            Some(_) => sil::run_traced(&bytes, env.as_mut(), episodes, seed, &conditions),
-            None => sil::run_under(&bytes, env.as_mut(), episodes, seed, &conditions)
-                .map(|r| (r, Vec::new())),
-        },
+        None => {
+            let mut traces = Vec::new();
+            let keep = args.trace.map(|_| &mut traces);
+            sil::run_in_mode(
+                &bytes,
+                env.as_mut(),
+                episodes,
+                seed,
+                &conditions,
+                mode,
+                keep,
+            )
+            .map(|r| (r, traces))
+        }
     };
     let instructions = target
         .as_ref()
@@ -446,6 +470,8 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
             serde_json::json!({
                 "schema": "taac.run/1",
                 "plant": plant, "episodes": episodes, "seed": seed,
+                "mode": if args.sampled { "sampled" } else { "greedy" },
+                "conditions": conditions.to_string(),
                 "mean_return": report.mean_return(), "returns": report.returns, "steps": report.steps,
                 "success_rate": report.success_rate(), "successes": report.successes,
                 "success_criterion": report.success_criterion,
@@ -459,7 +485,11 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
             })
         );
     } else {
-        firmware_sim::say!("plant              {plant}, {episodes} episodes from seed {seed}");
+        let mode = if args.sampled { "sampled" } else { "greedy" };
+        firmware_sim::say!(
+            "plant              {plant}, {episodes} {mode} episodes from seed {seed}"
+        );
+        firmware_sim::say!("conditions         {conditions}");
         firmware_sim::say!("mean return        {:.3}", report.mean_return());
         firmware_sim::say!(
             "success rate       {:.3} ({})",
@@ -558,6 +588,7 @@ fn main() -> ExitCode {
             plant,
             episodes,
             seed,
+            sampled,
             conditions,
             trace,
             pil,
@@ -567,6 +598,7 @@ fn main() -> ExitCode {
             plant: &plant,
             episodes,
             seed,
+            sampled,
             conditions: &conditions,
             trace: trace.as_deref(),
             pil: pil.as_deref(),

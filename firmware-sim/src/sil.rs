@@ -50,7 +50,22 @@ impl Decide for HostDecider<'_> {
     }
 
     fn decide(&mut self, reading: &[f32]) -> Result<Option<Decided>, SilError> {
-        Ok(Decider::decide(self, reading, Mode::Greedy)
+        InMode(self, Mode::Greedy).decide(reading)
+    }
+}
+
+/// `taac-infer` in this process deciding in a given [`Mode`]: greedy, or sampled as in
+/// rollout from the decider's seeded generator.
+struct InMode<'d, 'a>(&'d mut HostDecider<'a>, Mode);
+
+impl Decide for InMode<'_, '_> {
+    fn reset(&mut self) -> Result<(), SilError> {
+        self.0.reset();
+        Ok(())
+    }
+
+    fn decide(&mut self, reading: &[f32]) -> Result<Option<Decided>, SilError> {
+        Ok(Decider::decide(self.0, reading, self.1)
             .ok()
             .map(|d| Decided {
                 switched: d.switched,
@@ -219,9 +234,36 @@ fn closed_loop(
     conditions: &Conditions,
     traces: Option<&mut Vec<Trace>>,
 ) -> Result<Report, SilError> {
+    run_in_mode(bytes, env, episodes, seed, conditions, Mode::Greedy, traces)
+}
+
+/// As [`run_traced`] (with `traces`) or [`run_under`] (without), the policy deciding in
+/// `mode`: [`Mode::Sampled`] draws actions and switches as in rollout, from a generator
+/// seeded with `seed`.
+///
+/// # Errors
+/// A bad file, a policy that does not fit the plant, or a (bridged) plant that failed.
+pub fn run_in_mode(
+    bytes: &[u8],
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+    conditions: &Conditions,
+    mode: Mode,
+    traces: Option<&mut Vec<Trace>>,
+) -> Result<Report, SilError> {
     let policy = Policy::from_bytes(bytes)?;
     let mut decider = HostDecider::new(policy, seed)?;
-    closed_loop_with(bytes, env, episodes, seed, conditions, &mut decider, traces)
+    let mut deciding = InMode(&mut decider, mode);
+    closed_loop_with(
+        bytes,
+        env,
+        episodes,
+        seed,
+        conditions,
+        &mut deciding,
+        traces,
+    )
 }
 
 /// The closed loop of [`run_traced`] with the decisions made by `decider` (which must run

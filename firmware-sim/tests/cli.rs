@@ -136,6 +136,8 @@ fn run_reports_and_writes_a_trace_per_episode() {
     );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["fallbacks"], 2 * 3);
+    assert_eq!(report["conditions"], "fault NaN 5..8");
+    assert_eq!(report["mode"], "greedy");
     assert_eq!(report["success_criterion"], "reached the goal");
     assert!(report["multiply_adds_per_decision"].as_u64().unwrap() > 0);
     for (i, steps) in report["steps"].as_array().unwrap().iter().enumerate() {
@@ -162,6 +164,54 @@ fn run_reports_and_writes_a_trace_per_episode() {
 }
 
 #[test]
+fn run_echoes_its_conditions_and_samples_when_asked() {
+    let dir = scratch("sampled");
+    let policy = mcc_policy(&dir);
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--plant",
+            "MountainCarContinuous-v0",
+            "--episodes",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        let out = firmware_sim(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let greedy = run(&["--sensor-noise", "0.1", "--act-delay", "1"]);
+    assert!(
+        greedy.contains("2 greedy episodes from seed 0\nconditions         noise sd 0.1 (seed 0), command delayed 1 ticks\n"),
+        "{greedy}"
+    );
+    let json = |extra: &[&str]| -> serde_json::Value {
+        let mut args = extra.to_vec();
+        args.push("--json");
+        serde_json::from_str(&run(&args)).unwrap()
+    };
+    let (a, b) = (json(&["--sampled"]), json(&["--sampled"]));
+    assert_eq!(a["mode"], "sampled");
+    assert_eq!(
+        a["conditions"],
+        "ideal (no sensor, actuator or fault model)"
+    );
+    assert_eq!(a["returns"], b["returns"], "sampling is seeded");
+    assert_ne!(
+        a["returns"],
+        json(&[])["returns"],
+        "and differs from greedy"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn bad_input_is_one_line_and_exit_status_2() {
     let dir = scratch("bad");
     let policy = mcc_policy(&dir);
@@ -174,6 +224,7 @@ fn bad_input_is_one_line_and_exit_status_2() {
     };
     assert_bad_input(&run(&["--fault", "melt:1:2"]), "melt");
     assert_bad_input(&run(&["--episodes", "0"]), "--episodes");
+    assert_bad_input(&run(&["--sampled", "--pil", "/no/elf"]), "--sampled");
     assert_bad_input(&run(&["--sensor-bits", "40"]), "--sensor-bits");
     // a value clap itself refuses: still one line
     assert_bad_input(&run(&["--episodes", "many"]), "many");
