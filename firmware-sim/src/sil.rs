@@ -310,7 +310,10 @@ pub fn closed_loop_with(
         decider.reset()?;
         let mut channel = Channel::new(conditions, i as u64, o, a);
         let mut command = vec![0.0f32; a];
-        let mut trace = traces.as_ref().map(|_| Trace::new(&spec, episode_seed));
+        let mut trace = traces.as_ref().map(|_| Trace {
+            faults: conditions.faults.iter().map(|w| (w.start, w.end)).collect(),
+            ..Trace::new(&spec, episode_seed)
+        });
         let (mut total, mut steps) = (0.0, 0u32);
         let terminated = loop {
             let reading = channel.sense(steps, &obs);

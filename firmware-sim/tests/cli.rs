@@ -148,11 +148,10 @@ fn run_reports_and_writes_a_trace_per_episode() {
             steps.as_u64().unwrap() + 1,
             "a header and a line per tick"
         );
-        assert!(
-            lines[0].starts_with(
-                "step,time,obs_0,obs_1,reading_0,reading_1,command_0,applied_0,switched"
-            )
-        );
+        assert!(lines[0].starts_with(
+            "step,time (s),obs_0 car position,obs_1 car velocity,reading_0 car position,\
+                 reading_1 car velocity,command_0 push force,applied_0 push force,switched"
+        ));
         // ticks 5, 6 and 7 read NaN and fell back: no decision, fallback flagged
         let tick5: Vec<&str> = lines[6].split(',').collect();
         assert_eq!(tick5[4..6], ["NaN", "NaN"], "the readings");

@@ -422,7 +422,8 @@ fn export_file(
     }
 }
 
-/// Draws the learning curves of `runs` into `out`, each labelled "method, seed N".
+/// Draws the learning curves of `runs` into `out`: one line per method (per method and
+/// plant, when the runs are of several plants), the mean over its seeds in a band.
 fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>) -> ExitCode {
     let mut curves = Vec::with_capacity(runs.len());
     let mut plants: Vec<String> = Vec::new();
@@ -441,8 +442,15 @@ fn plot(runs: &[std::path::PathBuf], out: &std::path::Path, title: Option<&str>)
         if !plants.contains(&args.plant) {
             plants.push(args.plant.clone());
         }
-        curves.push((format!("{}, seed {}", args.method, args.seed), rows));
+        curves.push((args, rows));
     }
+    let curves: Vec<(String, Vec<metrics::Row>)> = curves
+        .into_iter()
+        .map(|(args, rows)| match plants.len() {
+            1 => (args.method, rows),
+            _ => (format!("{} on {}", args.method, args.plant), rows),
+        })
+        .collect();
     let title = title.map_or_else(|| plants.join(", "), str::to_owned);
     if let Err(e) = metrics::plot(&curves, &title, out) {
         return bad_input(e);

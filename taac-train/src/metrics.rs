@@ -2,7 +2,7 @@
 //! (and by anything that summarises runs). The header names the columns, so the file is
 //! also easy to load into a spreadsheet or pandas.
 
-use firmware_sim::plot::{Corner, Panel, PlotError, Series, line_panels};
+use firmware_sim::plot::{Panel, PlotError, Series, line_panels};
 use std::path::Path;
 
 /// The header line of `metrics.csv`: [`BASE`], then what the updates since the previous
@@ -137,17 +137,81 @@ pub fn first_frame_at_least(rows: &[Row], threshold: f64) -> Option<u64> {
         .map(|r| r.frame)
 }
 
-/// Plots learning curves, one line per run: greedy evaluation return and repeat ratio
-/// against frames, into the PNG file `out`.
+/// The mean of `v` (0 when empty).
+pub fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The sample standard deviation of `v` (0 for fewer than two values).
+pub fn std_dev(v: &[f64]) -> f64 {
+    if v.len() < 2 {
+        return 0.0;
+    }
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// Several runs' curves of one quantity as one, at the frames every run has.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OverSeeds {
+    /// `(frame, mean over runs)`.
+    pub mean: Vec<(f64, f64)>,
+    /// `(frame, mean - std, mean + std)`, the sample standard deviation over runs.
+    pub band: Vec<(f64, f64, f64)>,
+}
+
+/// `value` of `runs` (each a run's rows) over seeds: its mean and its band at every
+/// frame all of them evaluated.
+pub fn over_seeds(runs: &[&[Row]], value: fn(&Row) -> f64) -> OverSeeds {
+    let mut out = OverSeeds::default();
+    let Some(first) = runs.first() else {
+        return out;
+    };
+    for frame in first.iter().map(|r| r.frame) {
+        let at: Option<Vec<f64>> = runs
+            .iter()
+            .map(|rows| rows.iter().find(|r| r.frame == frame).map(value))
+            .collect();
+        if let Some(values) = at {
+            let (m, s) = (mean(&values), std_dev(&values));
+            out.mean.push((frame as f64, m));
+            out.band.push((frame as f64, m - s, m + s));
+        }
+    }
+    out
+}
+
+/// Plots learning curves: greedy evaluation return and repeat ratio against frames,
+/// into the PNG file `out`. Runs that share a label are one line, their mean over
+/// seeds, in a band of +- one standard deviation; the legend counts their seeds.
 ///
 /// # Errors
 /// [`PlotError`] when the file cannot be written.
 pub fn plot(runs: &[(String, Vec<Row>)], title: &str, out: &Path) -> Result<(), PlotError> {
-    let series = |f: fn(&Row) -> f64| {
-        runs.iter()
-            .map(|(label, rows)| Series {
-                label: label.clone(),
-                points: rows.iter().map(|r| (r.frame as f64, f(r))).collect(),
+    let mut groups: Vec<(&str, Vec<&[Row]>)> = Vec::new();
+    for (label, rows) in runs {
+        match groups.iter_mut().find(|(l, _)| l == label) {
+            Some((_, g)) => g.push(rows),
+            None => groups.push((label, vec![rows])),
+        }
+    }
+    let series = |value: fn(&Row) -> f64| {
+        groups
+            .iter()
+            .map(|(label, rows)| {
+                let seeds = over_seeds(rows, value);
+                let label = match rows.len() {
+                    1 => (*label).to_string(),
+                    n => format!("{label} ({n} seeds)"),
+                };
+                Series {
+                    band: if rows.len() > 1 {
+                        seeds.band
+                    } else {
+                        Vec::new()
+                    },
+                    ..Series::line(label, seeds.mean)
+                }
             })
             .collect()
     };
@@ -155,12 +219,12 @@ pub fn plot(runs: &[(String, Vec<Row>)], title: &str, out: &Path) -> Result<(), 
         Panel {
             y_label: "greedy eval return".into(),
             series: series(|r| r.eval_return),
-            legend: Corner::LowerRight,
+            ..Panel::default()
         },
         Panel {
             y_label: "repeat ratio (eval)".into(),
             series: series(|r| r.eval_repeat_ratio),
-            legend: Corner::LowerRight,
+            ..Panel::default()
         },
     ];
     line_panels(out, title, "environment frames", &panels)
@@ -208,6 +272,21 @@ mod tests {
     fn files_of_before_the_learning_columns_still_read() {
         let text = format!("{BASE}\n2500,1250,1.5,-3.000,-1.250,0.2500,0.5000\n");
         assert_eq!(parse(&text).unwrap(), vec![row(2500, -1.25)]);
+    }
+
+    #[test]
+    fn seeds_make_a_mean_and_a_band_at_the_frames_all_have() {
+        let a = [row(2500, 1.0), row(5000, 3.0)];
+        let b = [row(2500, 3.0), row(5000, 5.0), row(7500, 9.0)];
+        let c = over_seeds(&[&a, &b], |r| r.eval_return);
+        assert_eq!(c.mean, [(2500.0, 2.0), (5000.0, 4.0)]);
+        let s = 2f64.sqrt(); // sample std of {1, 3}
+        assert_eq!(
+            c.band,
+            [(2500.0, 2.0 - s, 2.0 + s), (5000.0, 4.0 - s, 4.0 + s)]
+        );
+        assert_eq!(std_dev(&[5.0]), 0.0);
+        assert_eq!(mean(&[]), 0.0);
     }
 
     #[test]

@@ -7,9 +7,9 @@
 //! `random` the mean return of a uniform random policy over [`RANDOM_EPISODES`] seeded
 //! episodes and `best` the best mean final score of any method in the report.
 
-use crate::metrics::{Row, first_frame_at_least, read};
+use crate::metrics::{Row, first_frame_at_least, mean, over_seeds, read, std_dev};
 use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
-use firmware_sim::plot::{Corner, Panel, Series, line_panels};
+use firmware_sim::plot::{Panel, Series, line_panels};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -316,6 +316,8 @@ pub struct Line {
     /// Mean over seeds of the learning curve: `(frame, eval return)` at the frames
     /// every seed has.
     pub curve: Vec<(f64, f64)>,
+    /// The curve's band over seeds, `(frame, mean - std, mean + std)`.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// One task (plant) of the report.
@@ -346,18 +348,6 @@ impl Task {
     }
 }
 
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn std_dev(v: &[f64]) -> f64 {
-    if v.len() < 2 {
-        return 0.0;
-    }
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
-}
-
 /// For each key of the first group, the mean over all groups of their value at that
 /// key, where every group has one (runs at shared frames, tasks of shared methods).
 fn common_means<G, K>(
@@ -374,16 +364,6 @@ fn common_means<G, K>(
             let values: Option<Vec<f64>> = groups.iter().map(|g| value(g, &k)).collect();
             values.map(|v| (k, mean(&v)))
         })
-        .collect()
-}
-
-/// The mean over runs of their learning curves, at the frames every run has.
-fn mean_curve(runs: &[&Record]) -> Vec<(f64, f64)> {
-    let frames = |r: &&Record| r.rows.iter().map(|x| x.frame).collect();
-    let at = |r: &&Record, f: &u64| r.rows.iter().find(|x| x.frame == *f).map(|x| x.eval_return);
-    common_means(runs, frames, at)
-        .into_iter()
-        .map(|(f, v)| (f as f64, v))
         .collect()
 }
 
@@ -421,6 +401,8 @@ pub fn build(
                 runs.sort_by_key(|r| r.args.seed);
                 let finals: Vec<f64> = runs.iter().map(|r| r.final_return()).collect();
                 let speeds: Vec<f64> = runs.iter().filter_map(|r| r.frames_per_second()).collect();
+                let curves: Vec<&[Row]> = runs.iter().map(|r| r.rows.as_slice()).collect();
+                let seeds = over_seeds(&curves, |r| r.eval_return);
                 Line {
                     method: method.to_string(),
                     seeds: runs.iter().map(|r| r.args.seed).collect(),
@@ -434,7 +416,8 @@ pub fn build(
                     } else {
                         mean(&speeds)
                     },
-                    curve: mean_curve(&runs),
+                    curve: seeds.mean,
+                    band: seeds.band,
                     first_frames: runs
                         .iter()
                         .map(|r| threshold.and_then(|t| first_frame_at_least(&r.rows, t)))
@@ -622,14 +605,17 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
             .lines
             .iter()
             .map(|l| Series {
-                label: format!("{} ({} seeds)", l.method, l.seeds.len()),
-                points: l.curve.clone(),
+                band: l.band.clone(),
+                ..Series::line(
+                    format!("{} ({} seeds)", l.method, l.seeds.len()),
+                    l.curve.clone(),
+                )
             })
             .collect();
         let panel = Panel {
-            y_label: "greedy eval return (mean over seeds)".into(),
+            y_label: "greedy eval return (mean +- std over seeds)".into(),
             series,
-            legend: Corner::LowerRight,
+            ..Panel::default()
         };
         let name = file_name(&task.plant);
         line_panels(
@@ -656,17 +642,13 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
                 .collect();
             let xs = |c: &Vec<(f64, f64)>| c.iter().map(|p| p.0).collect();
             let at = |c: &Vec<(f64, f64)>, x: &f64| c.iter().find(|p| p.0 == *x).map(|p| p.1);
-            let points = common_means(&curves, xs, at);
-            Series {
-                label: method.clone(),
-                points,
-            }
+            Series::line(method.clone(), common_means(&curves, xs, at))
         })
         .collect();
     let panel = Panel {
         y_label: "mean n-score over tasks".into(),
         series,
-        legend: Corner::LowerRight,
+        ..Panel::default()
     };
     line_panels(
         &out.join("n-score.png"),
