@@ -68,7 +68,7 @@ echo "the task killed mid-run resumed at frame $frame from its checkpoint and fi
 "$T" sweep --methods taac --seeds 5 --frames 4000 "${small[@]}" \
   --out "$work/local-runs" --parallel 1 >/dev/null
 strip='import json, sys
-rows = json.load(sys.stdin)
+rows = json.load(sys.stdin)["lines"]
 for r in rows:
     r.pop("frames_per_second", None)
 print(json.dumps(rows, sort_keys=True))'

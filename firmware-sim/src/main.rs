@@ -573,7 +573,10 @@ fn main() -> ExitCode {
                         entry
                     })
                     .collect();
-                firmware_sim::say!("{}", serde_json::Value::Array(list));
+                firmware_sim::say!(
+                    "{}",
+                    serde_json::json!({"schema": "taac.plants/1", "plants": list})
+                );
             } else {
                 for (name, description) in plants {
                     firmware_sim::say!("{name:28} {description}");

@@ -42,7 +42,8 @@ fn every_subcommand_has_help() {
 fn plants_and_inspect_print_json() {
     let out = firmware_sim(&["plants", "--json"]);
     let plants: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let mcc = plants
+    assert_eq!(plants["schema"], "taac.plants/1");
+    let mcc = plants["plants"]
         .as_array()
         .unwrap()
         .iter()

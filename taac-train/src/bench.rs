@@ -166,7 +166,7 @@ pub fn markdown(measured: &[Measured]) -> String {
     s
 }
 
-/// The bench as JSON (`schema` 2: one entry per backend).
+/// The bench as JSON (`taac.bench/2`: one entry per backend).
 pub fn json(measured: &[Measured]) -> serde_json::Value {
     let backends: Vec<_> = measured
         .iter()
@@ -194,7 +194,7 @@ pub fn json(measured: &[Measured]) -> serde_json::Value {
             })
         })
         .collect();
-    serde_json::json!({"schema": 2, "backends": backends})
+    serde_json::json!({"schema": "taac.bench/2", "backends": backends})
 }
 
 /// SAC-shaped work: obs 3, act 1, hidden (256, 256), batch 256, twin critics and targets.

@@ -604,14 +604,17 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
             .iter()
             .flat_map(|t| {
                 t.lines.iter().map(move |l| {
-                    serde_json::json!({"task": t.plant, "method": l.method, "seeds": l.seeds,
-                        "mean": l.mean, "std": l.std, "n_score": l.n_score,
+                    serde_json::json!({"plant": t.plant, "method": l.method, "seeds": l.seeds,
+                        "mean_return": l.mean, "std_return": l.std, "n_score": l.n_score,
                         "repeat_ratio": l.repeat_ratio, "first_frames": l.first_frames,
                         "frames_per_second": l.frames_per_second.is_finite().then_some(l.frames_per_second)})
                 })
             })
             .collect();
-        firmware_sim::say!("{}", serde_json::Value::Array(rows));
+        firmware_sim::say!(
+            "{}",
+            serde_json::json!({"schema": "taac.report/1", "report": path.display().to_string(), "lines": rows})
+        );
     } else {
         for t in &tasks {
             for l in &t.lines {

@@ -537,8 +537,11 @@ fn a_sweep_runs_resumes_and_reports() {
         out.to_str().unwrap(),
         "--json",
     ]));
-    let rows: serde_json::Value = serde_json::from_str(json.lines().next().unwrap()).unwrap();
-    let rows = rows.as_array().unwrap();
+    let report: serde_json::Value = serde_json::from_str(json.lines().next().unwrap()).unwrap();
+    assert_eq!(report["schema"], "taac.report/1");
+    let rows = report["lines"].as_array().unwrap();
+    assert_eq!(rows[0]["plant"], "Pendulum-v1");
+    assert!(rows[0]["mean_return"].is_number());
     assert_eq!(rows.len(), 2, "taac and sac on one task");
     assert_eq!(rows[0]["method"], "taac");
     assert_eq!(rows[0]["seeds"], serde_json::json!([0, 1]));
