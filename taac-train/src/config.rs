@@ -200,7 +200,8 @@ impl Hyper {
         }
     }
 
-    /// Every key [`Hyper::set`] takes.
+    /// Every key [`Hyper::set`] takes (`hidden` takes widths, `hidden=256,256`;
+    /// `precision` one of f32, bf16, auto).
     pub const KEYS: [&'static str; 21] = [
         "lr",
         "gamma",
@@ -230,14 +231,15 @@ impl Hyper {
     /// # Errors
     /// A message naming an unknown key or a value that does not parse or is out of range.
     pub fn set(&mut self, assignment: &str) -> Result<(), String> {
-        let (key, value) = assignment
-            .split_once('=')
-            .ok_or_else(|| format!("--set takes key=value, got '{assignment}'"))?;
-        fn num<T: std::str::FromStr>(key: &str, value: &str) -> Result<T, String> {
-            value
-                .trim()
-                .parse()
-                .map_err(|_| format!("bad value '{value}' for {key}"))
+        let (key, value) = assignment.split_once('=').ok_or_else(|| {
+            format!(
+                "--set takes KEY=VALUE (e.g. --set lr=3e-4), got '{assignment}'; the keys: {}",
+                Self::KEYS.join(", ")
+            )
+        })?;
+        fn num<T: Setting>(key: &str, value: &str) -> Result<T, String> {
+            T::read(value.trim())
+                .ok_or_else(|| format!("bad value '{value}' for {key}: expected {}", T::EXPECTED))
         }
         let positive = |key: &str, v: usize| {
             if v == 0 {
@@ -282,7 +284,12 @@ impl Hyper {
                     .collect();
                 self.hidden = widths?;
             }
-            other => return Err(format!("unknown key '{other}' for --set")),
+            other => {
+                return Err(format!(
+                    "unknown key '{other}' for --set; the keys: {}",
+                    Self::KEYS.join(", ")
+                ));
+            }
         }
         self.check_ranges()
     }
@@ -384,6 +391,57 @@ impl fmt::Display for Hyper {
     }
 }
 
+/// A whole number as a user writes one: digits (`10000`, `10_000`) or scientific
+/// notation of a whole number (`1e4`, `2.5e4`).
+pub fn whole_number(text: &str) -> Option<u64> {
+    let plain: String = text.chars().filter(|c| *c != '_').collect();
+    plain.parse::<u64>().ok().or_else(|| {
+        let x: f64 = plain.parse().ok()?;
+        (x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 1.8e19).then_some(x as u64)
+    })
+}
+
+/// A value type of [`Hyper::set`]: how it is read and what its error says is expected.
+trait Setting: Sized {
+    const EXPECTED: &'static str;
+    fn read(text: &str) -> Option<Self>;
+}
+
+impl Setting for usize {
+    const EXPECTED: &'static str = "a whole number (10000, 10_000 or 1e4)";
+    fn read(text: &str) -> Option<Self> {
+        whole_number(text).and_then(|n| usize::try_from(n).ok())
+    }
+}
+
+impl Setting for u64 {
+    const EXPECTED: &'static str = "a whole number (10000, 10_000 or 1e4)";
+    fn read(text: &str) -> Option<Self> {
+        whole_number(text)
+    }
+}
+
+impl Setting for bool {
+    const EXPECTED: &'static str = "true or false";
+    fn read(text: &str) -> Option<Self> {
+        text.parse().ok()
+    }
+}
+
+impl Setting for f32 {
+    const EXPECTED: &'static str = "a number (0.005, 5e-3)";
+    fn read(text: &str) -> Option<Self> {
+        text.parse().ok()
+    }
+}
+
+impl Setting for f64 {
+    const EXPECTED: &'static str = "a number (0.005, 5e-3)";
+    fn read(text: &str) -> Option<Self> {
+        text.parse().ok()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -442,8 +500,29 @@ mod tests {
         h.set("lr=3e-4").unwrap();
         h.set("hidden=64,64").unwrap();
         assert_eq!((h.lr, h.hidden.clone()), (3e-4, vec![64, 64]));
-        assert_eq!(h.set("nope=1").unwrap_err(), "unknown key 'nope' for --set");
-        assert_eq!(h.set("gamma=x").unwrap_err(), "bad value 'x' for gamma");
+        let unknown = h.set("nope=1").unwrap_err();
+        assert!(
+            unknown.starts_with("unknown key 'nope' for --set; the keys: lr, gamma, num_envs,"),
+            "{unknown}"
+        );
+        assert!(unknown.ends_with("precision, hidden"), "{unknown}");
+        assert_eq!(
+            h.set("gamma=x").unwrap_err(),
+            "bad value 'x' for gamma: expected a number (0.005, 5e-3)"
+        );
+        assert!(
+            h.set("lr")
+                .unwrap_err()
+                .starts_with("--set takes KEY=VALUE (e.g. --set lr=3e-4), got 'lr'; the keys: lr,")
+        );
+        // counts as the docs write them
+        h.set("initial_collect_steps=1e4").unwrap();
+        h.set("replay_size=100_000").unwrap();
+        assert_eq!((h.initial_collect_steps, h.replay_size), (10_000, 100_000));
+        assert_eq!(
+            h.set("eval_episodes=2.5").unwrap_err(),
+            "bad value '2.5' for eval_episodes: expected a whole number (10000, 10_000 or 1e4)"
+        );
         assert!(h.set("gamma=2").is_err());
         // every value with a range of its own, at its invalid values
         for bad in [

@@ -25,8 +25,9 @@ const DEFAULT_FRAMES: u64 = 100_000;
 /// The budget and hyperparameters of a run (of every run, in a sweep).
 #[derive(clap::Args)]
 struct Budget {
-    /// Environment frames to train for [default: 100000; a resumed run keeps its own].
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Environment frames to train for, as 100000, 100_000 or 1e5 [default: 1e5; a
+    /// resumed run keeps its own].
+    #[arg(long, value_parser = frame_count)]
     frames: Option<u64>,
     /// Table 6 preset: simple-control, locomotion, terrain, manipulation.
     #[arg(long, default_value = "simple-control")]
@@ -211,6 +212,17 @@ fn bench_checkpoints(json: bool) -> ExitCode {
         }
     }
     ExitCode::SUCCESS
+}
+
+/// A frame count as a user writes one ([`taac_train::config::whole_number`]), at least 1.
+fn frame_count(text: &str) -> Result<u64, String> {
+    match taac_train::config::whole_number(text) {
+        Some(0) => Err("at least 1 frame".into()),
+        Some(n) => Ok(n),
+        None => Err(format!(
+            "'{text}' is not a whole number of frames (write 100000, 100_000 or 1e5)"
+        )),
+    }
 }
 
 /// A one-line error and exit status 2, for bad input.
@@ -1046,5 +1058,17 @@ mod tests {
             progress_line(&row, 50.0, 100_000),
             "frame 25000 of 100000 at 412.0 s: 50 frames/s recently, about 25 min 00 s left; recent return -3.5, greedy eval 91.2, repeat 0.80"
         );
+    }
+
+    #[test]
+    fn frame_counts_are_read_as_the_docs_write_them() {
+        assert_eq!(frame_count("100000"), Ok(100_000));
+        assert_eq!(frame_count("100_000"), Ok(100_000));
+        assert_eq!(frame_count("1e5"), Ok(100_000));
+        assert_eq!(frame_count("2.5e4"), Ok(25_000));
+        assert_eq!(frame_count("1E3"), Ok(1000));
+        for bad in ["0", "1.5", "-1e3", "1e-3", "many", "1e30", "inf", "NaN", ""] {
+            assert!(frame_count(bad).is_err(), "{bad}");
+        }
     }
 }
