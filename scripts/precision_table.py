@@ -2,7 +2,7 @@
 """The README's bf16 learning table: for every finished run under ROOT, the trainer's
 final greedy evaluation (summary.json), then its exported f32 file in the loop
 (`firmware-sim run`, 10 episodes from seed 1000) beside the trainer's own evaluation
-of the same episodes (`taac-train eval --seed 1000`): returns and repeat ratios.
+of the same episodes (`taac-train eval --episode-seed 1000`): returns and repeat ratios.
 
 usage: scripts/precision_table.py ROOT [--taac-train BIN] [--firmware-sim BIN]
 """
@@ -35,9 +35,9 @@ def main():
         policy = run / "policy.taac"
         if policy.exists():
             loop = run_json([args.firmware_sim, "run", "--policy", str(policy), "--plant",
-                             config["plant"], "--episodes", "10", "--seed", "1000", "--json"])
+                             config["plant"], "--episodes", "10", "--episode-seed", "1000", "--json"])
             ours = run_json([args.taac_train, "eval", "--run", str(run), "--episodes", "10",
-                             "--seed", "1000", "--json"])
+                             "--episode-seed", "1000", "--json"])
             cells = (f"{loop['mean_return']:.2f} | {loop['repeat_ratio']:.3f} | "
                      f"{ours['mean_return']:.2f} | {ours['repeat_ratio']:.3f}")
         else:

@@ -28,8 +28,8 @@ enum Command {
     },
     /// Show a policy file's header, dimensions, sizes and checksum.
     Inspect {
-        /// The policy file.
-        file: std::path::PathBuf,
+        #[command(flatten)]
+        policy: firmware_sim::cli::PolicyPath,
         /// Print as JSON.
         #[arg(long)]
         json: bool,
@@ -37,8 +37,8 @@ enum Command {
     /// Write a policy file as a C header (`const uint8_t NAME[]`, `NAME_LEN`), for firmware
     /// with no file system.
     CArray {
-        /// The policy file.
-        file: std::path::PathBuf,
+        #[command(flatten)]
+        policy: firmware_sim::cli::PolicyPath,
         /// The header to write.
         #[arg(long)]
         out: std::path::PathBuf,
@@ -48,20 +48,19 @@ enum Command {
     },
     /// Run a policy in closed loop on a plant, with optional sensor, actuator and fault models.
     Run {
-        /// The policy file.
-        #[arg(long)]
-        policy: std::path::PathBuf,
+        #[command(flatten)]
+        policy: firmware_sim::cli::PolicyPath,
         /// The plant.
         #[arg(long)]
         plant: String,
         /// Episodes.
         #[arg(long, allow_negative_numbers = true, default_value_t = 10)]
         episodes: usize,
-        /// Seed of the first episode's initial state (episode i uses seed + i); the
-        /// default is the one every command evaluates on, disjoint from training's.
-        #[arg(long, allow_negative_numbers = true, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
+        /// Reset seed of the first episode (episode i uses it + i); the default is the
+        /// one every command evaluates on, disjoint from training's.
+        #[arg(long = "episode-seed", alias = "seed", value_name = "SEED", allow_negative_numbers = true, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
         seed: u64,
-        /// Sample actions and switches as in rollout (from a generator seeded with --seed)
+        /// Sample actions and switches as in rollout (from a generator seeded with --episode-seed)
         /// instead of taking the mode; in this process only, not with --pil.
         #[arg(long)]
         sampled: bool,
@@ -584,8 +583,8 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Command::Inspect { file, json } => inspect(&file, json),
-        Command::CArray { file, out, name } => c_array(&file, &out, &name),
+        Command::Inspect { policy, json } => inspect(policy.path(), json),
+        Command::CArray { policy, out, name } => c_array(policy.path(), &out, &name),
         Command::Run {
             policy,
             plant,
@@ -597,7 +596,7 @@ fn main() -> ExitCode {
             pil,
             json,
         } => run(&RunArgs {
-            policy: &policy,
+            policy: policy.path(),
             plant: &plant,
             episodes,
             seed,

@@ -76,6 +76,11 @@ fn plants_and_inspect_print_json() {
     assert_eq!(info["hidden"], serde_json::json!([16, 16]));
     assert_eq!(info["bytes"], std::fs::metadata(&policy).unwrap().len());
     assert_eq!(info["schema"], "taac.inspect/1");
+    // the file as --policy, as run takes it, says the same; both at once is refused
+    let flag = firmware_sim(&["inspect", "--policy", policy.to_str().unwrap(), "--json"]);
+    assert_eq!(flag.stdout, out.stdout);
+    let both = firmware_sim(&["inspect", "--policy", "a.taac", "b.taac"]);
+    assert_eq!(both.status.code(), Some(2));
     assert_eq!(
         info["decider_capacities"],
         serde_json::json!({"obs": 2, "act": 1, "hidden": 16})

@@ -64,19 +64,18 @@ enum Command {
     },
     /// Evaluate a run's last checkpoint: greedy (or sampled) episodes, returns, repeat ratio.
     Eval {
-        /// The run directory.
-        #[arg(long)]
-        run: std::path::PathBuf,
+        #[command(flatten)]
+        run: firmware_sim::cli::RunDirs,
         /// Episodes.
         #[arg(long, default_value_t = 10)]
         episodes: usize,
         /// Sample actions and switches as in rollout instead of taking the mode.
         #[arg(long)]
         sampled: bool,
-        /// Seed of the first episode (episode i uses seed + i); the default is the one
-        /// every command evaluates on (as `train` and `firmware-sim run`), disjoint from
-        /// training's.
-        #[arg(long, default_value_t = firmware_sim::FIRST_EVAL_SEED)]
+        /// Reset seed of the first episode (episode i uses it + i); the default is the
+        /// one every command evaluates on (as `train` and `firmware-sim run`), disjoint
+        /// from training's. (`--seed` is always a run's seed, as in `train`.)
+        #[arg(long = "episode-seed", alias = "seed", value_name = "SEED", default_value_t = firmware_sim::FIRST_EVAL_SEED)]
         seed: u64,
         /// Print as JSON.
         #[arg(long)]
@@ -84,9 +83,8 @@ enum Command {
     },
     /// Export a run's last checkpoint (any method) as a taac-infer policy file, after the parity check.
     Export {
-        /// The run directory.
-        #[arg(long)]
-        run: std::path::PathBuf,
+        #[command(flatten)]
+        run: firmware_sim::cli::RunDirs,
         /// The policy file to write.
         #[arg(long)]
         out: std::path::PathBuf,
@@ -106,9 +104,9 @@ enum Command {
     },
     /// Plot learning curves (greedy eval return and repeat ratio against frames) of runs.
     Plot {
-        /// Run directories, one line each (repeatable, or several after one --run).
-        #[arg(long, num_args = 1.., required = true)]
-        run: Vec<std::path::PathBuf>,
+        /// Run directories, one line per method (mean over its seeds).
+        #[command(flatten)]
+        run: firmware_sim::cli::RunDirs,
         /// The PNG file to write.
         #[arg(long)]
         out: std::path::PathBuf,
@@ -156,9 +154,9 @@ enum Command {
     },
     /// Summarise runs: final scores over seeds, n-scores, repeat ratios, learning curves.
     Report {
-        /// Directories to search for runs (a sweep's, or any).
-        #[arg(required = true)]
-        runs: Vec<std::path::PathBuf>,
+        /// Run directories, or directories to search for runs (a sweep's, or any).
+        #[command(flatten)]
+        runs: firmware_sim::cli::RunDirs,
         /// Where report.md and the plots go.
         #[arg(long)]
         out: std::path::PathBuf,
@@ -979,15 +977,21 @@ fn main() -> ExitCode {
             sampled,
             seed,
             json,
-        } => eval(&run, episodes, sampled, seed, json),
+        } => match run.single() {
+            Ok(dir) => eval(&dir, episodes, sampled, seed, json),
+            Err(e) => bad_input(e),
+        },
         Command::Export {
             run,
             out,
             tolerance,
             c_array,
             weights,
-        } => export_run(&run, &out, tolerance, c_array.as_deref(), weights),
-        Command::Plot { run, out, title } => plot(&run, &out, title.as_deref()),
+        } => match run.single() {
+            Ok(dir) => export_run(&dir, &out, tolerance, c_array.as_deref(), weights),
+            Err(e) => bad_input(e),
+        },
+        Command::Plot { run, out, title } => plot(&run.paths(), &out, title.as_deref()),
         Command::Sweep {
             methods,
             plants,
@@ -1012,7 +1016,7 @@ fn main() -> ExitCode {
                 None => sweep(&plan, &out, parallel, task),
             }
         }
-        Command::Report { runs, out, json } => report(&runs, &out, json),
+        Command::Report { runs, out, json } => report(&runs.paths(), &out, json),
         Command::Bench {
             checkpoints: true,
             json,

@@ -194,6 +194,30 @@ fn a_toy_run_trains_evaluates_exports_plots_and_resumes() {
     let eval: serde_json::Value = serde_json::from_str(&eval).unwrap();
     assert_eq!(eval["frames"], 300);
     assert_eq!(eval["returns"].as_array().unwrap().len(), 2);
+    // the directory as the argument, and the episode seed by either name, say the same
+    let r = run.to_str().unwrap();
+    let same = [
+        &["eval", r, "--episodes", "2", "--json"][..],
+        &[
+            "eval",
+            r,
+            "--episodes",
+            "2",
+            "--episode-seed",
+            "0",
+            "--json",
+        ],
+        &["eval", r, "--episodes", "2", "--seed", "0", "--json"],
+    ];
+    for args in same {
+        let again: serde_json::Value = serde_json::from_str(&ok(&taac_train(args))).unwrap();
+        assert_eq!(again, eval, "{args:?}");
+    }
+    assert_bad_input(&taac_train(&["eval", r, r]), "takes one run directory");
+    assert_bad_input(
+        &taac_train(&["eval", "--episodes", "2"]),
+        "the following required arguments were not provided",
+    );
 
     let file = dir.join("exported.taac");
     ok(&taac_train(&[
