@@ -195,35 +195,64 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     /// A wrong-length or non-finite observation, or networks that overflow on an extreme
     /// one. On any error the state (previous action and generator) is unchanged.
     pub fn decide(&mut self, obs: &[f32], mode: Mode) -> Result<Decision<ACT>, DecideError> {
-        let m = self.policy.model();
-        let net = Net {
-            activation: m.activation,
-            weights: self.policy.weights(),
-        };
-        let (n_obs, n_act) = (usize::from(m.obs_dim), usize::from(m.act_dim));
-        if obs.len() != n_obs {
-            return Err(DecideError::ObservationLength {
-                expected: m.obs_dim,
-                found: u32::try_from(obs.len()).unwrap_or(u32::MAX),
-            });
-        }
-        if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
-            return Err(DecideError::NonFiniteObservation {
-                index: index as u16,
-            });
-        }
+        self.check_reading(obs)?;
+        let (_, n_act) = self.dims();
         if self.held > 0 {
             // a held tick: the last action again, no network run
             self.held -= 1;
             return Ok(self.decision(prefix(&self.prev, n_act), f32::NAN, f32::NAN, false));
         }
+        // Every draw comes from a copy of the generator, kept only if the decision is.
+        let mut rng = self.rng.clone();
+        self.propose(obs, mode, &mut rng);
+        let choice = match self.policy.model().switching {
+            Switching::Count(n) => self.count_rule(n, mode, &mut rng)?,
+            _ => self.switch_rule(mode, &mut rng)?,
+        };
+        Ok(self.commit(choice, rng))
+    }
+
+    /// The networks' activation and weight encoding, as the forward pass takes them.
+    fn net(&self) -> Net {
+        Net {
+            activation: self.policy.model().activation,
+            weights: self.policy.weights(),
+        }
+    }
+
+    /// Observation and action dimensions of the policy.
+    fn dims(&self) -> (usize, usize) {
+        let m = self.policy.model();
+        (usize::from(m.obs_dim), usize::from(m.act_dim))
+    }
+
+    /// A reading of the policy's length with only finite values.
+    fn check_reading(&self, obs: &[f32]) -> Result<(), DecideError> {
+        let m = self.policy.model();
+        if obs.len() != usize::from(m.obs_dim) {
+            return Err(DecideError::ObservationLength {
+                expected: m.obs_dim,
+                found: u32::try_from(obs.len()).unwrap_or(u32::MAX),
+            });
+        }
+        match obs.iter().position(|v| !v.is_finite()) {
+            Some(index) => Err(DecideError::NonFiniteObservation {
+                index: index as u16,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Stage 1, the actor: normalises `obs` into the scratch, runs the trunk on it and
+    /// the projected previous action, and leaves `a_hat` (the mean, or a draw, through
+    /// tanh) in the scratch's proposal and the switch head's logits (a gated file).
+    fn propose(&mut self, obs: &[f32], mode: Mode, rng: &mut Rng) {
+        let (net, (n_obs, n_act)) = (self.net(), self.dims());
+        let m = self.policy.model();
         let sc = &mut self.scratch;
         let s = prefix_mut(&mut sc.obs, n_obs);
         normalise(m, obs, s);
         let prev = prefix(&self.prev, n_act);
-        let mut rng = self.rng.clone();
-
-        // Stage 1: the actor's proposal.
         let proj = prefix_mut(&mut sc.projection, n_obs);
         linear(
             net,
@@ -270,38 +299,47 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
             };
             *p = math::tanh(z);
         }
+    }
 
-        // Stage 2: repeat or switch, from the critic's two values (min over replicas), the
-        // count rule's values of each hold, or the actor's own switch head.
-        if let Switching::Count(n) = m.switching {
-            // validation bounds n by MAX_HOLD_COUNTS
-            let n = usize::from(n).min(MAX_HOLD_COUNTS);
-            let x = Input::concat(s, proposal);
-            let best = min_heads(net, m, x, n, &mut sc.hidden, &mut sc.counts);
-            let Some(best) = best.filter(|_| proposal.iter().all(|p| p.is_finite())) else {
-                return Err(DecideError::NumericOverflow);
-            };
-            let k = match mode {
-                Mode::Greedy => greedy_count(best),
-                Mode::Sampled => sampled_count(best, m.switch_alpha, rng.uniform()),
-            };
-            let mut net = [0.0; ACT];
-            for (d, &c) in net.iter_mut().zip(proposal.iter()) {
-                *d = c;
-            }
-            let value = best.get(k).copied().unwrap_or(f32::NAN);
-            let decision = self.decision(&net, f32::NAN, value, true);
-            self.prev = decision.net_action;
+    /// Stage 2 under the count rule: the critic's value of each hold of the proposal
+    /// (min over replicas); the best (or a draw) says for how many further ticks.
+    fn count_rule(&mut self, n: u8, mode: Mode, rng: &mut Rng) -> Result<Choice, DecideError> {
+        let (net, (n_obs, n_act)) = (self.net(), self.dims());
+        let m = self.policy.model();
+        let sc = &mut self.scratch;
+        let (s, proposal) = (prefix(&sc.obs, n_obs), prefix(&sc.proposal, n_act));
+        // validation bounds n by MAX_HOLD_COUNTS
+        let n = usize::from(n).min(MAX_HOLD_COUNTS);
+        let x = Input::concat(s, proposal);
+        let best = min_heads(net, m, x, n, &mut sc.hidden, &mut sc.counts);
+        let Some(best) = best.filter(|_| proposal.iter().all(|p| p.is_finite())) else {
+            return Err(DecideError::NumericOverflow);
+        };
+        let k = match mode {
+            Mode::Greedy => greedy_count(best),
+            Mode::Sampled => sampled_count(best, m.switch_alpha, rng.uniform()),
+        };
+        Ok(Choice {
+            switched: true,
+            q_repeat: f32::NAN,
+            q_switch: best.get(k).copied().unwrap_or(f32::NAN),
             // k < n <= MAX_HOLD_COUNTS <= 255: the k further ticks are held
-            self.held = u8::try_from(k).unwrap_or(u8::MAX);
-            self.rng = rng;
-            return Ok(decision);
-        }
+            hold: u8::try_from(k).unwrap_or(u8::MAX),
+        })
+    }
 
+    /// Stage 2 under the other rules: the values of repeating and of switching (the
+    /// critics' min over replicas, or the gate's critic heads), then the rule's choice
+    /// between them (always act; the better, or a draw, of the two; the gate's logits).
+    fn switch_rule(&mut self, mode: Mode, rng: &mut Rng) -> Result<Choice, DecideError> {
+        let (net, (n_obs, n_act)) = (self.net(), self.dims());
+        let m = self.policy.model();
+        let sc = &mut self.scratch;
+        let (s, proposal) = (prefix(&sc.obs, n_obs), prefix(&sc.proposal, n_act));
+        let prev = prefix(&self.prev, n_act);
         let (mut q0, mut q1) = (f32::INFINITY, f32::INFINITY);
         let mut finite = proposal.iter().all(|p| p.is_finite());
-        let gated = matches!(m.switching, Switching::Gate(_));
-        if gated {
+        if matches!(m.switching, Switching::Gate(_)) {
             // the critics read [s, a_prev, a_hat] and give (Q(b = 0), Q(b = 1))
             let both = sc.actions.as_flattened_mut();
             for (d, &v) in both.iter_mut().zip(prev.iter().chain(proposal.iter())) {
@@ -342,19 +380,37 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
                 rng.uniform() < math::sigmoid(advantage / m.switch_alpha)
             }
         };
+        Ok(Choice {
+            switched,
+            q_repeat: q0,
+            q_switch: q1,
+            // a hold rule holds every action it takes for its further ticks
+            hold: match m.switching {
+                Switching::Hold(n) => n.saturating_sub(1),
+                _ => 0,
+            },
+        })
+    }
 
-        let chosen = if switched { &*proposal } else { prev };
+    /// Makes `choice` the decider's state: the action it takes (the proposal, or the
+    /// previous action again) becomes `a_prev`, its hold starts, and the generator that
+    /// drew it is kept.
+    fn commit(&mut self, choice: Choice, rng: Rng) -> Decision<ACT> {
+        let (_, n_act) = self.dims();
+        let chosen = if choice.switched {
+            prefix(&self.scratch.proposal, n_act)
+        } else {
+            prefix(&self.prev, n_act)
+        };
         let mut net = [0.0; ACT];
         for (d, &c) in net.iter_mut().zip(chosen) {
             *d = c;
         }
-        let decision = self.decision(&net, q0, q1, switched);
+        let decision = self.decision(&net, choice.q_repeat, choice.q_switch, choice.switched);
         self.prev = decision.net_action;
-        if let Switching::Hold(n) = m.switching {
-            self.held = n.saturating_sub(1);
-        }
+        self.held = choice.hold;
         self.rng = rng;
-        Ok(decision)
+        decision
     }
 
     /// The decision to act on `chosen` (network units), scaled to the file's bounds.
@@ -377,6 +433,16 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
         }
         decision
     }
+}
+
+/// What stage 2 chose: act on the proposal or repeat, the two values it was chosen
+/// from, and for how many further ticks the action holds.
+#[derive(Clone, Copy)]
+struct Choice {
+    switched: bool,
+    q_repeat: f32,
+    q_switch: f32,
+    hold: u8,
 }
 
 /// The critics' `n` outputs at `x`, min over the replicas, in the first of `bufs`
