@@ -12,13 +12,11 @@
 
 use crate::act::Mode;
 use crate::bound;
-use crate::hybrid::Hybrid;
-use crate::learner::Common;
+use crate::learner::{Common, Learn as _};
 use crate::nn::{Linear, Mlp};
 use crate::repeat::Repeat;
 use crate::run::Learner;
 use crate::sac::Sac;
-use crate::taac::Taac;
 use firmware_sim::Spec;
 use rand::SeedableRng;
 use taac_infer::format::{
@@ -30,7 +28,7 @@ use taac_infer::{Decider, Mode as InferMode};
 
 /// The `taac-infer` layout of a layer: row `j` holds the weights into output `j`, which is
 /// column `j` of our `inputs x outputs` matrix. `cols` picks a range of outputs.
-fn dense(layer: &Linear, cols: std::ops::Range<usize>) -> Dense<Vec<f32>> {
+pub(crate) fn dense(layer: &Linear, cols: std::ops::Range<usize>) -> Dense<Vec<f32>> {
     let weight = cols
         .clone()
         .flat_map(|j| layer.w.col_as_slice(j).to_vec())
@@ -41,7 +39,7 @@ fn dense(layer: &Linear, cols: std::ops::Range<usize>) -> Dense<Vec<f32>> {
     }
 }
 
-fn trunk(net: &Mlp) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS> {
+pub(crate) fn trunk(net: &Mlp) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYERS> {
     let hidden = &net.layers[..net.layers.len() - 1];
     let mut out = heapless::Vec::new();
     for layer in hidden {
@@ -61,7 +59,7 @@ fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, String> {
 
 /// What TAAC and SAC files share: dimensions, widths, bounds, the log-std clip, the
 /// critics.
-fn model(
+pub(crate) fn model(
     c: &Common,
     spec: &Spec,
     actor: InferActor<Vec<f32>>,
@@ -91,67 +89,6 @@ fn model(
     })
 }
 
-/// The file contents for a TAAC learner on a plant with `spec`.
-///
-/// # Errors
-/// More hidden layers than the format holds.
-pub fn taac_model(t: &Taac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
-    let c = &t.config;
-    let a = c.common.act_dim;
-    let heads = t.trunk.layers.last().ok_or("empty actor")?;
-    let actor = InferActor {
-        prev_projection: dense(&t.projection.layers[0], 0..c.common.obs_dim),
-        trunk: trunk(&t.trunk),
-        mean: dense(heads, 0..a),
-        log_std: dense(heads, a..2 * a),
-    };
-    Ok(Model {
-        switch_alpha: t.log_alpha[1].exp(),
-        advantage_clip: c.advantage_clip,
-        switching: Switching::Critic,
-        ..model(&c.common, spec, actor, &t.critics)?
-    })
-}
-
-/// The file contents for a SAC learner: its actor `pi(a | s)` becomes a TAAC-shaped actor
-/// whose previous-action projection and weights are zero, under [`Switching::Always`]
-/// (SAC, SAC-EZ), [`Switching::Hold`] (SAC-Nrep: one decision per N ticks) or
-/// [`Switching::Count`] (SAC-Krep: its N-head critic picks each hold, at its count
-/// temperature).
-///
-/// # Errors
-/// More hidden layers than the format holds, a hold over 255 ticks, or more hold counts
-/// than [`MAX_HOLD_COUNTS`].
-pub fn sac_model(s: &Sac, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
-    let c = &s.config;
-    let (switching, switch_alpha) = sac_rule(s)?;
-    let (o, a) = (c.common.obs_dim, c.common.act_dim);
-    let heads = s.actor.layers.last().ok_or("empty actor")?;
-    let mut trunk = trunk(&s.actor);
-    if let Some(first) = trunk.first_mut() {
-        // each row [w_s] becomes [w_s, 0...0]: the projection's O inputs count for nothing
-        first.weight = first
-            .weight
-            .chunks(o)
-            .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o)))
-            .collect();
-    }
-    let actor = InferActor {
-        prev_projection: Dense {
-            weight: vec![0.0; o * a],
-            bias: vec![0.0; o],
-        },
-        trunk,
-        mean: dense(heads, 0..a),
-        log_std: dense(heads, a..2 * a),
-    };
-    Ok(Model {
-        switching,
-        switch_alpha,
-        ..model(&c.common, spec, actor, &s.critics)?
-    })
-}
-
 /// More hidden layers than the format holds.
 fn fits_depth(c: &Common) -> Result<(), String> {
     if c.hidden.len() > MAX_HIDDEN_LAYERS {
@@ -164,7 +101,7 @@ fn fits_depth(c: &Common) -> Result<(), String> {
 }
 
 /// A SAC-family learner's rule and the temperature its file carries.
-fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
+pub(crate) fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
     Ok(match s.config.repeat {
         Repeat::Never => (Switching::Always, 1.0),
         Repeat::Fixed(n) => (
@@ -186,55 +123,11 @@ fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
 }
 
 /// A SAC-Hybrid learner whose action is longer than its observation.
-fn fits_projection(c: &Common) -> Result<(), String> {
+pub(crate) fn fits_projection(c: &Common) -> Result<(), String> {
     if c.obs_dim < c.act_dim {
         return Err(SHORT_OBSERVATION.into());
     }
     Ok(())
-}
-
-/// The file contents for a SAC-Hybrid learner, under [`Switching::Gate`]: its actor reads
-/// `[s, a_prev]` directly, which the format's `[s, proj(a_prev)]` carries exactly with a
-/// projection that copies `a_prev` into the first `A` of its `O` outputs (zeros after)
-/// and a first layer whose projection columns are `a_prev`'s weights, then zeros. The
-/// switch logits become the gate head; the 2-head critics on `[s, a_prev, a_hat]` come
-/// along as the format's critics (telemetry).
-///
-/// # Errors
-/// More hidden layers than the format holds, or an observation shorter than the action
-/// (see [`supported`]).
-pub fn hybrid_model(h: &Hybrid, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
-    let c = &h.config.common;
-    let (o, a) = (c.obs_dim, c.act_dim);
-    fits_projection(c)?;
-    let heads = h.actor.layers.last().ok_or("empty actor")?;
-    let mut trunk = trunk(&h.actor);
-    if let Some(first) = trunk.first_mut() {
-        // each row [w_s, w_a] becomes [w_s, w_a, 0...0]: O + O inputs
-        first.weight = first
-            .weight
-            .chunks(o + a)
-            .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o - a)))
-            .collect();
-    }
-    let mut copy = vec![0.0; o * a];
-    for k in 0..a {
-        copy[k * a + k] = 1.0;
-    }
-    let actor = InferActor {
-        prev_projection: Dense {
-            weight: copy,
-            bias: vec![0.0; o],
-        },
-        trunk,
-        mean: dense(heads, 0..a),
-        log_std: dense(heads, a..2 * a),
-    };
-    Ok(Model {
-        switching: Switching::Gate(dense(heads, 2 * a..2 * a + 2)),
-        switch_alpha: h.log_alpha[1].exp(),
-        ..model(c, spec, actor, &h.critics)?
-    })
 }
 
 const SHORT_OBSERVATION: &str = "this SAC-Hybrid policy's action is longer than its \
@@ -250,11 +143,7 @@ const SHORT_OBSERVATION: &str = "this SAC-Hybrid policy's action is longer than 
 /// longer than its observation.
 pub fn supported(learner: &Learner) -> Result<(), String> {
     fits_depth(learner.common())?;
-    match learner {
-        Learner::Taac(_) => Ok(()),
-        Learner::Sac(s) => sac_rule(s).map(|_| ()),
-        Learner::Hybrid(h) => fits_projection(&h.config.common),
-    }
+    crate::each_learner!(learner, l => l.exportable())
 }
 
 /// The file contents for `learner` on a plant with `spec`.
@@ -262,11 +151,7 @@ pub fn supported(learner: &Learner) -> Result<(), String> {
 /// # Errors
 /// More hidden layers than the format holds.
 pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
-    match learner {
-        Learner::Taac(t) => taac_model(t, spec),
-        Learner::Sac(s) => sac_model(s, spec),
-        Learner::Hybrid(h) => hybrid_model(h, spec),
-    }
+    crate::each_learner!(learner, l => l.export_model(spec))
 }
 
 /// What the parity check saw.

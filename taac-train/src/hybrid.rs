@@ -17,6 +17,9 @@
 //! Replay rows of this method hold the proposal `a_hat` in `action` (the critic's input;
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
+use crate::act::{Actor, Choice, Mode};
+use crate::export;
+use crate::learner::Learn;
 use crate::learner::{
     Common, CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit,
     gaussian_head_grads, polyak, row_log_prob, sample_rows,
@@ -24,8 +27,11 @@ use crate::learner::{
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
+use crate::run::UpdateStats;
 use faer::{Accum, Mat, MatRef};
+use rand::RngExt as _;
 use rand_distr::{Distribution, StandardNormal};
+use taac_infer::format::{Actor as InferActor, Dense, Model, Switching};
 
 /// SAC-Hybrid's hyperparameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -369,5 +375,121 @@ fn switch_rows(out: MatRef<'_, f32>, a: usize, probs: &mut [f32]) {
     for i in 0..out.nrows() {
         let (p, _) = switch_distribution(out[(i, 2 * a)], out[(i, 2 * a + 1)]);
         probs[2 * i..2 * i + 2].copy_from_slice(&p);
+    }
+}
+
+impl Learn for Hybrid {
+    fn common(&self) -> &Common {
+        &self.config.common
+    }
+
+    fn actor(&self) -> Actor {
+        Actor::from_nets(None, &self.actor, &self.critics[0])
+    }
+
+    /// SAC-Hybrid's decision: `a_hat` and the switch from the actor's two heads, the
+    /// switch sampled in rollout (and before training: the method collects with its own
+    /// policy, as SAC) and its mode in evaluation.
+    fn choose(
+        &self,
+        actor: &mut Actor,
+        obs: &[f32],
+        prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice {
+        for (j, v) in obs.iter().chain(prev).enumerate() {
+            actor.x_actor[(0, j)] = *v;
+        }
+        let mode = if mode == Mode::Uniform {
+            Mode::Sample
+        } else {
+            mode
+        };
+        let (o, a) = (obs.len(), prev.len());
+        let proposal = actor.propose(
+            &self.actor,
+            (o + a, a),
+            self.config.common.log_std_range,
+            mode,
+            rng,
+        );
+        let out = actor.trunk_cache.output();
+        let (p, _) = switch_distribution(out[(0, 2 * a)], out[(0, 2 * a + 1)]);
+        let switched = match mode {
+            Mode::Greedy => p[1] > p[0],
+            _ => rng.random::<f32>() < p[1],
+        };
+        Choice {
+            action: if switched {
+                proposal.clone()
+            } else {
+                prev.to_vec()
+            },
+            switched,
+            values: None,
+            hold: 1,
+            proposal: Some(proposal),
+        }
+    }
+
+    fn learn(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> UpdateStats {
+        let s = self.update(batch, rng);
+        UpdateStats {
+            critic_loss: s.critic_loss,
+            actor_loss: s.actor_loss,
+            alpha: self.log_alpha[0].exp(),
+            switch_alpha: self.log_alpha[1].exp(),
+            entropy: s.entropy,
+            switch_entropy: s.switch_entropy,
+            q: s.q,
+            switch: s.switch,
+        }
+    }
+
+    crate::learner::checkpoints_as!(Hybrid);
+
+    /// Under [`Switching::Gate`]: its actor reads `[s, a_prev]` directly, which the
+    /// format's `[s, proj(a_prev)]` carries exactly with a projection that copies
+    /// `a_prev` into the first `A` of its `O` outputs (zeros after) and a first layer
+    /// whose projection columns are `a_prev`'s weights, then zeros. The switch logits
+    /// become the gate head; the 2-head critics on `[s, a_prev, a_hat]` come along as
+    /// the format's critics (telemetry).
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+        let c = &self.config.common;
+        let (o, a) = (c.obs_dim, c.act_dim);
+        export::fits_projection(c)?;
+        let heads = self.actor.layers.last().ok_or("empty actor")?;
+        let mut trunk = export::trunk(&self.actor);
+        if let Some(first) = trunk.first_mut() {
+            // each row [w_s, w_a] becomes [w_s, w_a, 0...0]: O + O inputs
+            first.weight = first
+                .weight
+                .chunks(o + a)
+                .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o - a)))
+                .collect();
+        }
+        let mut copy = vec![0.0; o * a];
+        for k in 0..a {
+            copy[k * a + k] = 1.0;
+        }
+        let actor = InferActor {
+            prev_projection: Dense {
+                weight: copy,
+                bias: vec![0.0; o],
+            },
+            trunk,
+            mean: export::dense(heads, 0..a),
+            log_std: export::dense(heads, a..2 * a),
+        };
+        Ok(Model {
+            switching: Switching::Gate(export::dense(heads, 2 * a..2 * a + 2)),
+            switch_alpha: self.log_alpha[1].exp(),
+            ..export::model(c, spec, actor, &self.critics)?
+        })
+    }
+
+    fn exportable(&self) -> Result<(), String> {
+        export::fits_projection(&self.config.common)
     }
 }

@@ -2,8 +2,78 @@
 //! the two cores, sampling the actor's squashed Gaussian for a batch, and building the
 //! critic's `[s, a]` input.
 
+use crate::act::{Actor, Choice, Mode};
 use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
+use crate::replay::SegmentBatch;
+use crate::run::{LearnerState, UpdateStats};
 use faer::{Accum, Mat, MatRef};
+use taac_infer::format::Model;
+
+/// The two [`Learn`] methods that move a learner's state in and out of
+/// [`LearnerState`]'s `$variant` (its inherent `state` and `restore`).
+macro_rules! checkpoints_as {
+    ($variant:ident) => {
+        fn checkpoint(&self) -> $crate::run::LearnerState {
+            $crate::run::LearnerState::$variant(Box::new(self.state()))
+        }
+
+        fn restore_checkpoint(&mut self, state: $crate::run::LearnerState) -> Result<(), String> {
+            match state {
+                $crate::run::LearnerState::$variant(s) => self.restore(*s),
+                _ => Err("the checkpoint is of another method".into()),
+            }
+        }
+    };
+}
+pub(crate) use checkpoints_as;
+
+/// What each method's learner does for the trainer, implemented in its own module
+/// (`taac.rs`: TAAC and its two target variants; `sac.rs`: SAC, SAC-EZ, SAC-Nrep and
+/// SAC-Krep; `hybrid.rs`: SAC-Hybrid) and dispatched by [`crate::run::Learner`]: its
+/// configuration, how it acts, one gradient step, its checkpoint, and the policy file
+/// it exports with its decision rule.
+pub trait Learn {
+    /// The dimensions, widths and constants of its configuration.
+    fn common(&self) -> &Common;
+
+    /// Single-row work space for acting with its networks.
+    fn actor(&self) -> Actor;
+
+    /// One decision at `obs` after `prev`, by `mode`.
+    fn choose(
+        &self,
+        actor: &mut Actor,
+        obs: &[f32],
+        prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice;
+
+    /// One gradient step on `batch`, and what it measured in the terms every learner
+    /// reports.
+    fn learn(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> UpdateStats;
+
+    /// Its state for a checkpoint.
+    fn checkpoint(&self) -> LearnerState;
+
+    /// Continues from a checkpoint's state.
+    ///
+    /// # Errors
+    /// A state of another method, or of other shapes.
+    fn restore_checkpoint(&mut self, state: LearnerState) -> Result<(), String>;
+
+    /// The policy file's contents on a plant with `spec`, its decision rule included.
+    ///
+    /// # Errors
+    /// What the format cannot hold (see [`Learn::exportable`]).
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String>;
+
+    /// Whether the format holds its rule (the depth of its networks is checked apart).
+    ///
+    /// # Errors
+    /// Why not.
+    fn exportable(&self) -> Result<(), String>;
+}
 
 /// What every learner's configuration holds: the plant's dimensions, the networks'
 /// widths, the optimiser's rate and the soft actor-critic constants (TAAC, the SAC family

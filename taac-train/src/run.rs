@@ -14,7 +14,7 @@ use crate::entropy;
 use crate::error::{StepError, finite_obs, finite_reward};
 use crate::ez::{self, Explorer};
 use crate::hybrid::{Hybrid, HybridConfig, HybridState};
-use crate::learner::Common;
+use crate::learner::{Common, Learn as _};
 use crate::nn::gemm::{self, Backend};
 use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
@@ -35,23 +35,28 @@ pub enum Learner {
     Hybrid(Box<Hybrid>),
 }
 
+/// `body` with `$l` bound to the learner inside `learner` (a [`Learner`] or a
+/// reference to one), whichever method it is: the one place that lists the learners.
+#[macro_export]
+macro_rules! each_learner {
+    ($learner:expr, $l:ident => $body:expr) => {
+        match $learner {
+            $crate::run::Learner::Taac($l) => $body,
+            $crate::run::Learner::Sac($l) => $body,
+            $crate::run::Learner::Hybrid($l) => $body,
+        }
+    };
+}
+
 impl Learner {
     /// The dimensions, widths and constants of its configuration.
     pub fn common(&self) -> &Common {
-        match self {
-            Learner::Taac(t) => &t.config.common,
-            Learner::Sac(s) => &s.config.common,
-            Learner::Hybrid(h) => &h.config.common,
-        }
+        each_learner!(self, l => l.common())
     }
 
     /// Single-row work space for acting with this learner's networks.
     pub fn actor(&self) -> Actor {
-        match self {
-            Learner::Taac(t) => Actor::for_taac(t),
-            Learner::Sac(s) => Actor::for_sac(s),
-            Learner::Hybrid(h) => Actor::for_hybrid(h),
-        }
+        each_learner!(self, l => l.actor())
     }
 
     /// One decision at `obs` after `prev`, by `mode`.
@@ -65,59 +70,22 @@ impl Learner {
     ) -> Choice {
         // acting runs the f32 forward pass an exported file runs, whatever the
         // backend of the updates
-        gemm::exact_f32(|| match self {
-            Learner::Taac(t) => actor.taac(t, obs, prev, mode, rng),
-            Learner::Sac(s) => actor.sac(s, obs, mode, rng),
-            Learner::Hybrid(h) => actor.hybrid(h, obs, prev, mode, rng),
-        })
+        gemm::exact_f32(|| each_learner!(self, l => l.choose(actor, obs, prev, mode, rng)))
     }
 
     /// One gradient step, and what it measured.
     fn update(&mut self, batch: &SegmentBatch, rng: &mut Rng) -> UpdateStats {
-        crate::learner::on_workers(|| match self {
-            Learner::Taac(t) => {
-                let s = t.update(batch, rng);
-                UpdateStats {
-                    critic_loss: s.critic_loss,
-                    actor_loss: s.actor_loss,
-                    alpha: s.alpha_pi,
-                    switch_alpha: s.alpha_beta,
-                    entropy: s.entropy,
-                    switch_entropy: s.beta_entropy,
-                    q: s.q,
-                    switch: 1.0 - s.repeat,
-                }
-            }
-            Learner::Sac(l) => {
-                let counts = l.config.repeat.heads() > 1;
-                let s = l.update(batch, rng);
-                // only SAC-Krep has a second stage with a temperature of its own
-                let krep = |v: f32| if counts { v } else { f32::NAN };
-                UpdateStats {
-                    critic_loss: s.critic_loss,
-                    actor_loss: s.actor_loss,
-                    alpha: s.alpha,
-                    switch_alpha: krep(s.repeat_alpha),
-                    entropy: s.entropy,
-                    switch_entropy: krep(s.repeat_entropy),
-                    q: s.q,
-                    switch: f32::NAN,
-                }
-            }
-            Learner::Hybrid(h) => {
-                let s = h.update(batch, rng);
-                UpdateStats {
-                    critic_loss: s.critic_loss,
-                    actor_loss: s.actor_loss,
-                    alpha: h.log_alpha[0].exp(),
-                    switch_alpha: h.log_alpha[1].exp(),
-                    entropy: s.entropy,
-                    switch_entropy: s.switch_entropy,
-                    q: s.q,
-                    switch: s.switch,
-                }
-            }
-        })
+        crate::learner::on_workers(|| each_learner!(self, l => l.learn(batch, rng)))
+    }
+
+    /// Its state for a checkpoint.
+    fn checkpoint(&self) -> LearnerState {
+        each_learner!(self, l => l.checkpoint())
+    }
+
+    /// Continues from a checkpoint's state.
+    fn restore(&mut self, state: LearnerState) -> Result<(), String> {
+        each_learner!(self, l => l.restore_checkpoint(state))
     }
 }
 
@@ -681,11 +649,7 @@ impl Trainer {
             warmup: self.warmup,
             rng: self.rng.clone(),
             replay,
-            learner: match &self.learner {
-                Learner::Taac(t) => LearnerState::Taac(Box::new(t.state())),
-                Learner::Sac(s) => LearnerState::Sac(Box::new(s.state())),
-                Learner::Hybrid(h) => LearnerState::Hybrid(Box::new(h.state())),
-            },
+            learner: self.learner.checkpoint(),
             settings: Some(self.settings()),
         }
     }
@@ -747,12 +711,7 @@ impl Trainer {
     /// A checkpoint of another method, plant or network shape.
     pub fn restore(&mut self, s: TrainerState) -> Result<(), String> {
         self.check(&s)?;
-        match (&mut self.learner, s.learner) {
-            (Learner::Taac(t), LearnerState::Taac(state)) => t.restore(*state)?,
-            (Learner::Sac(l), LearnerState::Sac(state)) => l.restore(*state)?,
-            (Learner::Hybrid(l), LearnerState::Hybrid(state)) => l.restore(*state)?,
-            _ => return Err("the checkpoint is of another method".into()),
-        }
+        self.learner.restore(s.learner)?;
         if s.episodes.len() != self.streams.len() {
             return Err("the checkpoint has another number of environments".into());
         }

@@ -16,16 +16,21 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
+use crate::act::{Actor, Choice, Mode};
+use crate::export;
+use crate::learner::Learn;
 use crate::learner::{
     Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair,
     critics_fit, gaussian_head_grads, polyak, row_log_prob, sample_actor,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
-use crate::repeat::{Repeat, boltzmann};
+use crate::repeat::{Repeat, boltzmann, choose_count};
 use crate::replay::SegmentBatch;
+use crate::run::UpdateStats;
 use faer::{Accum, Mat};
 use rand_distr::{Distribution, StandardNormal};
+use taac_infer::format::{Actor as InferActor, Dense, Model};
 
 /// SAC's hyperparameters (docs/algorithm.md section 12, SimpleControl defaults).
 #[derive(Clone, Debug, PartialEq)]
@@ -401,5 +406,117 @@ impl Sac {
             + bwd_input(critic) * 2.0
             + bwd_params(&self.actor);
         2.0 * macs
+    }
+}
+
+impl Learn for Sac {
+    fn common(&self) -> &Common {
+        &self.config.common
+    }
+
+    fn actor(&self) -> Actor {
+        Actor::from_nets(None, &self.actor, &self.critics[0])
+    }
+
+    /// SAC's action and how long to hold it (SAC collects with its own stochastic actor
+    /// from the start).
+    fn choose(
+        &self,
+        actor: &mut Actor,
+        obs: &[f32],
+        _prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice {
+        for (d, v) in obs.iter().enumerate() {
+            actor.x_actor[(0, d)] = *v;
+        }
+        let mode = if mode == Mode::Uniform {
+            Mode::Sample
+        } else {
+            mode
+        };
+        let cols = (obs.len(), self.config.common.act_dim);
+        let action = actor.propose(
+            &self.actor,
+            cols,
+            self.config.common.log_std_range,
+            mode,
+            rng,
+        );
+        let hold = match self.config.repeat {
+            Repeat::Never => 1,
+            Repeat::Fixed(n) => n,
+            Repeat::Learned(_) => {
+                actor.values(&self.critics, obs, &action);
+                let greedy = mode == Mode::Greedy;
+                let alpha = self.log_alpha_repeat.exp();
+                choose_count(&actor.q, &mut actor.probs, alpha, greedy, rng)
+            }
+        };
+        Choice {
+            action,
+            switched: true,
+            values: None,
+            hold,
+            proposal: None,
+        }
+    }
+
+    fn learn(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> UpdateStats {
+        let counts = self.config.repeat.heads() > 1;
+        let s = self.update(batch, rng);
+        // only SAC-Krep has a second stage with a temperature of its own
+        let krep = |v: f32| if counts { v } else { f32::NAN };
+        UpdateStats {
+            critic_loss: s.critic_loss,
+            actor_loss: s.actor_loss,
+            alpha: s.alpha,
+            switch_alpha: krep(s.repeat_alpha),
+            entropy: s.entropy,
+            switch_entropy: krep(s.repeat_entropy),
+            q: s.q,
+            switch: f32::NAN,
+        }
+    }
+
+    crate::learner::checkpoints_as!(Sac);
+
+    /// Its actor `pi(a | s)` becomes a TAAC-shaped actor whose previous-action
+    /// projection and weights are zero, under `Switching::Always` (SAC, SAC-EZ),
+    /// `Switching::Hold` (SAC-Nrep: one decision per N ticks) or `Switching::Count`
+    /// (SAC-Krep: its N-head critic picks each hold, at its count temperature).
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+        let c = &self.config;
+        let (switching, switch_alpha) = export::sac_rule(self)?;
+        let (o, a) = (c.common.obs_dim, c.common.act_dim);
+        let heads = self.actor.layers.last().ok_or("empty actor")?;
+        let mut trunk = export::trunk(&self.actor);
+        if let Some(first) = trunk.first_mut() {
+            // each row [w_s] becomes [w_s, 0...0]: the projection's O inputs count for nothing
+            first.weight = first
+                .weight
+                .chunks(o)
+                .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o)))
+                .collect();
+        }
+        let actor = InferActor {
+            prev_projection: Dense {
+                weight: vec![0.0; o * a],
+                bias: vec![0.0; o],
+            },
+            trunk,
+            mean: export::dense(heads, 0..a),
+            log_std: export::dense(heads, a..2 * a),
+        };
+        Ok(Model {
+            switching,
+            switch_alpha,
+            ..export::model(&c.common, spec, actor, &self.critics)?
+        })
+    }
+
+    fn exportable(&self) -> Result<(), String> {
+        export::sac_rule(self).map(|_| ())
     }
 }

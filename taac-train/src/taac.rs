@@ -11,7 +11,10 @@
 //! transition ended the episode. An episode end inside a segment stops the walk; a
 //! truncated one bootstraps from the stored final observation.
 
+use crate::act::{Actor, Choice, Mode};
 use crate::entropy;
+use crate::export;
+use crate::learner::Learn;
 use crate::learner::{
     Actions, Common, actor_net, both, concat, critic_pair, critics_fit, gather,
     gaussian_head_grads, polyak, row_log_prob, sample_actor,
@@ -19,9 +22,11 @@ use crate::learner::{
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
+use crate::run::UpdateStats;
 use faer::{Accum, Mat, MatRef};
 use rand::RngExt as _;
 use rand_distr::{Distribution, StandardNormal};
+use taac_infer::format::{Actor as InferActor, Model, Switching};
 
 /// Which critic target.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -661,6 +666,116 @@ impl Taac {
             + fwd(&self.trunk) // its input gradient, for the projection
             + fwd(&self.projection);
         2.0 * macs
+    }
+}
+
+impl Learn for Taac {
+    fn common(&self) -> &Common {
+        &self.config.common
+    }
+
+    fn actor(&self) -> Actor {
+        Actor::from_nets(Some(&self.projection), &self.trunk, &self.critics[0])
+    }
+
+    /// TAAC's two-stage decision.
+    fn choose(
+        &self,
+        actor: &mut Actor,
+        obs: &[f32],
+        prev: &[f32],
+        mode: Mode,
+        rng: &mut impl rand::Rng,
+    ) -> Choice {
+        let o = obs.len();
+        if mode == Mode::Uniform {
+            let a_hat: Vec<f32> = prev.iter().map(|_| rng.random_range(-1.0..=1.0)).collect();
+            let switched = rng.random::<bool>();
+            let action = if switched { a_hat } else { prev.to_vec() };
+            return Choice {
+                action,
+                switched,
+                values: None,
+                hold: 1,
+                proposal: None,
+            };
+        }
+        for (j, v) in prev.iter().enumerate() {
+            actor.prev_row[(0, j)] = *v;
+        }
+        let cache = actor.proj_cache.as_mut().expect("built for TAAC");
+        let p = self
+            .projection
+            .forward(actor.prev_row.as_ref().subcols(0, prev.len()), cache);
+        for d in 0..o {
+            actor.x_actor[(0, d)] = obs[d];
+            actor.x_actor[(0, o + d)] = p[(0, d)];
+        }
+        let cols = (2 * o, prev.len());
+        let a_hat = actor.propose(
+            &self.trunk,
+            cols,
+            self.config.common.log_std_range,
+            mode,
+            rng,
+        );
+        let q0 = actor.value(&self.critics, obs, prev);
+        let q1 = actor.value(&self.critics, obs, &a_hat);
+        let switched = match mode {
+            Mode::Greedy => q1 > q0,
+            _ => {
+                let beta1 =
+                    switch_probability(q0, q1, self.log_alpha[1].exp(), self.config.advantage_clip);
+                rng.random::<f32>() < beta1
+            }
+        };
+        let action = if switched { a_hat } else { prev.to_vec() };
+        Choice {
+            action,
+            switched,
+            values: Some((q0, q1)),
+            hold: 1,
+            proposal: None,
+        }
+    }
+
+    fn learn(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> UpdateStats {
+        let s = self.update(batch, rng);
+        UpdateStats {
+            critic_loss: s.critic_loss,
+            actor_loss: s.actor_loss,
+            alpha: s.alpha_pi,
+            switch_alpha: s.alpha_beta,
+            entropy: s.entropy,
+            switch_entropy: s.beta_entropy,
+            q: s.q,
+            switch: 1.0 - s.repeat,
+        }
+    }
+
+    crate::learner::checkpoints_as!(Taac);
+
+    /// The actor as the file's, the critics as its critics, under [`Switching::Critic`].
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+        let c = &self.config;
+        let a = c.common.act_dim;
+        let heads = self.trunk.layers.last().ok_or("empty actor")?;
+        let actor = InferActor {
+            prev_projection: export::dense(&self.projection.layers[0], 0..c.common.obs_dim),
+            trunk: export::trunk(&self.trunk),
+            mean: export::dense(heads, 0..a),
+            log_std: export::dense(heads, a..2 * a),
+        };
+        Ok(Model {
+            switch_alpha: self.log_alpha[1].exp(),
+            advantage_clip: c.advantage_clip,
+            switching: Switching::Critic,
+            ..export::model(&c.common, spec, actor, &self.critics)?
+        })
+    }
+
+    fn exportable(&self) -> Result<(), String> {
+        Ok(())
     }
 }
 
