@@ -89,6 +89,80 @@ impl Learner {
     }
 }
 
+impl Method {
+    /// Steps per sampled segment: TAAC's `mini_batch_length`, 2 for TAAC-1td (one
+    /// transition and the step its target reads), 1 for the SAC family.
+    pub fn segment_length(self, hyper: &Hyper) -> usize {
+        match self {
+            Method::Taac | Method::TaacNtd => hyper.mini_batch_length,
+            Method::Taac1td => 2,
+            _ => 1,
+        }
+    }
+
+    /// A fresh learner of this method for a plant of `o` observations and `a` actions,
+    /// its networks drawn from `rng`.
+    pub fn build(self, hyper: &Hyper, o: usize, a: usize, rng: &mut Rng) -> Learner {
+        let length = self.segment_length(hyper);
+        let common = Common {
+            obs_dim: o,
+            act_dim: a,
+            hidden: hyper.hidden.clone(),
+            lr: hyper.lr,
+            gamma: hyper.gamma,
+            tau: hyper.tau,
+            log_std_range: (hyper.log_std_min, hyper.log_std_max),
+            target_entropy: entropy::continuous(a, hyper.entropy_delta) as f32,
+            reward_clip: (hyper.reward_clip > 0.0).then_some(hyper.reward_clip),
+        };
+        let n = hyper.repeat_n();
+        let repeat = match self {
+            Method::SacNrep => Repeat::Fixed(n),
+            Method::SacKrep => Repeat::Learned(n),
+            _ => Repeat::Never,
+        };
+        let target_repeat_entropy = if repeat.heads() > 1 {
+            entropy::discrete(n, hyper.beta_entropy_delta) as f32
+        } else {
+            0.0
+        };
+        match self {
+            Method::SacHybrid => Learner::Hybrid(Box::new(Hybrid::new(
+                HybridConfig {
+                    common,
+                    batch: hyper.mini_batch_size,
+                    target_switch_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
+                },
+                rng,
+            ))),
+            m if m.is_sac() => Learner::Sac(Box::new(Sac::new(
+                SacConfig {
+                    common,
+                    batch: hyper.mini_batch_size,
+                    repeat,
+                    target_repeat_entropy,
+                },
+                rng,
+            ))),
+            _ => Learner::Taac(Box::new(Taac::new(
+                TaacConfig {
+                    common,
+                    segments: hyper.mini_batch_size,
+                    length,
+                    target_beta_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
+                    advantage_clip: hyper.advantage_clip,
+                    target: if self == Method::TaacNtd {
+                        Target::NStep
+                    } else {
+                        Target::CompareThrough
+                    },
+                },
+                rng,
+            ))),
+        }
+    }
+}
+
 /// What an update measured, in the terms every learner shares (`NaN` where a learner has
 /// no such quantity: SAC has no second stage).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -388,67 +462,8 @@ impl Trainer {
         let spec = eval_env.spec().clone();
         let (o, a) = (spec.obs_dim, spec.act_dim());
         let mut rng = Rng::seed_from_u64(seed);
-        let length = match method {
-            Method::Taac | Method::TaacNtd => hyper.mini_batch_length,
-            Method::Taac1td => 2,
-            _ => 1,
-        };
-        let common = Common {
-            obs_dim: o,
-            act_dim: a,
-            hidden: hyper.hidden.clone(),
-            lr: hyper.lr,
-            gamma: hyper.gamma,
-            tau: hyper.tau,
-            log_std_range: (hyper.log_std_min, hyper.log_std_max),
-            target_entropy: entropy::continuous(a, hyper.entropy_delta) as f32,
-            reward_clip: (hyper.reward_clip > 0.0).then_some(hyper.reward_clip),
-        };
-        let n = hyper.repeat_n();
-        let repeat = match method {
-            Method::SacNrep => Repeat::Fixed(n),
-            Method::SacKrep => Repeat::Learned(n),
-            _ => Repeat::Never,
-        };
-        let target_repeat_entropy = if repeat.heads() > 1 {
-            entropy::discrete(n, hyper.beta_entropy_delta) as f32
-        } else {
-            0.0
-        };
-        let learner = match method {
-            Method::SacHybrid => Learner::Hybrid(Box::new(Hybrid::new(
-                HybridConfig {
-                    common,
-                    batch: hyper.mini_batch_size,
-                    target_switch_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
-                },
-                &mut rng,
-            ))),
-            m if m.is_sac() => Learner::Sac(Box::new(Sac::new(
-                SacConfig {
-                    common,
-                    batch: hyper.mini_batch_size,
-                    repeat,
-                    target_repeat_entropy,
-                },
-                &mut rng,
-            ))),
-            _ => Learner::Taac(Box::new(Taac::new(
-                TaacConfig {
-                    common,
-                    segments: hyper.mini_batch_size,
-                    length,
-                    target_beta_entropy: entropy::discrete(2, hyper.beta_entropy_delta) as f32,
-                    advantage_clip: hyper.advantage_clip,
-                    target: if method == Method::TaacNtd {
-                        Target::NStep
-                    } else {
-                        Target::CompareThrough
-                    },
-                },
-                &mut rng,
-            ))),
-        };
+        let length = method.segment_length(&hyper);
+        let learner = method.build(&hyper, o, a, &mut rng);
         let actor = learner.actor();
         let mut streams = Vec::with_capacity(hyper.num_envs);
         for (e, mut env) in envs.into_iter().enumerate() {
