@@ -1,6 +1,25 @@
-//! The TAAC trainer's learning engine: batched networks with hand-written backward
-//! passes on faer, the squashed Gaussian, Adam, entropy targets, the reward normaliser
-//! and segment replay. The methods, the CLI and export build on these (issue 5).
+//! The TAAC trainer: TAAC and the seven comparison methods on batched networks with
+//! hand-written backward passes, the training loop, checkpoints, export to
+//! `taac-infer` policy files, sweeps and reports. The method itself, as implemented
+//! here: `docs/algorithm.md`.
+//!
+//! Where things are:
+//! - the learners, one module each, every one implementing [`learner::Learn`] (acting,
+//!   a gradient step, its checkpoint, its export rule): [`taac`] (TAAC, TAAC-1td,
+//!   TAAC-Ntd), [`sac`] (SAC, SAC-EZ, and with [`repeat`] SAC-Nrep and SAC-Krep),
+//!   [`hybrid`] (SAC-Hybrid); [`ez`] is SAC-EZ's exploration; [`learner`] what they
+//!   share (the trait, the two-worker pool, critic replicas, actor sampling);
+//! - their parts: [`nn`] (layers, MLPs, the squashed Gaussian, Adam, the matrix-product
+//!   backends), [`entropy`] (target entropies), [`normalizer`] (rewards), [`replay`]
+//!   (segment replay), [`act`] (the single-row work space acting runs in);
+//! - a run: [`config`] (methods, presets, `--set`), [`run`] (the [`run::Trainer`]:
+//!   rollout, the update schedule, evaluation; [`run::Learner`] dispatches to the
+//!   learners), [`checkpoint`] (binary checkpoints, read back checked), [`rundir`] (the
+//!   run directory: its files, lock and atomic writes), [`metrics`] (`metrics.csv`,
+//!   learning curves), [`error`] (why a step stopped);
+//! - after a run: [`export`] (policy files and the parity check) with [`bound`] (the
+//!   bound that check holds a file to), [`sweep`] and [`report`] (many runs, their
+//!   summary beside [`paper`]'s numbers), [`bench`](mod@bench) (update speed and checkpoint cost).
 
 pub mod act;
 pub mod bench;
