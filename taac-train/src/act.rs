@@ -1,5 +1,5 @@
 //! Acting with a learner's networks one observation at a time: the single-row work
-//! space every learner acts in ([`Actor`]), the modes of acting (rollout, evaluation,
+//! space every learner acts in ([`Workspace`]), the modes of acting (rollout, evaluation,
 //! the initial collection; docs/algorithm.md section 4) and what a decision is
 //! ([`Choice`]). Each learner's own decision rule lives with it (`Learn::choose` in
 //! `taac.rs`, `sac.rs`, `hybrid.rs`).
@@ -12,7 +12,7 @@ use rand_distr::{Distribution, StandardNormal};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
     /// Rollout: sample the actor and the switch.
-    Sample,
+    Sampled,
     /// Evaluation: `tanh(mu)` and `argmax beta`.
     Greedy,
     /// Before training starts: `a_hat ~ U[-1, 1]^A`, `b ~ U{0, 1}` (TAAC's initial collection).
@@ -36,9 +36,10 @@ pub struct Choice {
     pub proposal: Option<Vec<f32>>,
 }
 
-/// Single-row work space for acting.
+/// Single-row work space for acting: the caches and input rows a decision runs in, made
+/// once per learner so that acting allocates nothing.
 #[derive(Clone)]
-pub struct Actor {
+pub struct Workspace {
     pub(crate) proj_cache: Option<Cache>,
     pub(crate) trunk_cache: Cache,
     critic_cache: Cache,
@@ -51,7 +52,7 @@ pub struct Actor {
     pub(crate) probs: Vec<f32>,
 }
 
-impl Actor {
+impl Workspace {
     /// Work space for a learner's networks: its previous-action projection (TAAC's),
     /// its actor trunk and one of its critics.
     pub(crate) fn from_nets(proj: Option<&Mlp>, trunk: &Mlp, critic: &Mlp) -> Self {

@@ -360,7 +360,7 @@ fn compare(
         },
         &|t: &F32Bytes<'_>| t.iter().collect(),
     );
-    let mut actor = learner.actor();
+    let mut actor = learner.workspace();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut parity = Parity {
         weights,

@@ -17,12 +17,12 @@
 //! Replay rows of this method hold the proposal `a_hat` in `action` (the critic's input;
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
-use crate::act::{Actor, Choice, Mode};
+use crate::act::{Choice, Mode, Workspace};
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::{
-    Common, CriticInputs, Replica, critic_backward, critic_forward, critic_pair, critics_fit,
-    gaussian_head_grads, polyak, row_log_prob, sample_rows,
+    Common, CriticInputs, Replica, critic_backward, critic_forward, critics_fit,
+    gaussian_head_grads, polyak, row_log_prob, sample_rows, twin_critics,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -131,7 +131,7 @@ impl Hybrid {
     pub fn new(config: HybridConfig, rng: &mut impl rand::Rng) -> Self {
         let (o, a, b) = (config.common.obs_dim, config.common.act_dim, config.batch);
         let actor = crate::learner::actor_net(o + a, &config.common.hidden, a, 2, rng);
-        let critics = critic_pair(o + 2 * a, &config.common.hidden, 2, rng);
+        let critics = twin_critics(o + 2 * a, &config.common.hidden, 2, rng);
         let targets = critics.clone();
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
@@ -383,8 +383,8 @@ impl Learn for Hybrid {
         &self.config.common
     }
 
-    fn actor(&self) -> Actor {
-        Actor::from_nets(None, &self.actor, &self.critics[0])
+    fn workspace(&self) -> Workspace {
+        Workspace::from_nets(None, &self.actor, &self.critics[0])
     }
 
     /// SAC-Hybrid's decision: `a_hat` and the switch from the actor's two heads, the
@@ -392,7 +392,7 @@ impl Learn for Hybrid {
     /// policy, as SAC) and its mode in evaluation.
     fn choose(
         &self,
-        actor: &mut Actor,
+        actor: &mut Workspace,
         obs: &[f32],
         prev: &[f32],
         mode: Mode,
@@ -402,7 +402,7 @@ impl Learn for Hybrid {
             actor.x_actor[(0, j)] = *v;
         }
         let mode = if mode == Mode::Uniform {
-            Mode::Sample
+            Mode::Sampled
         } else {
             mode
         };

@@ -2,7 +2,7 @@
 //! the two cores, sampling the actor's squashed Gaussian for a batch, and building the
 //! critic's `[s, a]` input.
 
-use crate::act::{Actor, Choice, Mode};
+use crate::act::{Choice, Mode, Workspace};
 use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::replay::SegmentBatch;
 use crate::run::{LearnerState, UpdateStats};
@@ -37,12 +37,12 @@ pub trait Learn {
     fn common(&self) -> &Common;
 
     /// Single-row work space for acting with its networks.
-    fn actor(&self) -> Actor;
+    fn workspace(&self) -> Workspace;
 
     /// One decision at `obs` after `prev`, by `mode`.
     fn choose(
         &self,
-        actor: &mut Actor,
+        actor: &mut Workspace,
         obs: &[f32],
         prev: &[f32],
         mode: Mode,
@@ -226,7 +226,7 @@ pub fn actor_net(
 /// `heads` outputs (1, or SAC-Krep's one per repeat count): hidden layers
 /// variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
 /// uniform in +-0.003 (docs/algorithm.md section 2).
-pub fn critic_pair(
+pub fn twin_critics(
     inputs: usize,
     hidden: &[usize],
     heads: usize,

@@ -259,7 +259,7 @@ fn eval(dir: &std::path::Path, episodes: usize, sampled: bool, seed: u64, json: 
         Err(e) => return bad_input(e),
     };
     let mode = if sampled {
-        taac_train::act::Mode::Sample
+        taac_train::act::Mode::Sampled
     } else {
         taac_train::act::Mode::Greedy
     };

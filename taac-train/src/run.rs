@@ -8,7 +8,7 @@
 //! (macro-)transition, as for an algorithm behind an action-repeat wrapper, while
 //! `frames` counts every environment frame.
 
-use crate::act::{Actor, Choice, Mode};
+use crate::act::{Choice, Mode, Workspace};
 use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::error::{StepError, finite_obs, finite_reward};
@@ -55,14 +55,14 @@ impl Learner {
     }
 
     /// Single-row work space for acting with this learner's networks.
-    pub fn actor(&self) -> Actor {
-        each_learner!(self, l => l.actor())
+    pub fn workspace(&self) -> Workspace {
+        each_learner!(self, l => l.workspace())
     }
 
     /// One decision at `obs` after `prev`, by `mode`.
     pub fn choose(
         &self,
-        actor: &mut Actor,
+        actor: &mut Workspace,
         obs: &[f32],
         prev: &[f32],
         mode: Mode,
@@ -391,7 +391,7 @@ pub struct Trainer {
     eval_env: Box<dyn Env>,
     replay: Replay,
     batch: SegmentBatch,
-    actor: Actor,
+    workspace: Workspace,
     rng: Rng,
     seed: u64,
     plant: String,
@@ -464,7 +464,7 @@ impl Trainer {
         let mut rng = Rng::seed_from_u64(seed);
         let length = method.segment_length(&hyper);
         let learner = method.build(&hyper, o, a, &mut rng);
-        let actor = learner.actor();
+        let workspace = learner.workspace();
         let mut streams = Vec::with_capacity(hyper.num_envs);
         for (e, mut env) in envs.into_iter().enumerate() {
             let mut obs = vec![0.0; o];
@@ -490,7 +490,7 @@ impl Trainer {
             eval_env,
             replay,
             batch,
-            actor,
+            workspace,
             rng,
             seed,
             plant: plant.to_owned(),
@@ -507,7 +507,7 @@ impl Trainer {
 
     fn choose(&mut self, obs: &[f32], prev: &[f32], mode: Mode) -> Choice {
         self.learner
-            .choose(&mut self.actor, obs, prev, mode, &mut self.rng)
+            .choose(&mut self.workspace, obs, prev, mode, &mut self.rng)
     }
 
     /// SAC-EZ: replaces the policy's `choice` on stream `e` by an exploratory option's
@@ -545,7 +545,7 @@ impl Trainer {
         let mode = if collecting {
             Mode::Uniform
         } else {
-            Mode::Sample
+            Mode::Sampled
         };
         let gamma = f64::from(self.hyper.gamma);
         for e in 0..self.streams.len() {

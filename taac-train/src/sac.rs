@@ -16,12 +16,12 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
-use crate::act::{Actor, Choice, Mode};
+use crate::act::{Choice, Mode, Workspace};
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::{
-    Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critic_pair,
-    critics_fit, gaussian_head_grads, polyak, row_log_prob, sample_actor,
+    Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critics_fit,
+    gaussian_head_grads, polyak, row_log_prob, sample_actor, twin_critics,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -142,7 +142,7 @@ impl Sac {
         );
         let k = config.repeat.heads();
         let actor = actor_net(o, &h, a, 0, rng);
-        let critics = critic_pair(o + a, &h, k, rng);
+        let critics = twin_critics(o + a, &h, k, rng);
         let targets = critics.clone();
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
@@ -414,15 +414,15 @@ impl Learn for Sac {
         &self.config.common
     }
 
-    fn actor(&self) -> Actor {
-        Actor::from_nets(None, &self.actor, &self.critics[0])
+    fn workspace(&self) -> Workspace {
+        Workspace::from_nets(None, &self.actor, &self.critics[0])
     }
 
     /// SAC's action and how long to hold it (SAC collects with its own stochastic actor
     /// from the start).
     fn choose(
         &self,
-        actor: &mut Actor,
+        actor: &mut Workspace,
         obs: &[f32],
         _prev: &[f32],
         mode: Mode,
@@ -432,7 +432,7 @@ impl Learn for Sac {
             actor.x_actor[(0, d)] = *v;
         }
         let mode = if mode == Mode::Uniform {
-            Mode::Sample
+            Mode::Sampled
         } else {
             mode
         };

@@ -11,13 +11,13 @@
 //! transition ended the episode. An episode end inside a segment stops the walk; a
 //! truncated one bootstraps from the stored final observation.
 
-use crate::act::{Actor, Choice, Mode};
+use crate::act::{Choice, Mode, Workspace};
 use crate::entropy;
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::{
-    Actions, Common, actor_net, both, concat, critic_pair, critics_fit, gather,
-    gaussian_head_grads, polyak, row_log_prob, sample_actor,
+    Actions, Common, actor_net, both, concat, critics_fit, gather, gaussian_head_grads, polyak,
+    row_log_prob, sample_actor, twin_critics,
 };
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -180,6 +180,7 @@ struct EvalReplica {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TaacState {
     projection: Mlp,
+    /// The actor (`Taac::actor`; its checkpoints name it trunk).
     trunk: Mlp,
     critics: [Mlp; 2],
     targets: [Mlp; 2],
@@ -197,8 +198,8 @@ pub struct Taac {
     pub config: TaacConfig,
     /// The projection of `a_prev` to `obs_dim` values (one linear layer).
     pub projection: Mlp,
-    /// The actor's trunk and heads: `[s, proj(a_prev)] -> (mu, raw log-std)`.
-    pub trunk: Mlp,
+    /// The actor after the projection: `[s, proj(a_prev)] -> (mu, raw log-std)`.
+    pub actor: Mlp,
     /// Critic replicas `Q_i(s, a)`.
     pub critics: [Mlp; 2],
     /// Their Polyak targets.
@@ -243,8 +244,8 @@ impl Taac {
         );
         let (rows, t_len) = (config.segments * config.length, config.length);
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
-        let trunk = actor_net(2 * o, &h, a, 0, rng);
-        let critics = critic_pair(o + a, &h, 1, rng);
+        let actor = actor_net(2 * o, &h, a, 0, rng);
+        let critics = twin_critics(o + a, &h, 1, rng);
         let targets = critics.clone();
         let replica = || EvalReplica {
             prev_cache: critics[0].cache(rows),
@@ -263,7 +264,7 @@ impl Taac {
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let eval = || Eval {
             proj_cache: projection.cache(rows),
-            trunk_cache: trunk.cache(rows),
+            trunk_cache: actor.cache(rows),
             x_actor: Mat::zeros(rows, 2 * o),
             samples: vec![unset; rows * a],
             noise: vec![0.0; rows * a],
@@ -277,7 +278,7 @@ impl Taac {
             vbar: vec![0.0; rows],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.common.lr, [&projection, &trunk]),
+            actor_opt: Adam::for_mlps(config.common.lr, [&projection, &actor]),
             critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
             alpha_opt: Adam::new(config.common.lr, [1, 1]),
             normalizer: config.common.reward_clip.map(RewardNormalizer::new),
@@ -301,7 +302,7 @@ impl Taac {
             seg_rows: Vec::with_capacity(config.length),
             config,
             projection,
-            trunk,
+            actor,
             critics,
             targets,
             log_alpha: [0.0, 0.0],
@@ -387,7 +388,7 @@ impl Taac {
     pub fn state(&self) -> TaacState {
         TaacState {
             projection: self.projection.clone(),
-            trunk: self.trunk.clone(),
+            trunk: self.actor.clone(),
             critics: self.critics.clone(),
             targets: self.targets.clone(),
             log_alpha: self.log_alpha,
@@ -404,13 +405,13 @@ impl Taac {
     /// Networks of other shapes than this learner's (a checkpoint of another run).
     pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
         let fits = s.projection.same_shape(&self.projection)
-            && s.trunk.same_shape(&self.trunk)
+            && s.trunk.same_shape(&self.actor)
             && critics_fit(&s.critics, &s.targets, &self.critics[0]);
         if !fits {
             return Err("the checkpoint's networks have other shapes than this run's".into());
         }
         self.projection = s.projection;
-        self.trunk = s.trunk;
+        self.actor = s.trunk;
         self.critics = s.critics;
         self.targets = s.targets;
         self.log_alpha = s.log_alpha;
@@ -426,7 +427,7 @@ impl Taac {
         let stats = self.gradients(batch, rng);
         self.critic_opt.step_mlps(self.critics.iter_mut());
         self.actor_opt
-            .step_mlps([&mut self.projection, &mut self.trunk]);
+            .step_mlps([&mut self.projection, &mut self.actor]);
         let [mut lp, mut lb] = self.log_alpha;
         let [gp, gb] = stats.alpha_grads;
         self.alpha_opt.step_slices(
@@ -460,7 +461,7 @@ impl Taac {
         let (obs, prev) = (batch.obs.as_ref(), batch.prev_action.as_ref());
         Self::evaluate(
             &self.projection,
-            &self.trunk,
+            &self.actor,
             &mut self.critics,
             &mut self.targets,
             c,
@@ -496,7 +497,7 @@ impl Taac {
             let fe = &mut self.final_eval;
             Self::evaluate(
                 &self.projection,
-                &self.trunk,
+                &self.actor,
                 &mut self.critics,
                 &mut self.targets,
                 c,
@@ -604,7 +605,7 @@ impl Taac {
         );
         let (x_actor, d_trunk) = (e.x_actor.as_ref(), self.d_trunk.as_ref());
         let dx = Some(self.dx_actor.as_mut());
-        self.trunk.backward(
+        self.actor.backward(
             x_actor,
             &mut e.trunk_cache,
             d_trunk,
@@ -658,12 +659,12 @@ impl Taac {
         // the targets read only `later` rows, the regression only `roots`
         let part = |n: usize| n as f64 / rows as f64;
         let (targets, regression) = (part(self.later.len()), part(self.roots.len()));
-        let macs = fwd(&self.projection) + fwd(&self.trunk)
+        let macs = fwd(&self.projection) + fwd(&self.actor)
             + fwd(critic) * 2.0 * (2.0 + 2.0 * targets + regression) // q(s, a_prev), q(s, a_hat)
             + bwd_params(critic) * 2.0 * regression
             + fwd(critic) * 2.0 // probe input gradient
-            + bwd_params(&self.trunk)
-            + fwd(&self.trunk) // its input gradient, for the projection
+            + bwd_params(&self.actor)
+            + fwd(&self.actor) // its input gradient, for the projection
             + fwd(&self.projection);
         2.0 * macs
     }
@@ -674,14 +675,14 @@ impl Learn for Taac {
         &self.config.common
     }
 
-    fn actor(&self) -> Actor {
-        Actor::from_nets(Some(&self.projection), &self.trunk, &self.critics[0])
+    fn workspace(&self) -> Workspace {
+        Workspace::from_nets(Some(&self.projection), &self.actor, &self.critics[0])
     }
 
     /// TAAC's two-stage decision.
     fn choose(
         &self,
-        actor: &mut Actor,
+        actor: &mut Workspace,
         obs: &[f32],
         prev: &[f32],
         mode: Mode,
@@ -713,7 +714,7 @@ impl Learn for Taac {
         }
         let cols = (2 * o, prev.len());
         let a_hat = actor.propose(
-            &self.trunk,
+            &self.actor,
             cols,
             self.config.common.log_std_range,
             mode,
@@ -759,10 +760,10 @@ impl Learn for Taac {
     fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
         let c = &self.config;
         let a = c.common.act_dim;
-        let heads = self.trunk.layers.last().ok_or("empty actor")?;
+        let heads = self.actor.layers.last().ok_or("empty actor")?;
         let actor = InferActor {
             prev_projection: export::dense(&self.projection.layers[0], 0..c.common.obs_dim),
-            trunk: export::trunk(&self.trunk),
+            trunk: export::trunk(&self.actor),
             mean: export::dense(heads, 0..a),
             log_std: export::dense(heads, a..2 * a),
         };

@@ -94,7 +94,7 @@ fn actor_gradient_matches(taac: &Taac, batch: &SegmentBatch, label: &str) {
     let h = 1e-3;
     type Pick = fn(&mut Taac) -> &mut taac_train::nn::Mlp;
     let nets: [(&str, Pick); 2] = [
-        ("trunk", |t| &mut t.trunk),
+        ("actor", |t| &mut t.actor),
         ("projection", |t| &mut t.projection),
     ];
     for (name, net) in nets {
@@ -201,7 +201,7 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
         linear_in_a0(net, 2.0, -0.5, o);
     }
     for layer in taac
-        .trunk
+        .actor
         .layers
         .iter_mut()
         .chain(&mut taac.projection.layers)
@@ -209,7 +209,7 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
         layer.w.fill(0.0);
         layer.b.iter_mut().for_each(|b| *b = 0.0);
     }
-    let heads = taac.trunk.layers.last_mut().unwrap();
+    let heads = taac.actor.layers.last_mut().unwrap();
     let a = taac.config.common.act_dim;
     for d in 0..a {
         heads.b[d] = mu0;

@@ -202,7 +202,7 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
     }
     let rollout = t.take_rollout_repeat_ratio();
     // the count policy at the start of an episode, sampled as the rollout samples it
-    let mut actor = t.learner.actor();
+    let mut actor = t.learner.workspace();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
     let mut counts = [0usize; 4];
     let (obs, prev) = ([1.0f32, 0.0, 0.0], [0.0f32]);
@@ -211,7 +211,7 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
             &mut actor,
             &obs,
             &prev,
-            taac_train::act::Mode::Sample,
+            taac_train::act::Mode::Sampled,
             &mut rng,
         );
         counts[choice.hold] += 1;
@@ -394,7 +394,7 @@ fn the_parity_check_fails_on_any_difference_between_file_and_networks() {
     let Learner::Taac(taac) = &mut changed.learner else {
         panic!("a TAAC learner")
     };
-    taac.trunk.layers[0].b[0] += 1e-3;
+    taac.actor.layers[0].b[0] += 1e-3;
     let parity = check(&changed, &files[0]);
     assert!(!parity.passed(), "a moved bias: {parity:?}");
 }
