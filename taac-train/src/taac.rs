@@ -191,6 +191,46 @@ pub struct TaacState {
     alpha_opt: Adam,
 }
 
+/// The networks one evaluation of both options reads: the actor's two parts, and the
+/// critics and their targets (mutably: their caches).
+struct Nets<'n> {
+    projection: &'n Mlp,
+    actor: &'n Mlp,
+    critics: &'n mut [Mlp; 2],
+    targets: &'n mut [Mlp; 2],
+}
+
+/// The [`Nets`] of a [`Taac`], borrowed field by field, so that its other fields (the
+/// evaluation's work space, the rows) stay free to borrow beside them.
+macro_rules! nets {
+    ($taac:expr) => {
+        Nets {
+            projection: &$taac.projection,
+            actor: &$taac.actor,
+            critics: &mut $taac.critics,
+            targets: &mut $taac.targets,
+        }
+    };
+}
+
+/// The rows one evaluation values: observations, previous actions, and the rows at
+/// which `V-bar` is wanted.
+struct Rows<'r> {
+    obs: MatRef<'r, f32>,
+    prev: MatRef<'r, f32>,
+    vbar_rows: &'r [usize],
+}
+
+/// The actor loss and the statistics measured beside it.
+#[derive(Default)]
+struct Probe {
+    actor_loss: f32,
+    entropy: f32,
+    beta_entropy: f32,
+    repeat: f32,
+    q: f32,
+}
+
 /// The TAAC learner.
 #[derive(Clone)]
 pub struct Taac {
@@ -313,20 +353,25 @@ impl Taac {
     /// `q1` (min over the online replicas) and `beta_1*` at every row, and `V-bar` from
     /// the targets at `vbar_rows` only (NaN elsewhere): the targets are a quarter of an
     /// update's products, and no critic target reads `V-bar` at a segment's first row.
-    #[allow(clippy::too_many_arguments)]
     fn evaluate(
-        projection: &Mlp,
-        trunk: &Mlp,
-        critics: &mut [Mlp; 2],
-        targets: &mut [Mlp; 2],
+        nets: Nets<'_>,
         config: &TaacConfig,
         alpha_beta: f32,
         e: &mut Eval,
-        obs: MatRef<'_, f32>,
-        prev: MatRef<'_, f32>,
-        vbar_rows: &[usize],
+        at: Rows<'_>,
         rng: &mut impl rand::Rng,
     ) {
+        let Nets {
+            projection,
+            actor: trunk,
+            critics,
+            targets,
+        } = nets;
+        let Rows {
+            obs,
+            prev,
+            vbar_rows,
+        } = at;
         let (n, o, a) = (obs.nrows(), config.common.obs_dim, config.common.act_dim);
         for v in &mut e.noise[..n * a] {
             *v = StandardNormal.sample(rng);
@@ -445,75 +490,104 @@ impl Taac {
     /// If the batch's shape differs from the configuration.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
         let c = &self.config;
-        let (t_len, o, a) = (c.length, c.common.obs_dim, c.common.act_dim);
-        let rows = c.segments * t_len;
         assert_eq!(
             (batch.segments, batch.length),
             (c.segments, c.length),
             "batch shape"
         );
         let [alpha_pi, alpha_beta] = self.log_alpha.map(f32::exp);
-
         RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut self.rewards);
-
-        // both options at every row
-        let e = &mut self.batch_eval;
-        let (obs, prev) = (batch.obs.as_ref(), batch.prev_action.as_ref());
-        Self::evaluate(
-            &self.projection,
-            &self.actor,
-            &mut self.critics,
-            &mut self.targets,
-            c,
+        self.value_options(batch, alpha_beta, rng);
+        self.value_truncations(batch, alpha_beta, rng);
+        self.critic_targets(batch);
+        let probe = self.actor_probe(alpha_pi);
+        let critic_loss = self.regress_critics(batch);
+        self.actor_backward(batch, alpha_pi);
+        let c = &self.config;
+        TaacStats {
+            critic_loss,
+            actor_loss: probe.actor_loss,
+            alpha_pi,
             alpha_beta,
-            e,
-            obs,
-            prev,
-            &self.later,
+            entropy: probe.entropy,
+            beta_entropy: probe.beta_entropy,
+            repeat: probe.repeat,
+            q: probe.q,
+            alpha_grads: [
+                probe.entropy - c.common.target_entropy,
+                probe.beta_entropy - c.target_beta_entropy,
+            ],
+        }
+    }
+
+    /// Both options at every row of `batch` (`a_hat`, `q0`, `q1`, `beta_1*`, `V-bar` at
+    /// the rows a target reads), and each row's resampled switch.
+    fn value_options(&mut self, batch: &SegmentBatch, alpha_beta: f32, rng: &mut impl rand::Rng) {
+        let at = Rows {
+            obs: batch.obs.as_ref(),
+            prev: batch.prev_action.as_ref(),
+            vbar_rows: &self.later,
+        };
+        Self::evaluate(
+            nets!(self),
+            &self.config,
+            alpha_beta,
+            &mut self.batch_eval,
+            at,
             rng,
         );
-        for (b, &p) in self.resampled.iter_mut().zip(&e.beta1) {
+        for (b, &p) in self.resampled.iter_mut().zip(&self.batch_eval.beta1) {
             *b = rng.random::<f32>() < p;
         }
+    }
 
-        // V-bar at the final observations of truncations inside a segment's roots
+    /// `V-bar` at the final observations of truncations inside a segment's roots.
+    fn value_truncations(
+        &mut self,
+        batch: &SegmentBatch,
+        alpha_beta: f32,
+        rng: &mut impl rand::Rng,
+    ) {
+        let c = &self.config;
+        let (t_len, o, a) = (c.length, c.common.obs_dim, c.common.act_dim);
+        let rows = c.segments * t_len;
         self.finals.clear();
         self.finals
             .extend((0..rows).filter(|&r| batch.truncated[r] && r % t_len < t_len - 1));
         let m = self.finals.len();
-        if m > 0 {
-            for (j, &r) in self.finals.iter().enumerate() {
-                for d in 0..o {
-                    self.final_obs[(j, d)] = batch.next_obs[(r, d)];
-                }
-                for d in 0..a {
-                    self.final_prev[(j, d)] = batch.action[(r, d)];
-                }
+        if m == 0 {
+            return;
+        }
+        for (j, &r) in self.finals.iter().enumerate() {
+            for d in 0..o {
+                self.final_obs[(j, d)] = batch.next_obs[(r, d)];
             }
-            let (fo, fp) = (
-                self.final_obs.as_ref().subrows(0, m),
-                self.final_prev.as_ref().subrows(0, m),
-            );
-            let fe = &mut self.final_eval;
-            Self::evaluate(
-                &self.projection,
-                &self.actor,
-                &mut self.critics,
-                &mut self.targets,
-                c,
-                alpha_beta,
-                fe,
-                fo,
-                fp,
-                &self.every[..m],
-                rng,
-            );
-            for (j, &r) in self.finals.iter().enumerate() {
-                self.vbar_final[r] = self.final_eval.vbar[j];
+            for d in 0..a {
+                self.final_prev[(j, d)] = batch.action[(r, d)];
             }
         }
+        let at = Rows {
+            obs: self.final_obs.as_ref().subrows(0, m),
+            prev: self.final_prev.as_ref().subrows(0, m),
+            vbar_rows: &self.every[..m],
+        };
+        Self::evaluate(
+            nets!(self),
+            &self.config,
+            alpha_beta,
+            &mut self.final_eval,
+            at,
+            rng,
+        );
+        for (j, &r) in self.finals.iter().enumerate() {
+            self.vbar_final[r] = self.final_eval.vbar[j];
+        }
+    }
 
-        // the targets, segment by segment
+    /// The critics' targets, segment by segment.
+    fn critic_targets(&mut self, batch: &SegmentBatch) {
+        let c = &self.config;
+        let t_len = c.length;
         let e = &self.batch_eval;
         for seg in 0..c.segments {
             self.seg_rows.clear();
@@ -532,28 +606,38 @@ impl Taac {
             let out = &mut self.targets_g[seg * t_len..(seg + 1) * t_len];
             segment_targets(&self.seg_rows, c.common.gamma, c.target, out);
         }
+    }
 
-        // actor loss -beta_1 Q(s, a_hat) + alpha'' log pi: its gradient on the min replica
+    /// The actor loss `-beta_1 Q(s, a_hat) + alpha'' log pi` and the statistics beside
+    /// it; its gradient seeded on the min replica's probe.
+    fn actor_probe(&mut self, alpha_pi: f32) -> Probe {
+        let c = &self.config;
+        let (rows, a) = (c.segments * c.length, c.common.act_dim);
         let e = &mut self.batch_eval;
         let scale = 1.0 / rows as f32;
-        let (mut actor_loss, mut entropy, mut beta_entropy, mut repeat) = (0.0, 0.0, 0.0, 0.0);
-        let mut q_mean = 0.0;
+        let mut out = Probe::default();
         let [r0, r1] = &mut e.replica;
         for i in 0..rows {
             let log_pi = row_log_prob(&e.samples, i, a);
             let beta1 = e.beta1[i];
-            actor_loss += (-beta1 * e.q_hat[i] + alpha_pi * log_pi) * scale;
-            q_mean += e.q_hat[i] * scale;
-            entropy -= log_pi * scale;
-            beta_entropy += entropy::binary(f64::from(beta1)) as f32 * scale;
-            repeat += (1.0 - beta1) * scale;
+            out.actor_loss += (-beta1 * e.q_hat[i] + alpha_pi * log_pi) * scale;
+            out.q += e.q_hat[i] * scale;
+            out.entropy -= log_pi * scale;
+            out.beta_entropy += entropy::binary(f64::from(beta1)) as f32 * scale;
+            out.repeat += (1.0 - beta1) * scale;
             let second = r1.q_hat[i] < r0.q_hat[i];
             r0.dq_probe[(i, 0)] = if second { 0.0 } else { -beta1 * scale };
             r1.dq_probe[(i, 0)] = if second { -beta1 * scale } else { 0.0 };
         }
+        out
+    }
 
-        // critics: regression on the roots (the other rows' errors are zero), and the
-        // actor's probe through the action input
+    /// The critics' regression on the segments' roots (the other rows' errors are zero)
+    /// and the actor's probe through their action input; the critic loss.
+    fn regress_critics(&mut self, batch: &SegmentBatch) -> f32 {
+        let rows = self.config.segments * self.config.length;
+        let scale = 1.0 / rows as f32;
+        let e = &mut self.batch_eval;
         concat(
             &mut self.xq_act,
             batch.obs.as_ref(),
@@ -593,9 +677,16 @@ impl Taac {
                 );
             },
         );
-        let critic_loss = e.replica[0].loss + e.replica[1].loss;
+        e.replica[0].loss + e.replica[1].loss
+    }
 
-        // the actor: squashed Gaussian, trunk, then the projection of a_prev
+    /// The actor's gradients: the squashed Gaussian, the actor, then the projection of
+    /// `a_prev`.
+    fn actor_backward(&mut self, batch: &SegmentBatch, alpha_pi: f32) {
+        let c = &self.config;
+        let (rows, o) = (c.segments * c.length, c.common.obs_dim);
+        let scale = 1.0 / rows as f32;
+        let e = &mut self.batch_eval;
         gaussian_head_grads(
             [&e.replica[0].dx_probe, &e.replica[1].dx_probe],
             o,
@@ -620,27 +711,12 @@ impl Taac {
         }
         let d_proj = self.d_proj.as_ref();
         self.projection.backward(
-            prev,
+            batch.prev_action.as_ref(),
             &mut e.proj_cache,
             d_proj,
             None,
             Grads::Params(Accum::Replace),
         );
-
-        TaacStats {
-            critic_loss,
-            actor_loss,
-            alpha_pi,
-            alpha_beta,
-            entropy,
-            beta_entropy,
-            repeat,
-            q: q_mean,
-            alpha_grads: [
-                entropy - c.common.target_entropy,
-                beta_entropy - c.target_beta_entropy,
-            ],
-        }
     }
 
     /// Floating-point operations of one update's matrix products, for the bench.
