@@ -14,8 +14,9 @@
 //!   (segment replay), [`act`] (the single-row work space acting runs in);
 //! - a run: [`config`] (methods, presets, `--set`), [`run`] (the [`run::Trainer`]:
 //!   rollout, the update schedule, evaluation; [`run::Learner`] dispatches to the
-//!   learners), [`checkpoint`] (binary checkpoints, read back checked), [`rundir`] (the
-//!   run directory: its files, lock and atomic writes), [`metrics`] (`metrics.csv`,
+//!   learners), [`checkpoint`] (binary checkpoints, read back checked), [`session`] (a run
+//!   in its directory to its budget: the loop `train` runs), [`rundir`] (the run
+//!   directory: its files, lock and atomic writes), [`metrics`] (`metrics.csv`,
 //!   learning curves), [`error`] (why a step stopped);
 //! - after a run: [`export`] (policy files and the parity check) with [`bound`] (the
 //!   bound that check holds a file to), [`sweep`] and [`report`] (many runs, their
@@ -42,5 +43,6 @@ pub mod report;
 pub mod run;
 pub mod rundir;
 pub mod sac;
+pub mod session;
 pub mod sweep;
 pub mod taac;

@@ -6,7 +6,7 @@ use taac_infer::format::WeightEncoding;
 use taac_train::bench;
 use taac_train::run::Trainer;
 use taac_train::rundir::{self, RunArgs};
-use taac_train::{export, metrics};
+use taac_train::{export, metrics, session};
 
 #[derive(Parser)]
 #[command(
@@ -645,225 +645,86 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
     ExitCode::SUCCESS
 }
 
+/// The command line's [`session::Watch`]: a progress bar on a terminal, and without
+/// one (a sweep's log, nohup, CI) a plain line per evaluation.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl session::Watch for Progress {
+    fn say(&mut self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.suspend(|| firmware_sim::say!("{line}")),
+            None => firmware_sim::say!("{line}"),
+        }
+    }
+
+    fn frames(&mut self, done: u64, budget: u64) {
+        let bar = self.bar.get_or_insert_with(|| {
+            let bar = indicatif::ProgressBar::new(budget);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} frames, {elapsed_precise} {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        bar.set_position(done);
+    }
+
+    fn evaluated(&mut self, row: &metrics::Row, rate: f64, budget: u64) {
+        let progress = progress_line(row, rate, budget);
+        match &self.bar {
+            Some(bar) if !bar.is_hidden() => bar.set_message(progress),
+            _ => firmware_sim::say!("{progress}"),
+        }
+    }
+}
+
 /// `train`: a fresh run into `out`, or with `resume` the run there continued; `frames`
 /// is `--frames` as given (a resumed run keeps its own budget unless it is given).
 fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool) -> ExitCode {
-    use rundir::{CHECKPOINT, CONFIG, JSON_CHECKPOINT, METRICS, POLICY, SUMMARY};
-    // the directory is locked before anything in it is read or written, and stays
-    // locked until this process ends
-    let held = if resume {
-        match rundir::RunDir::open(out) {
-            Ok(d) => Some(d),
-            Err(e) => return bad_input(e),
-        }
-    } else {
-        None
-    };
-    let args = if let Some(dir) = &held {
-        let stored = match rundir::read_args(out) {
-            Ok(a) => a,
-            Err(e) => return bad_input(format!("cannot resume: {e}")),
-        };
-        // a resumed run keeps its configuration; only the frame budget may change, and
-        // only when asked
-        let budget = frames.map_or(stored.frames, |f| f.max(stored.frames));
-        if let Some(done) = rundir::read_summary(out).filter(|s| s.frames >= budget) {
+    let mut progress = Progress { bar: None };
+    let outcome = session::train(args, frames, out, resume, &mut progress);
+    if let Some(bar) = &progress.bar {
+        bar.finish();
+    }
+    match outcome {
+        Ok(session::Outcome::AlreadyFinished { frames, args, dir }) => {
             firmware_sim::say!(
-                "{} finished at {} frames; nothing to do (a larger --frames extends it)",
-                out.display(),
-                done.frames
+                "{} finished at {frames} frames; nothing to do (a larger --frames extends it)",
+                out.display()
             );
-            return if dir.file(POLICY).exists() {
+            if dir.file(rundir::POLICY).exists() {
                 ExitCode::SUCCESS
             } else {
                 // a kill between the summary and the export
-                export_finished(dir, &stored)
-            };
+                export_finished(&dir, &args)
+            }
         }
-        RunArgs {
-            frames: budget,
-            ..stored
-        }
-    } else {
-        args
-    };
-    let (method, hyper) = match args.resolve() {
-        Ok(r) => r,
-        Err(e) => return bad_input(e),
-    };
-    let mut trainer = match Trainer::new(&args.plant, method, hyper.clone(), args.seed) {
-        Ok(t) => t,
-        Err(e) => return bad_input(e),
-    };
-    // a new run's directory is made once its settings and plant have been checked
-    let dir = match held.map_or_else(|| rundir::RunDir::create(out), Ok) {
-        Ok(d) => d,
-        Err(e) => return bad_input(e),
-    };
-    let mut rows: Vec<metrics::Row> = Vec::new();
-    // a directory killed before its first checkpoint starts again from its config
-    if let Some(checkpoint) = rundir::checkpoint_in(out).filter(|_| resume) {
-        if let Err(e) = trainer.restore_file(&checkpoint) {
-            return bad_input(format!("cannot resume: {e}"));
-        }
-        rows = match metrics::read(out) {
-            Ok(r) => r,
-            Err(_) if !dir.file(METRICS).exists() => Vec::new(),
-            Err(e) => return bad_input(format!("cannot resume: {e}")),
-        };
-        firmware_sim::say!("resuming {} at frame {}", out.display(), trainer.frames);
-        let now = trainer.backend.name();
-        if let Some(before) = args.backend.as_deref().filter(|b| *b != now) {
+        Ok(session::Outcome::Finished {
+            trainer,
+            summary,
+            dir,
+            args,
+        }) => {
             firmware_sim::say!(
-                "note: this run's updates ran on {before} until now; they continue on {now}"
+                "{} on {}, seed {}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
+                args.method,
+                args.plant,
+                args.seed,
+                summary.final_return,
+                summary.final_returns.len(),
+                summary.repeat_ratio,
+                summary.frames,
+                summary.seconds
             );
+            export_policy(&trainer, &args.plant, args.seed, &dir)
         }
-        let this = rundir::trainer();
-        let started = args.trainer.as_deref().unwrap_or("a trainer of numerics 1");
-        if started != this {
-            firmware_sim::say!("note: this run was started by {started}; it continues on {this}");
-        }
-    } else if resume {
-        firmware_sim::say!(
-            "{} has no checkpoint yet (its first was interrupted); starting it again",
-            out.display()
-        );
-    } else {
-        let args = RunArgs {
-            backend: Some(trainer.backend.name().into()),
-            trainer: Some(rundir::trainer()),
-            resolved: Some(hyper.clone()),
-            ..args.clone()
-        };
-        if let Err(e) = taac_train::checkpoint::save(&dir.file(CONFIG), &args) {
-            return bad_input(e);
-        }
+        Err(session::Failure::Input(e)) => bad_input(e),
+        Err(session::Failure::Stopped { frame, error }) => stopped(out, frame, &error),
     }
-    // rows past the checkpoint are from a session killed between the two writes: the
-    // resumed run evaluates those frames again
-    let kept = rows.iter().filter(|r| r.frame <= trainer.frames).count();
-    if kept < rows.len() {
-        firmware_sim::say!(
-            "note: dropping {} metrics row(s) past the checkpoint at frame {} (written just before an interruption)",
-            rows.len() - kept,
-            trainer.frames
-        );
-    }
-    let csv = |rows: &[metrics::Row]| -> String {
-        let mut text = format!("{}\n", metrics::HEADER);
-        rows.iter().for_each(|r| text.push_str(&r.to_line()));
-        text
-    };
-    // a resume that fails before its first evaluation writes nothing
-    if (kept < rows.len() || !dir.file(METRICS).exists())
-        && let Err(e) = dir.write(METRICS, csv(&rows[..kept]).as_bytes())
-    {
-        return bad_input(e);
-    }
-    rows.truncate(kept);
-    let (plant, seed, frames) = (args.plant.as_str(), args.seed, args.frames);
-    let bar = indicatif::ProgressBar::new(frames);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} frames, {elapsed_precise} {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let start = std::time::Instant::now();
-    let frames_at_start = trainer.frames;
-    // the rate since the last evaluation, not since the start: the initial collection
-    // runs at tens of thousands of frames per second, training at tens to hundreds
-    let mut last = (start, trainer.frames);
-    let interval = hyper.eval_interval as u64;
-    let mut next_eval = (trainer.frames / interval + 1) * interval;
-    let mut collecting = trainer.collecting();
-    while trainer.frames < frames {
-        if let Err(err) = trainer.step() {
-            return stopped(out, trainer.frames, &err);
-        }
-        if collecting && !trainer.collecting() {
-            collecting = false;
-            bar.suspend(|| firmware_sim::say!("{}", warmup_line(&trainer)));
-        }
-        bar.set_position(trainer.frames);
-        if trainer.frames >= next_eval || trainer.frames >= frames {
-            next_eval += hyper.eval_interval as u64;
-            let eval = match trainer.evaluate(hyper.eval_episodes) {
-                Ok(e) => e,
-                Err(err) => return stopped(out, trainer.frames, &err),
-            };
-            let recent = trainer.recent_returns.iter().sum::<f64>()
-                / trainer.recent_returns.len().max(1) as f64;
-            let rollout = trainer.take_rollout_repeat_ratio();
-            let now = std::time::Instant::now();
-            let interval = (now - last.0).as_secs_f64().max(1e-9);
-            let rate = (trainer.frames - last.1) as f64 / interval;
-            last = (now, trainer.frames);
-            let learning = trainer
-                .take_update_stats()
-                .map(|(stats, n)| metrics::Learning {
-                    stats,
-                    updates_per_second: n as f64 / interval,
-                });
-            let row = metrics::Row {
-                frame: trainer.frames,
-                updates: trainer.updates,
-                seconds: start.elapsed().as_secs_f64(),
-                train_return: recent,
-                eval_return: eval.mean(),
-                eval_repeat_ratio: eval.repeat_ratio,
-                rollout_repeat_ratio: rollout,
-                learning,
-            };
-            rows.push(row);
-            let progress = progress_line(&row, rate, frames);
-            if bar.is_hidden() {
-                // no terminal (a sweep's log, nohup, CI): one plain line per evaluation
-                firmware_sim::say!("{progress}");
-            } else {
-                bar.set_message(progress);
-            }
-            // metrics first: a kill between the two leaves a row past the checkpoint,
-            // which the resume drops (the other order would lose the row)
-            if let Err(e) = dir.write(METRICS, csv(&rows).as_bytes()) {
-                return bad_input(e);
-            }
-            if let Err(e) = trainer.save_checkpoint(&dir.file(CHECKPOINT)) {
-                return bad_input(e);
-            }
-            // an older build's JSON checkpoint is superseded (gone already, mostly)
-            let _ = std::fs::remove_file(dir.file(JSON_CHECKPOINT));
-        }
-    }
-    bar.finish();
-    let eval = match trainer.evaluate(hyper.eval_episodes) {
-        Ok(e) => e,
-        Err(err) => return stopped(out, trainer.frames, &err),
-    };
-    let seconds = start.elapsed().as_secs_f64();
-    firmware_sim::say!(
-        "{} on {plant}, seed {seed}: greedy return {:.2} over {} episodes, repeat ratio {:.3}, {} frames in {:.0} s",
-        method.name(),
-        eval.mean(),
-        eval.returns.len(),
-        eval.repeat_ratio,
-        trainer.frames,
-        seconds
-    );
-    let summary = rundir::Summary {
-        frames: trainer.frames,
-        final_return: eval.mean(),
-        final_returns: eval.returns.clone(),
-        repeat_ratio: eval.repeat_ratio,
-        seconds,
-        frames_per_second: (trainer.frames - frames_at_start) as f64 / seconds.max(1e-9),
-        warmup: trainer.warmup(),
-        backend: Some(trainer.backend.name().into()),
-    };
-    if let Err(e) = taac_train::checkpoint::save(&dir.file(SUMMARY), &summary) {
-        return bad_input(e);
-    }
-    export_policy(&trainer, plant, seed, &dir)
 }
 
 /// Writes the run's `policy.taac` where its method exports (else says why not).
@@ -920,28 +781,6 @@ fn duration(seconds: f64) -> String {
         (0, m, s) => format!("{m} min {s:02} s"),
         (h, m, _) => format!("{h} h {m:02} min"),
     }
-}
-
-/// What the initial collection found: the episodes that met the plant's success
-/// criterion, and on a goal task a warning when none did (then the learner starts without
-/// ever having seen the goal; on MountainCar that is when TAAC fails, docs/results.md "Learning
-/// results").
-fn warmup_line(trainer: &Trainer) -> String {
-    let (episodes, successes) = trainer.warmup();
-    let criterion = trainer.spec().success;
-    let mut line = format!(
-        "initial collection done at frame {}: {successes} of {episodes} episodes met the success criterion ({criterion})",
-        trainer.frames
-    );
-    // only where the criterion is the sparse goal itself: no random episode is expected
-    // to score a solved return, but on a goal task the replay then holds no goal at all
-    if successes == 0 && episodes > 0 && criterion == firmware_sim::Success::ReachedGoal {
-        line.push_str(
-            "; none did: learning starts without a success in its replay and must find one \
-             by exploring",
-        );
-    }
-    line
 }
 
 fn main() -> ExitCode {
