@@ -186,10 +186,7 @@ pub fn train(
     let mut next_eval = (trainer.frames / interval + 1) * interval;
     let mut collecting = trainer.collecting();
     while trainer.frames < frames {
-        trainer.step().map_err(|error| Failure::Stopped {
-            frame: trainer.frames,
-            error,
-        })?;
+        trainer.step().map_err(|error| stopped(&trainer, error))?;
         if collecting && !trainer.collecting() {
             collecting = false;
             watch.say(&warmup_line(&trainer));
@@ -197,12 +194,7 @@ pub fn train(
         watch.frames(trainer.frames, frames);
         if trainer.frames >= next_eval || trainer.frames >= frames {
             next_eval += hyper.eval_interval as u64;
-            let eval = trainer
-                .evaluate(hyper.eval_episodes)
-                .map_err(|error| Failure::Stopped {
-                    frame: trainer.frames,
-                    error,
-                })?;
+            let eval = evaluate(&mut trainer, hyper.eval_episodes)?;
             let recent = trainer.recent_returns.iter().sum::<f64>()
                 / trainer.recent_returns.len().max(1) as f64;
             let rollout = trainer.take_rollout_repeat_ratio();
@@ -239,12 +231,7 @@ pub fn train(
             let _ = std::fs::remove_file(dir.file(JSON_CHECKPOINT));
         }
     }
-    let eval = trainer
-        .evaluate(hyper.eval_episodes)
-        .map_err(|error| Failure::Stopped {
-            frame: trainer.frames,
-            error,
-        })?;
+    let eval = evaluate(&mut trainer, hyper.eval_episodes)?;
     let seconds = start.elapsed().as_secs_f64();
     let summary = Summary {
         frames: trainer.frames,
@@ -263,6 +250,21 @@ pub fn train(
         dir,
         args,
     })
+}
+
+/// A failed step of `trainer`, at its frame.
+fn stopped(trainer: &Trainer, error: crate::error::StepError) -> Failure {
+    Failure::Stopped {
+        frame: trainer.frames,
+        error,
+    }
+}
+
+/// `episodes` greedy evaluation episodes of `trainer`.
+fn evaluate(trainer: &mut Trainer, episodes: usize) -> Result<crate::run::Evaluation, Failure> {
+    trainer
+        .evaluate(episodes)
+        .map_err(|error| stopped(trainer, error))
 }
 
 /// What the initial collection found: the episodes that met the plant's success
