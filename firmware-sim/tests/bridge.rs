@@ -6,10 +6,8 @@
 //! The round-trip tests need the bridge's venv (`scripts/setup-gym.sh`); without it they
 //! say so and pass, unless `TAAC_REQUIRE_GYM` is set, as CI sets it.
 
-#[path = "../../tests/support/cli.rs"]
-mod cli;
-#[path = "../../tests/support/skip.rs"]
-mod skip;
+use taac_test_support::cli;
+use taac_test_support::skip;
 
 use firmware_sim::bridge::{BridgeError, GymBridge, GymEnv};
 use firmware_sim::gym_random::GymRng;

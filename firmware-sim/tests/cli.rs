@@ -1,8 +1,7 @@
 //! The `firmware-sim` command as a user runs it: every subcommand's `--help`, the
 //! reports and traces, and a one-line error with exit status 2 for each kind of bad input.
 
-#[path = "../../tests/support/cli.rs"]
-mod cli;
+use taac_test_support::cli;
 #[path = "../../taac-infer/tests/common/mod.rs"]
 mod common;
 

@@ -8,8 +8,7 @@
 
 #[path = "../../taac-infer/tests/common/mod.rs"]
 mod common;
-#[path = "../../tests/support/skip.rs"]
-mod skip;
+use taac_test_support::skip;
 
 use firmware_sim::conditions::{Conditions, Fault};
 use firmware_sim::pil::Target;

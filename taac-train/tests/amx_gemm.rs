@@ -5,8 +5,7 @@
 //! On a machine without AMX the tile tests say so on stderr and in their result line
 //! ("skipped: no AMX"); with `TAAC_REQUIRE_AMX=1` (CI on an AMX machine) they fail.
 
-#[path = "../../tests/support/skip.rs"]
-mod skip;
+use taac_test_support::skip;
 
 use faer::{Accum, Mat, MatRef};
 use rand::{RngExt as _, SeedableRng};

@@ -2,8 +2,7 @@
 //! train, eval, export, plot and resume, and a one-line error with exit status 2 for each
 //! kind of bad input.
 
-#[path = "../../tests/support/cli.rs"]
-mod cli;
+use taac_test_support::cli;
 
 use cli::{assert_bad_input, ok, scratch};
 use std::path::{Path, PathBuf};

@@ -18,8 +18,7 @@
 //! on every seed (SAC's is 0 by construction). About 11 s per TAAC run and 4 s per SAC
 //! run here.
 
-#[path = "../../tests/support/cli.rs"]
-mod cli;
+use taac_test_support::cli;
 
 const BAR: f64 = -300.0;
 

@@ -12,8 +12,7 @@
 //! `rundir::write_atomically`), which aborts the process at a chosen stage of its N-th
 //! write, and from SIGKILL at arbitrary moments.
 
-#[path = "../../tests/support/cli.rs"]
-mod cli;
+use taac_test_support::cli;
 
 use proptest::prelude::*;
 use std::collections::BTreeMap;

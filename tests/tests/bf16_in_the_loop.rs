@@ -3,8 +3,7 @@
 //! trainer's returns and repeat ratio. Its own process (a test binary of its own),
 //! since a process trains in one precision.
 
-#[path = "../support/skip.rs"]
-mod skip;
+use taac_test_support::skip;
 
 use firmware_sim::sil;
 use taac_train::config::{Hyper, Method};

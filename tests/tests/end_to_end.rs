@@ -1,8 +1,7 @@
 //! Train briefly, export, inspect, run in the loop; and bad files rejected with the
 //! right error. Toy network sizes so that the whole file runs in seconds.
 
-#[path = "../support/skip.rs"]
-mod skip;
+use taac_test_support::skip;
 
 use firmware_sim::sil::{self, SilError};
 use taac_infer::{FormatError, Policy};

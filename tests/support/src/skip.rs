@@ -4,7 +4,6 @@
 //! not take, so the line appears in the test run's output beside the pass; and where
 //! `require` is set (CI sets `TAAC_REQUIRE_GYM` and, on an AMX machine,
 //! `TAAC_REQUIRE_AMX`) it fails instead.
-#![allow(dead_code)]
 
 use std::io::Write;
 

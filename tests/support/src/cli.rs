@@ -1,6 +1,4 @@
-//! What the command-line tests of `firmware-sim` and `taac-train` share, included by
-//! `#[path]` (each binary's tests must live in its own package to reach the binary).
-#![allow(dead_code)]
+//! What the command-line tests of `firmware-sim` and `taac-train` share.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -43,7 +41,7 @@ pub fn assert_bad_input(out: &Output, needle: &str) {
 pub fn misbehaving_python(mode: &str, after: u32) -> PathBuf {
     let dir = scratch(&format!("misbehave-{mode}-{after}"));
     let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/tests/bridge/misbehave.py");
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../firmware-sim/tests/bridge/misbehave.py");
     let path = dir.join("python.sh");
     std::fs::write(
         &path,
