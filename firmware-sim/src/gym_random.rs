@@ -11,7 +11,7 @@
 //! - [`GymRng::next_f64`]: numpy's `random()`, the top 53 bits of a draw times 2^-53;
 //! - [`GymRng::uniform`]: `low + (high - low) * random()`, numpy's formula;
 //! - [`GymRng::standard_normal`]: numpy's 256-layer ziggurat with its own tables
-//!   ([`ziggurat`]), including its tail and wedge paths.
+//!   (the `ziggurat` module), including its tail and wedge paths.
 //!
 //! Every function is checked bit for bit against numpy through the bridge's venv
 //! (`firmware-sim/tests/bridge.rs`) and by values numpy printed (the unit tests).
