@@ -387,6 +387,19 @@ pub fn checkpoints(
     (out, errors)
 }
 
+/// The checkpoint costs as JSON (`taac.bench-checkpoints/1`), with the plants skipped.
+pub fn checkpoints_json(costs: &[CheckpointCost], skipped: &[String]) -> serde_json::Value {
+    let rows: Vec<_> = costs
+        .iter()
+        .map(|c| {
+            serde_json::json!({"plant": c.plant, "rows": c.rows, "bytes": c.bytes,
+                "save_seconds": c.save_seconds, "restore_seconds": c.restore_seconds,
+                "json_bytes": c.json_bytes, "json_save_seconds": c.json_save_seconds})
+        })
+        .collect();
+    serde_json::json!({"schema": "taac.bench-checkpoints/1", "rows": rows, "skipped": skipped})
+}
+
 /// The checkpoint costs as a markdown table.
 pub fn checkpoints_markdown(costs: &[CheckpointCost]) -> String {
     let mut s = String::from(
@@ -405,4 +418,32 @@ pub fn checkpoints_markdown(costs: &[CheckpointCost]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checkpoint_costs_are_measured_and_an_unknown_plant_is_named() {
+        let dir = std::env::temp_dir().join(format!("taac-bench-ck-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (costs, skipped) = checkpoints(&["MountainCarContinuous-v0", "Nope-v0"], 1000, &dir);
+        assert_eq!(costs.len(), 1);
+        let c = &costs[0];
+        assert_eq!(c.rows, 1000);
+        // the replay's 1 000 rows of 7 floats and 2 flags, beside the networks
+        assert!(c.bytes > 1000 * 30 && c.bytes < c.json_bytes, "{c:?}");
+        assert!(
+            skipped.len() == 1 && skipped[0].starts_with("Nope-v0"),
+            "{skipped:?}"
+        );
+        let json = checkpoints_json(&costs, &skipped);
+        assert_eq!(json["schema"], "taac.bench-checkpoints/1");
+        assert_eq!(json["rows"][0]["plant"], "MountainCarContinuous-v0");
+        assert!(checkpoints_markdown(&costs).contains("| MountainCarContinuous-v0 | 1000 |"));
+        // the scratch files are gone
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

@@ -191,18 +191,7 @@ fn bench_checkpoints(json: bool) -> ExitCode {
     let (costs, errors) = bench::checkpoints(&plants, 100_000, &dir);
     let _ = std::fs::remove_dir_all(&dir);
     if json {
-        let rows: Vec<_> = costs
-            .iter()
-            .map(|c| {
-                serde_json::json!({"plant": c.plant, "rows": c.rows, "bytes": c.bytes,
-                    "save_seconds": c.save_seconds, "restore_seconds": c.restore_seconds,
-                    "json_bytes": c.json_bytes, "json_save_seconds": c.json_save_seconds})
-            })
-            .collect();
-        firmware_sim::say!(
-            "{}",
-            serde_json::json!({"schema": "taac.bench-checkpoints/1", "rows": rows, "skipped": errors})
-        );
+        firmware_sim::say!("{}", bench::checkpoints_json(&costs, &errors));
     } else {
         firmware_sim::say!("{}", bench::checkpoints_markdown(&costs).trim_end());
         for e in &errors {
