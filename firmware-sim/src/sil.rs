@@ -207,7 +207,7 @@ pub fn run_under(
     seed: u64,
     conditions: &Conditions,
 ) -> Result<Report, SilError> {
-    closed_loop(bytes, env, episodes, seed, conditions, None)
+    run_in_mode(bytes, env, episodes, seed, conditions, Mode::Greedy, None)
 }
 
 /// As [`run_under`], also recording every tick of every episode.
@@ -222,19 +222,9 @@ pub fn run_traced(
     conditions: &Conditions,
 ) -> Result<(Report, Vec<Trace>), SilError> {
     let mut traces = Vec::with_capacity(episodes);
-    let report = closed_loop(bytes, env, episodes, seed, conditions, Some(&mut traces))?;
+    let traced = Some(&mut traces);
+    let report = run_in_mode(bytes, env, episodes, seed, conditions, Mode::Greedy, traced)?;
     Ok((report, traces))
-}
-
-fn closed_loop(
-    bytes: &[u8],
-    env: &mut dyn Env,
-    episodes: usize,
-    seed: u64,
-    conditions: &Conditions,
-    traces: Option<&mut Vec<Trace>>,
-) -> Result<Report, SilError> {
-    run_in_mode(bytes, env, episodes, seed, conditions, Mode::Greedy, traces)
 }
 
 /// As [`run_traced`] (with `traces`) or [`run_under`] (without), the policy deciding in

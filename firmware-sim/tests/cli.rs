@@ -182,13 +182,7 @@ fn run_echoes_its_conditions_and_samples_when_asked() {
             "2",
         ];
         args.extend_from_slice(extra);
-        let out = firmware_sim(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
+        cli::ok(&firmware_sim(&args))
     };
     let greedy = run(&["--sensor-noise", "0.1", "--act-delay", "1"]);
     assert!(
