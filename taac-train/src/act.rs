@@ -2,7 +2,7 @@
 //! space every learner acts in ([`Workspace`]), the modes of acting (rollout, evaluation,
 //! the initial collection; docs/algorithm.md section 4) and what a decision is
 //! ([`Choice`]). Each learner's own decision rule lives with it (`Learn::choose` in
-//! `taac.rs`, `sac.rs`, `hybrid.rs`).
+//! [`crate::learner::taac`], [`crate::learner::sac`], [`crate::learner::hybrid`]).
 
 use crate::nn::{Cache, Mlp, SquashedGaussian};
 use faer::Mat;
@@ -17,6 +17,17 @@ pub enum Mode {
     Greedy,
     /// Before training starts: `a_hat ~ U[-1, 1]^A`, `b ~ U{0, 1}` (TAAC's initial collection).
     Uniform,
+}
+
+/// What one decision is made from.
+#[derive(Clone, Copy, Debug)]
+pub struct Situation<'a> {
+    /// The observation.
+    pub obs: &'a [f32],
+    /// The action executed before it (what repeating would repeat).
+    pub prev: &'a [f32],
+    /// How to choose.
+    pub mode: Mode,
 }
 
 /// One decision.

@@ -5,12 +5,12 @@
 //! one, since an update uses both cores.
 
 use crate::learner::Common;
+use crate::learner::repeat::Repeat;
+use crate::learner::sac::{Sac, SacConfig};
+use crate::learner::taac::{Taac, TaacConfig, Target};
 use crate::nn::amx::{self, Amx};
 use crate::nn::gemm::{self, Backend};
-use crate::repeat::Repeat;
 use crate::replay::{Replay, Transition};
-use crate::sac::{Sac, SacConfig};
-use crate::taac::{Taac, TaacConfig, Target};
 use faer::{Accum, Mat};
 use rand::{RngExt as _, SeedableRng};
 use std::time::Instant;

@@ -15,13 +15,13 @@ pub enum Method {
     TaacNtd,
     /// SAC.
     Sac,
-    /// SAC with epsilon-z-greedy exploration ([`crate::ez`]).
+    /// SAC with epsilon-z-greedy exploration ([`crate::learner::ez`]).
     SacEz,
-    /// SAC whose every action is held for N frames ([`crate::repeat`]).
+    /// SAC whose every action is held for N frames ([`crate::learner::repeat`]).
     SacNrep,
-    /// SAC with a learned repeat count in 1..=N ([`crate::repeat`]).
+    /// SAC with a learned repeat count in 1..=N ([`crate::learner::repeat`]).
     SacKrep,
-    /// SAC with an independent, learned switch head ([`crate::hybrid`]).
+    /// SAC with an independent, learned switch head ([`crate::learner::hybrid`]).
     SacHybrid,
 }
 

@@ -10,13 +10,13 @@
 //! given zero weights (its outputs are exactly SAC's) and the critics ride along for
 //! the telemetry of `q_repeat` and `q_switch`.
 
-use crate::act::Mode;
+use crate::act::{Mode, Situation};
 use crate::bound;
+use crate::learner::repeat::Repeat;
+use crate::learner::sac::Sac;
 use crate::learner::{Common, Learn as _};
 use crate::nn::{Linear, Mlp};
-use crate::repeat::Repeat;
 use crate::run::Learner;
-use crate::sac::Sac;
 use firmware_sim::Spec;
 use rand::SeedableRng;
 use taac_infer::format::{
@@ -112,7 +112,7 @@ pub(crate) fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
             1.0,
         ),
         Repeat::Learned(n) => match u8::try_from(n) {
-            Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.log_alpha_repeat.exp()),
+            Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.repeat_alpha.alphas()[0]),
             _ => {
                 return Err(format!(
                     "a choice among {n} hold counts; the format holds {MAX_HOLD_COUNTS}"
@@ -391,7 +391,12 @@ fn compare(
                     proposal: None,
                 }
             } else {
-                let choice = learner.choose(&mut actor, &obs, &prev, Mode::Greedy, &mut rng);
+                let at = Situation {
+                    obs: &obs,
+                    prev: &prev,
+                    mode: Mode::Greedy,
+                };
+                let choice = learner.choose(&mut actor, at, &mut rng);
                 held = choice.hold.saturating_sub(1);
                 choice
             };

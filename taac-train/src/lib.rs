@@ -4,11 +4,13 @@
 //! here: `docs/algorithm.md`.
 //!
 //! Where things are:
-//! - the learners, one module each, every one implementing [`learner::Learn`] (acting,
-//!   a gradient step, its checkpoint, its export rule): [`taac`] (TAAC, TAAC-1td,
-//!   TAAC-Ntd), [`sac`] (SAC, SAC-EZ, and with [`repeat`] SAC-Nrep and SAC-Krep),
-//!   [`hybrid`] (SAC-Hybrid); [`ez`] is SAC-EZ's exploration; [`learner`] what they
-//!   share (the trait, the two-worker pool, critic replicas, actor sampling);
+//! - the learners under [`learner`], one module each, every one implementing
+//!   [`learner::Learn`] (acting, a gradient step, its checkpoint, its export rule):
+//!   [`learner::taac`] (TAAC, TAAC-1td, TAAC-Ntd), [`learner::sac`] (SAC, SAC-EZ, and
+//!   with [`learner::repeat`] SAC-Nrep and SAC-Krep), [`learner::hybrid`] (SAC-Hybrid);
+//!   [`learner::ez`] is SAC-EZ's exploration; [`learner`] itself holds what they share
+//!   (the trait, the two-worker pool, actor sampling), [`learner::critics`] the twin
+//!   critics every learner holds, and [`learner::temperature`] its temperatures;
 //! - their parts: [`nn`] (layers, MLPs, the squashed Gaussian, Adam, the matrix-product
 //!   backends), [`entropy`] (target entropies), [`normalizer`] (rewards), [`replay`]
 //!   (segment replay), [`act`] (the single-row work space acting runs in);
@@ -30,19 +32,14 @@ pub mod config;
 pub mod entropy;
 pub mod error;
 pub mod export;
-pub mod ez;
-pub mod hybrid;
 pub mod learner;
 pub mod metrics;
 pub mod nn;
 pub mod normalizer;
 pub mod paper;
-pub mod repeat;
 pub mod replay;
 pub mod report;
 pub mod run;
 pub mod rundir;
-pub mod sac;
 pub mod session;
 pub mod sweep;
-pub mod taac;

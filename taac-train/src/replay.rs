@@ -102,6 +102,19 @@ pub struct SegmentBatch {
     pub env: Vec<usize>,
 }
 
+impl SegmentBatch {
+    /// Its rows, checked against the `rows` single transitions (segments of length 1,
+    /// or segments laid end to end) a learner's work space was sized for.
+    ///
+    /// # Panics
+    /// If the batch holds another number of rows: a learner fed a batch of another
+    /// configuration, a bug in the trainer.
+    pub fn rows(&self, rows: usize) -> usize {
+        assert_eq!(self.segments * self.length, rows, "batch rows");
+        rows
+    }
+}
+
 /// Replay over several environments' streams.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Replay {

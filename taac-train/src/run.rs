@@ -8,18 +8,18 @@
 //! (macro-)transition, as for an algorithm behind an action-repeat wrapper, while
 //! `frames` counts every environment frame.
 
-use crate::act::{Choice, Mode, Workspace};
+use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::config::{Hyper, Method};
 use crate::entropy;
 use crate::error::{StepError, finite_obs, finite_reward};
-use crate::ez::{self, Explorer};
-use crate::hybrid::{Hybrid, HybridConfig, HybridState};
+use crate::learner::ez::{self, Explorer};
+use crate::learner::hybrid::{Hybrid, HybridConfig, HybridState};
+use crate::learner::repeat::Repeat;
+use crate::learner::sac::{Sac, SacConfig, SacState};
+use crate::learner::taac::{Taac, TaacConfig, TaacState, Target};
 use crate::learner::{Common, Learn as _};
 use crate::nn::gemm::{self, Backend};
-use crate::repeat::Repeat;
 use crate::replay::{Replay, SegmentBatch, Transition};
-use crate::sac::{Sac, SacConfig, SacState};
-use crate::taac::{Taac, TaacConfig, TaacState, Target};
 use firmware_sim::Env;
 use rand::SeedableRng;
 
@@ -59,18 +59,16 @@ impl Learner {
         each_learner!(self, l => l.workspace())
     }
 
-    /// One decision at `obs` after `prev`, by `mode`.
+    /// One decision in situation `at`.
     pub fn choose(
         &self,
         actor: &mut Workspace,
-        obs: &[f32],
-        prev: &[f32],
-        mode: Mode,
+        at: Situation<'_>,
         rng: &mut impl rand::Rng,
     ) -> Choice {
         // acting runs the f32 forward pass an exported file runs, whatever the
         // backend of the updates
-        gemm::exact_f32(|| each_learner!(self, l => l.choose(actor, obs, prev, mode, rng)))
+        gemm::exact_f32(|| each_learner!(self, l => l.choose(actor, at, rng)))
     }
 
     /// One gradient step, and what it measured.
@@ -506,8 +504,8 @@ impl Trainer {
     }
 
     fn choose(&mut self, obs: &[f32], prev: &[f32], mode: Mode) -> Choice {
-        self.learner
-            .choose(&mut self.workspace, obs, prev, mode, &mut self.rng)
+        let at = Situation { obs, prev, mode };
+        self.learner.choose(&mut self.workspace, at, &mut self.rng)
     }
 
     /// SAC-EZ: replaces the policy's `choice` on stream `e` by an exploratory option's

@@ -10,9 +10,9 @@ mod common;
 
 use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
-use taac_train::repeat::Repeat;
+use taac_train::learner::repeat::Repeat;
+use taac_train::learner::sac::{Sac, SacConfig};
 use taac_train::replay::{Replay, SegmentBatch, Transition};
-use taac_train::sac::{Sac, SacConfig};
 
 const MODES: [Repeat; 3] = [Repeat::Never, Repeat::Fixed(3), Repeat::Learned(3)];
 
@@ -26,13 +26,18 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let mut g = rng(1);
     let mut sac = Sac::new(config, &mut g);
     // make the two replicas and targets differ, so that the min picks both
-    sac.targets[1].layers[0]
+    sac.critics.targets[1].layers[0]
         .b
         .iter_mut()
         .for_each(|b| *b += 0.3);
     // output layers of order 1 (initialised at +-0.003, their action gradients would
     // vanish beside the entropy term's)
-    for net in sac.critics.iter_mut().chain(sac.targets.iter_mut()) {
+    for net in sac
+        .critics
+        .online
+        .iter_mut()
+        .chain(sac.critics.targets.iter_mut())
+    {
         let out = net.layers.last_mut().expect("layers");
         for j in 0..out.w.ncols() {
             for i in 0..out.w.nrows() {
@@ -42,12 +47,12 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     }
     // and the online replicas too, head by head (no near-ties for the min to flip at in
     // a finite difference): replica 1 is the lower for the first head only
-    let out = sac.critics[1].layers.last_mut().expect("layers");
+    let out = sac.critics.online[1].layers.last_mut().expect("layers");
     for (k, b) in out.b.iter_mut().enumerate() {
         *b += if k == 0 { -0.3 } else { 0.3 };
     }
-    sac.log_alpha = -0.7;
-    sac.log_alpha_repeat = -1.2;
+    sac.alpha.log[0] = -0.7;
+    sac.repeat_alpha.log[0] = -1.2;
     // the rows come from their own generator: the same batch for every mode
     let mut g = rng(2);
     let mut replay = Replay::new(1, 64, 3, 2);
@@ -132,7 +137,12 @@ fn critic_gradient(repeat: Repeat) {
     let (sac, batch) = setup(repeat);
     let loss = |s: &mut Sac| s.gradients(&batch, &mut rng(9)).critic_loss;
     // the first weight, and the last (the last head's, in the output layer)
-    check_critic_gradient(&sac, |s| &mut s.critics, loss, &format!("{repeat:?}: "));
+    check_critic_gradient(
+        &sac,
+        |s| &mut s.critics.online,
+        loss,
+        &format!("{repeat:?}: "),
+    );
 }
 
 /// Sets a critic's output to the constants `q` (one per head) for every input.
@@ -154,11 +164,11 @@ fn macro_transition_targets_by_hand() {
     // alpha' = 1: ln(1 + 2 + 1) = ln 4. The regression fits head f.
     let (mut sac, batch) = setup(Repeat::Learned(3));
     for r in 0..2 {
-        constant(&mut sac.critics[r], &[1.0, 2.0, 0.0]);
-        constant(&mut sac.targets[r], &[0.0, 2f32.ln(), 0.0]);
+        constant(&mut sac.critics.online[r], &[1.0, 2.0, 0.0]);
+        constant(&mut sac.critics.targets[r], &[0.0, 2f32.ln(), 0.0]);
     }
-    sac.log_alpha = -40.0;
-    sac.log_alpha_repeat = 0.0;
+    sac.alpha.log[0] = -40.0;
+    sac.repeat_alpha.log[0] = 0.0;
     let stats = sac.gradients(&batch, &mut rng(9));
     let mut want = 0.0;
     for i in 0..batch.reward.len() {
@@ -188,10 +198,10 @@ fn macro_transition_targets_by_hand() {
     // SAC (one head) on the same rows: V = Qbar, one frame, the regression on head 0
     let (mut sac, batch) = setup(Repeat::Never);
     for r in 0..2 {
-        constant(&mut sac.critics[r], &[1.5]);
-        constant(&mut sac.targets[r], &[-0.5]);
+        constant(&mut sac.critics.online[r], &[1.5]);
+        constant(&mut sac.critics.targets[r], &[-0.5]);
     }
-    sac.log_alpha = -40.0;
+    sac.alpha.log[0] = -40.0;
     let stats = sac.gradients(&batch, &mut rng(9));
     let want: f32 = (0..batch.reward.len())
         .map(|i| {
@@ -209,21 +219,24 @@ fn temperature_gradient_is_entropy_minus_target_and_an_update_moves_alpha_toward
     let (mut sac, batch) = setup(Repeat::Never);
     let stats = sac.gradients(&batch, &mut rng(3));
     assert!((stats.alpha_grad - (stats.entropy + 2.0)).abs() < 1e-6);
-    let before = sac.log_alpha;
+    let before = sac.alpha.log[0];
     let stats = sac.update(&batch, &mut rng(3));
     // entropy above target: alpha goes down, and vice versa
-    assert_eq!(sac.log_alpha < before, stats.alpha_grad > 0.0);
+    assert_eq!(sac.alpha.log[0] < before, stats.alpha_grad > 0.0);
 }
 
 #[test]
 fn the_count_temperature_follows_its_entropy_and_sac_leaves_it_alone() {
     let (mut sac, batch) = setup(Repeat::Learned(3));
-    let before = sac.log_alpha_repeat;
+    let before = sac.repeat_alpha.log[0];
     let stats = sac.update(&batch, &mut rng(3));
     assert!((stats.repeat_alpha_grad - (stats.repeat_entropy - 0.5)).abs() < 1e-6);
-    assert_eq!(sac.log_alpha_repeat < before, stats.repeat_alpha_grad > 0.0);
+    assert_eq!(
+        sac.repeat_alpha.log[0] < before,
+        stats.repeat_alpha_grad > 0.0
+    );
     let (mut sac, batch) = setup(Repeat::Fixed(3));
-    let before = sac.log_alpha_repeat;
+    let before = sac.repeat_alpha.log[0];
     sac.update(&batch, &mut rng(3));
-    assert_eq!(sac.log_alpha_repeat, before);
+    assert_eq!(sac.repeat_alpha.log[0], before);
 }

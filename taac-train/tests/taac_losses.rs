@@ -12,8 +12,8 @@ mod common;
 
 use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
+use taac_train::learner::taac::{SegmentRow, Taac, TaacConfig, Target, segment_targets};
 use taac_train::replay::{Replay, SegmentBatch, Transition};
-use taac_train::taac::{SegmentRow, Taac, TaacConfig, Target, segment_targets};
 
 fn setup() -> (Taac, SegmentBatch) {
     let config = TaacConfig {
@@ -26,11 +26,11 @@ fn setup() -> (Taac, SegmentBatch) {
     };
     let mut g = rng(1);
     let mut taac = Taac::new(config, &mut g);
-    taac.targets[1].layers[0]
+    taac.critics.targets[1].layers[0]
         .b
         .iter_mut()
         .for_each(|b| *b += 0.3);
-    taac.log_alpha = [-0.7, 20.0];
+    taac.alpha.log = [-0.7, 20.0];
     let mut replay = Replay::new(1, 64, 3, 2);
     let mut prev = vec![0.0f32, 0.0];
     for t in 0..30 {
@@ -74,7 +74,7 @@ const PINNED: [(f32, &str); 2] = [(20.0, "beta* = 0.5"), (-16.1, "beta* in {0, 1
 fn actor_loss_gradient_reaches_trunk_heads_and_projection() {
     for (log_alpha_beta, label) in PINNED {
         let (mut taac, batch) = setup();
-        taac.log_alpha[1] = log_alpha_beta;
+        taac.alpha.log[1] = log_alpha_beta;
         actor_gradient_matches(&taac, &batch, label);
     }
 }
@@ -125,10 +125,15 @@ fn actor_gradient_matches(taac: &Taac, batch: &SegmentBatch, label: &str) {
 fn critic_loss_gradient_matches_finite_differences() {
     for (log_alpha_beta, label) in PINNED {
         let (mut taac, batch) = setup();
-        taac.log_alpha[1] = log_alpha_beta;
+        taac.alpha.log[1] = log_alpha_beta;
         // the critics also decide beta*: with their initial +-0.003 outputs, advantages
         // of 1e-3 would flip under the perturbations; values of order 1 do not
-        for net in taac.critics.iter_mut().chain(taac.targets.iter_mut()) {
+        for net in taac
+            .critics
+            .online
+            .iter_mut()
+            .chain(taac.critics.targets.iter_mut())
+        {
             let out = net.layers.last_mut().unwrap();
             for j in 0..out.w.ncols() {
                 for i in 0..out.w.nrows() {
@@ -137,21 +142,26 @@ fn critic_loss_gradient_matches_finite_differences() {
             }
         }
         let loss = |t: &mut Taac| t.gradients(&batch, &mut rng(9)).critic_loss;
-        check_critic_gradient(&taac, |t| &mut t.critics, loss, &format!("{label}: "));
+        check_critic_gradient(
+            &taac,
+            |t| &mut t.critics.online,
+            loss,
+            &format!("{label}: "),
+        );
     }
 }
 
 #[test]
 fn temperatures_follow_their_entropies() {
     let (mut taac, batch) = setup();
-    taac.log_alpha = [0.0, 0.0];
+    taac.alpha.log = [0.0, 0.0];
     let stats = taac.gradients(&batch, &mut rng(3));
     assert!((stats.alpha_grads[0] - (stats.entropy + 2.0)).abs() < 1e-6);
     assert!((stats.alpha_grads[1] - (stats.beta_entropy - 0.19852)).abs() < 1e-6);
     assert!(stats.beta_entropy > 0.0 && stats.beta_entropy <= std::f32::consts::LN_2 + 1e-6);
-    let before = taac.log_alpha;
+    let before = taac.alpha.log;
     let stats = taac.update(&batch, &mut rng(3));
-    assert_eq!(taac.log_alpha[1] < before[1], stats.alpha_grads[1] > 0.0);
+    assert_eq!(taac.alpha.log[1] < before[1], stats.alpha_grads[1] > 0.0);
 }
 
 #[test]
@@ -197,7 +207,12 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
     let (mut taac, batch) = setup();
     taac.config.common.log_std_range = (-20.0, 2.0);
     let o = taac.config.common.obs_dim;
-    for net in taac.critics.iter_mut().chain(taac.targets.iter_mut()) {
+    for net in taac
+        .critics
+        .online
+        .iter_mut()
+        .chain(taac.critics.targets.iter_mut())
+    {
         linear_in_a0(net, 2.0, -0.5, o);
     }
     for layer in taac
@@ -215,7 +230,7 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
         heads.b[d] = mu0;
         heads.b[a + d] = -100.0;
     }
-    taac.log_alpha = [-40.0, log_alpha_beta];
+    taac.alpha.log = [-40.0, log_alpha_beta];
     (taac, batch)
 }
 
@@ -239,7 +254,8 @@ fn the_actor_loss_weights_the_proposal_by_beta_1_at_every_beta() {
         let (mut loss, mut repeat, mut spread) = (0.0f64, 0.0f64, (1.0f32, 0.0f32));
         for i in 0..rows {
             let q_prev = q(batch.prev_action[(i, 0)]);
-            let beta1 = taac_train::taac::switch_probability(q_prev, q_hat, alpha_beta, false);
+            let beta1 =
+                taac_train::learner::taac::switch_probability(q_prev, q_hat, alpha_beta, false);
             loss += f64::from(-beta1 * q_hat) / rows as f64;
             repeat += f64::from(1.0 - beta1) / rows as f64;
             spread = (spread.0.min(beta1), spread.1.max(beta1));
@@ -428,11 +444,11 @@ fn each_temperature_falls_while_its_entropy_is_above_target_and_rises_below() {
     // update after update
     for (target_entropy, target_beta_entropy) in [(-50.0f32, 1e-6f32), (2.0, 0.7)] {
         let (mut taac, batch) = setup();
-        taac.log_alpha = [0.0, 0.0];
+        taac.alpha.log = [0.0, 0.0];
         taac.config.common.target_entropy = target_entropy;
         taac.config.target_beta_entropy = target_beta_entropy;
         let mut g = rng(31);
-        let mut before = taac.log_alpha;
+        let mut before = taac.alpha.log;
         for step in 0..30 {
             let stats = taac.update(&batch, &mut g);
             let above = [
@@ -440,14 +456,14 @@ fn each_temperature_falls_while_its_entropy_is_above_target_and_rises_below() {
                 stats.beta_entropy > target_beta_entropy,
             ];
             for (which, name) in [(0, "alpha''"), (1, "alpha'")] {
-                let fell = taac.log_alpha[which] < before[which];
+                let fell = taac.alpha.log[which] < before[which];
                 assert_eq!(
                     fell, above[which],
                     "update {step}: {name} {} -> {} with entropies {} / {}",
-                    before[which], taac.log_alpha[which], stats.entropy, stats.beta_entropy
+                    before[which], taac.alpha.log[which], stats.entropy, stats.beta_entropy
                 );
             }
-            before = taac.log_alpha;
+            before = taac.alpha.log;
         }
     }
 }

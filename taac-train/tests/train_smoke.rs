@@ -207,13 +207,12 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
     let mut counts = [0usize; 4];
     let (obs, prev) = ([1.0f32, 0.0, 0.0], [0.0f32]);
     for _ in 0..3000 {
-        let choice = t.learner.choose(
-            &mut actor,
-            &obs,
-            &prev,
-            taac_train::act::Mode::Sampled,
-            &mut rng,
-        );
+        let at = taac_train::act::Situation {
+            obs: &obs,
+            prev: &prev,
+            mode: taac_train::act::Mode::Sampled,
+        };
+        let choice = t.learner.choose(&mut actor, at, &mut rng);
         counts[choice.hold] += 1;
     }
     // near-equal values at first: counts 1, 2 and 3 a third each (5 standard
@@ -242,7 +241,7 @@ fn held_actions_are_macro_transitions_and_both_held_methods_export() {
     let Learner::Sac(sac) = &t.learner else {
         panic!("a SAC learner")
     };
-    assert_eq!(policy.model().switch_alpha, sac.log_alpha_repeat.exp());
+    assert_eq!(policy.model().switch_alpha, sac.repeat_alpha.alphas()[0]);
 }
 
 #[test]
@@ -269,12 +268,14 @@ fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
     assert!(parity.passed(), "{parity:?}");
     let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
     assert!(matches!(policy.model().switching, Switching::Gate(_)));
-    assert_eq!(policy.model().switch_alpha, hybrid.log_alpha[1].exp());
+    assert_eq!(policy.model().switch_alpha, hybrid.alpha.alphas()[1]);
     // an action longer than the observation cannot ride in the projection
     let mut config = hybrid.config.clone();
     (config.common.obs_dim, config.common.act_dim) = (1, 2);
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
-    let short = Learner::Hybrid(Box::new(taac_train::hybrid::Hybrid::new(config, &mut rng)));
+    let short = Learner::Hybrid(Box::new(taac_train::learner::hybrid::Hybrid::new(
+        config, &mut rng,
+    )));
     let why = taac_train::export::supported(&short).unwrap_err();
     assert!(why.contains("longer than its observation"), "{why}");
 }

@@ -93,15 +93,24 @@ impl Adam {
         }
     }
 
-    /// One step on plain slices, `params[i]` with gradient `grads[i]`.
+    /// One step on plain scalars, laid end to end across this optimiser's tensors in
+    /// order (a learner's log-temperatures: TAAC's two over two tensors of one element,
+    /// SAC-Hybrid's two over one tensor of two; the tensor split only matters to the
+    /// moments' layout in a checkpoint, since Adam treats every element on its own).
     ///
     /// # Panics
-    /// If the number or sizes of the tensors differ from construction.
-    pub fn step_slices(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]]) {
-        assert_eq!(params.len(), self.moments.len(), "tensor count changed");
+    /// If `params` or `grads` do not hold exactly as many scalars as the tensors.
+    pub fn step_flat(&mut self, params: &mut [f32], grads: &[f32]) {
+        let total: usize = self.moments.iter().map(|m| m.m.len()).sum();
+        assert_eq!((params.len(), grads.len()), (total, total), "scalar count");
         let lr_t = self.begin();
-        for (i, (p, g)) in params.iter_mut().zip(grads).enumerate() {
-            self.update(i, 0, lr_t, p, g);
+        let (mut params, mut grads) = (params, grads);
+        for index in 0..self.moments.len() {
+            let len = self.moments[index].m.len();
+            let (p, rest_p) = params.split_at_mut(len);
+            let (g, rest_g) = grads.split_at(len);
+            self.update(index, 0, lr_t, p, g);
+            (params, grads) = (rest_p, rest_g);
         }
     }
 
@@ -141,7 +150,7 @@ mod tests {
         let mut adam = Adam::new(0.1, [2]);
         let mut p = [1.0f32, -2.0];
         let g = [0.5f32, -4.0];
-        adam.step_slices(&mut [&mut p], &[&g]);
+        adam.step_flat(&mut p, &g);
         let expect = |p0: f32, g: f32| {
             let lr_t = 0.1 * (1.0f32 - 0.999).sqrt() / (1.0 - 0.9);
             p0 - lr_t * (0.1 * g) / ((0.001 * g * g).sqrt() + 1e-7)
@@ -150,7 +159,7 @@ mod tests {
         assert!((p[1] - expect(-2.0, -4.0)).abs() < 1e-6);
         assert!((p[0] - 0.9).abs() < 1e-5 && (p[1] + 1.9).abs() < 1e-5);
         // second step, same gradient: m_2 = 0.19 g, v_2 = 0.001999 g^2
-        adam.step_slices(&mut [&mut p], &[&g]);
+        adam.step_flat(&mut p, &g);
         let lr_t = 0.1 * (1.0f32 - 0.999f32.powi(2)).sqrt() / (1.0 - 0.81);
         let step0 = lr_t * (0.19 * 0.5) / ((0.001999f32 * 0.25).sqrt() + 1e-7);
         assert!((p[0] - (expect(1.0, 0.5) - step0)).abs() < 1e-5, "{}", p[0]);
@@ -202,9 +211,14 @@ mod tests {
             params.push(l.b.clone());
             grads.push(l.grad_b.clone());
         }
-        let mut views: Vec<&mut [f32]> = params.iter_mut().map(|p| p.as_mut_slice()).collect();
-        let gviews: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
-        b.step_slices(&mut views, &gviews);
+        let mut flat: Vec<f32> = params.concat();
+        b.step_flat(&mut flat, &grads.concat());
+        let mut rest = flat.as_slice();
+        for p in &mut params {
+            let (head, tail) = rest.split_at(p.len());
+            p.copy_from_slice(head);
+            rest = tail;
+        }
         let l0 = &net.layers[0];
         assert_eq!(
             l0.w.col(1).iter().copied().collect::<Vec<_>>(),

@@ -17,12 +17,14 @@
 //! Replay rows of this method hold the proposal `a_hat` in `action` (the critic's input;
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
-use crate::act::{Choice, Mode, Workspace};
+use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::export;
 use crate::learner::Learn;
+use crate::learner::critics::OTHER_SHAPES;
+use crate::learner::temperature::Temperatures;
 use crate::learner::{
-    Common, CriticInputs, Replica, critic_backward, critic_forward, critics_fit,
-    gaussian_head_grads, polyak, row_log_prob, sample_rows, twin_critics,
+    Common, CriticInputs, Replica, TwinCritics, critic_backward, critic_forward, draw_normal,
+    gaussian_head_grads, row_log_prob, sample_rows, to_min,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -30,7 +32,6 @@ use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
 use faer::{Accum, Mat, MatRef};
 use rand::RngExt as _;
-use rand_distr::{Distribution, StandardNormal};
 use taac_infer::format::{Actor as InferActor, Dense, Model, Switching};
 
 /// SAC-Hybrid's hyperparameters.
@@ -63,7 +64,8 @@ pub struct HybridStats {
     pub switch: f32,
 }
 
-/// What of a [`Hybrid`] learner a checkpoint keeps.
+/// What of a [`Hybrid`] learner a checkpoint keeps (its fields' order is the binary
+/// checkpoint's layout).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct HybridState {
     actor: Mlp,
@@ -83,17 +85,14 @@ pub struct Hybrid {
     pub config: HybridConfig,
     /// Actor: `[s, a_prev] -> (mu, raw log-std, switch logits)`.
     pub actor: Mlp,
-    /// The two critic replicas `Q_i(s, a_prev, a_hat) -> (Q[b = 0], Q[b = 1])`.
-    pub critics: [Mlp; 2],
-    /// Their Polyak targets.
-    pub targets: [Mlp; 2],
+    /// The two critic replicas `Q_i(s, a_prev, a_hat) -> (Q[b = 0], Q[b = 1])` and their
+    /// targets.
+    pub critics: TwinCritics,
     /// `(ln alpha'', ln alpha')`: the action policy's and the switch's temperatures.
-    pub log_alpha: [f32; 2],
+    pub alpha: Temperatures<2>,
     /// The reward normaliser.
     pub normalizer: Option<RewardNormalizer>,
     actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
     buf: Buffers,
     replica: [Replica; 2],
 }
@@ -131,8 +130,7 @@ impl Hybrid {
     pub fn new(config: HybridConfig, rng: &mut impl rand::Rng) -> Self {
         let (o, a, b) = (config.common.obs_dim, config.common.act_dim, config.batch);
         let actor = crate::learner::actor_net(o + a, &config.common.hidden, a, 2, rng);
-        let critics = twin_critics(o + 2 * a, &config.common.hidden, 2, rng);
-        let targets = critics.clone();
+        let critics = TwinCritics::new(o + 2 * a, &config.common.hidden, 2, config.common.lr, rng);
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
             actor_cache: actor.cache(b),
@@ -151,30 +149,28 @@ impl Hybrid {
         };
         Self {
             actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
-            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
-            alpha_opt: Adam::new(config.common.lr, [2]),
+            alpha: Temperatures::new(config.common.lr, &[2]),
             normalizer: config.common.reward_clip.map(RewardNormalizer::new),
-            replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
+            replica: Replica::pair(&critics, b),
             config,
             actor,
             critics,
-            targets,
-            log_alpha: [0.0; 2],
             buf,
         }
     }
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> HybridState {
+        let (critics, targets, critic_opt) = self.critics.parts();
         HybridState {
             actor: self.actor.clone(),
-            critics: self.critics.clone(),
-            targets: self.targets.clone(),
-            log_alpha: self.log_alpha,
+            critics,
+            targets,
+            log_alpha: self.alpha.log,
             normalizer: self.normalizer.clone(),
             actor_opt: self.actor_opt.clone(),
-            critic_opt: self.critic_opt.clone(),
-            alpha_opt: self.alpha_opt.clone(),
+            critic_opt,
+            alpha_opt: self.alpha.opt().clone(),
         }
     }
 
@@ -183,32 +179,32 @@ impl Hybrid {
     /// # Errors
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: HybridState) -> Result<(), String> {
-        if !(s.actor.same_shape(&self.actor)
-            && critics_fit(&s.critics, &s.targets, &self.critics[0]))
-        {
-            return Err("the checkpoint's networks have other shapes than this run's".into());
+        // every field by name: one added to the state must be restored, or this fails to build
+        let HybridState {
+            actor,
+            critics,
+            targets,
+            log_alpha,
+            normalizer,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+        } = s;
+        if !actor.same_shape(&self.actor) {
+            return Err(OTHER_SHAPES.into());
         }
-        self.actor = s.actor;
-        self.critics = s.critics;
-        self.targets = s.targets;
-        self.log_alpha = s.log_alpha;
-        self.normalizer = s.normalizer;
-        self.actor_opt = s.actor_opt;
-        self.critic_opt = s.critic_opt;
-        self.alpha_opt = s.alpha_opt;
+        self.critics.restore(critics, targets, critic_opt)?;
+        (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
+        self.alpha.restore(log_alpha, alpha_opt);
         Ok(())
     }
 
     /// One gradient step on `batch` (segments of length 1).
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
         let stats = self.gradients(batch, rng);
-        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.critics.step(self.config.common.tau);
         self.actor_opt.step_mlps([&mut self.actor]);
-        let mut la = self.log_alpha;
-        self.alpha_opt
-            .step_slices(&mut [&mut la], &[&stats.alpha_grads]);
-        self.log_alpha = la;
-        polyak(&mut self.targets, &self.critics, self.config.common.tau);
+        self.alpha.step(stats.alpha_grads);
         stats
     }
 
@@ -218,14 +214,10 @@ impl Hybrid {
     /// # Panics
     /// If the batch's shape differs from the configuration.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
-        let (n, a, o) = (
-            self.config.batch,
-            self.config.common.act_dim,
-            self.config.common.obs_dim,
-        );
-        assert_eq!(batch.segments * batch.length, n, "batch rows");
-        let (gamma, range) = (self.config.common.gamma, self.config.common.log_std_range);
-        let [alpha, alpha_b] = self.log_alpha.map(f32::exp);
+        let n = batch.rows(self.config.batch);
+        let c = &self.config.common;
+        let (o, a, gamma, range) = (c.obs_dim, c.act_dim, c.gamma, c.log_std_range);
+        let [alpha, alpha_b] = self.alpha.alphas();
         let b = &mut self.buf;
 
         RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
@@ -246,9 +238,7 @@ impl Hybrid {
                 };
             }
         }
-        for v in b.noise.iter_mut().flatten() {
-            *v = StandardNormal.sample(rng);
-        }
+        draw_normal(b.noise.iter_mut().flatten(), rng);
         let actor = &self.actor;
         let (cache, x, samples, probs, noise) = (
             &mut b.next_cache,
@@ -278,12 +268,7 @@ impl Hybrid {
             &b.next_samples,
             &b.samples,
         );
-        critic_forward(
-            &mut self.critics,
-            &mut self.targets,
-            &mut self.replica,
-            &b.x,
-        );
+        critic_forward(&mut self.critics, &mut self.replica, &b.x);
 
         let [r0, r1] = &mut self.replica;
         let (mut actor_loss, mut entropy, mut switch_entropy) = (0.0, 0.0, 0.0);
@@ -310,9 +295,7 @@ impl Hybrid {
             for s in 0..2 {
                 let (qa, qb) = (r0.probe_q[2 * i + s], r1.probe_q[2 * i + s]);
                 g[s] = alpha_b * log_p[s] - qa.min(qb);
-                let second = qb < qa;
-                r0.dq_probe[(i, s)] = if second { 0.0 } else { -p[s] * inv };
-                r1.dq_probe[(i, s)] = if second { -p[s] * inv } else { 0.0 };
+                [r0.fit.dq_probe[(i, s)], r1.fit.dq_probe[(i, s)]] = to_min([qa, qb], -p[s] * inv);
             }
             let mean = p[0] * g[0] + p[1] * g[1];
             actor_loss += (alpha * log_pi + mean) * inv;
@@ -329,18 +312,13 @@ impl Hybrid {
 
         // the regression fits the head of the stored switch
         let switched = &batch.switched;
-        let critic_loss = critic_backward(
-            &mut self.critics,
-            &mut self.targets,
-            &mut self.replica,
-            &b.x,
-            &b.y,
-            |i| usize::from(switched[i]),
-        );
+        let critic_loss = critic_backward(&mut self.critics, &mut self.replica, &b.x, &b.y, |i| {
+            usize::from(switched[i])
+        });
 
         // the action head through the squashed Gaussian (a~ is the probe's last columns)
         gaussian_head_grads(
-            [&self.replica[0].dx_probe, &self.replica[1].dx_probe],
+            [&self.replica[0].fit, &self.replica[1].fit],
             o + a,
             &b.samples,
             alpha * inv,
@@ -384,20 +362,14 @@ impl Learn for Hybrid {
     }
 
     fn workspace(&self) -> Workspace {
-        Workspace::from_nets(None, &self.actor, &self.critics[0])
+        Workspace::from_nets(None, &self.actor, &self.critics.online[0])
     }
 
     /// SAC-Hybrid's decision: `a_hat` and the switch from the actor's two heads, the
     /// switch sampled in rollout (and before training: the method collects with its own
     /// policy, as SAC) and its mode in evaluation.
-    fn choose(
-        &self,
-        actor: &mut Workspace,
-        obs: &[f32],
-        prev: &[f32],
-        mode: Mode,
-        rng: &mut impl rand::Rng,
-    ) -> Choice {
+    fn choose(&self, actor: &mut Workspace, at: Situation<'_>, rng: &mut impl rand::Rng) -> Choice {
+        let Situation { obs, prev, mode } = at;
         for (j, v) in obs.iter().chain(prev).enumerate() {
             actor.x_actor[(0, j)] = *v;
         }
@@ -438,8 +410,8 @@ impl Learn for Hybrid {
         UpdateStats {
             critic_loss: s.critic_loss,
             actor_loss: s.actor_loss,
-            alpha: self.log_alpha[0].exp(),
-            switch_alpha: self.log_alpha[1].exp(),
+            alpha: self.alpha.alphas()[0],
+            switch_alpha: self.alpha.alphas()[1],
             entropy: s.entropy,
             switch_entropy: s.switch_entropy,
             q: s.q,
@@ -484,8 +456,8 @@ impl Learn for Hybrid {
         };
         Ok(Model {
             switching: Switching::Gate(export::dense(heads, 2 * a..2 * a + 2)),
-            switch_alpha: self.log_alpha[1].exp(),
-            ..export::model(c, spec, actor, &self.critics)?
+            switch_alpha: self.alpha.alphas()[1],
+            ..export::model(c, spec, actor, &self.critics.online)?
         })
     }
 

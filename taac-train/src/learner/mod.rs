@@ -1,12 +1,24 @@
-//! Pieces every actor-critic update here shares: running the two critic replicas on
-//! the two cores, sampling the actor's squashed Gaussian for a batch, and building the
-//! critic's `[s, a]` input.
+//! The learners, one module per method, and what every one of them shares: the
+//! [`Learn`] trait the trainer drives them through, the twin critics ([`critics`]), the
+//! temperatures ([`temperature`]), running the two critic replicas on the two cores,
+//! sampling the actor's squashed Gaussian for a batch, and building the critic's
+//! `[s, a]` input.
 
-use crate::act::{Choice, Mode, Workspace};
-use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
+pub mod critics;
+pub mod ez;
+pub mod hybrid;
+pub mod repeat;
+pub mod sac;
+pub mod taac;
+pub mod temperature;
+
+use crate::act::{Choice, Situation, Workspace};
+use crate::nn::{Cache, Init, Mlp, SquashedGaussian};
 use crate::replay::SegmentBatch;
 use crate::run::{LearnerState, UpdateStats};
-use faer::{Accum, Mat, MatRef};
+pub use critics::{Fit, TwinCritics, to_min};
+use faer::{Mat, MatRef};
+use rand_distr::{Distribution, StandardNormal};
 use taac_infer::format::Model;
 
 /// The two [`Learn`] methods that move a learner's state in and out of
@@ -28,8 +40,8 @@ macro_rules! checkpoints_as {
 pub(crate) use checkpoints_as;
 
 /// What each method's learner does for the trainer, implemented in its own module
-/// (`taac.rs`: TAAC and its two target variants; `sac.rs`: SAC, SAC-EZ, SAC-Nrep and
-/// SAC-Krep; `hybrid.rs`: SAC-Hybrid) and dispatched by [`crate::run::Learner`]: its
+/// ([`taac`]: TAAC and its two target variants; [`sac`]: SAC, SAC-EZ, SAC-Nrep and
+/// SAC-Krep; [`hybrid`]: SAC-Hybrid) and dispatched by [`crate::run::Learner`]: its
 /// configuration, how it acts, one gradient step, its checkpoint, and the policy file
 /// it exports with its decision rule.
 pub trait Learn {
@@ -39,15 +51,8 @@ pub trait Learn {
     /// Single-row work space for acting with its networks.
     fn workspace(&self) -> Workspace;
 
-    /// One decision at `obs` after `prev`, by `mode`.
-    fn choose(
-        &self,
-        actor: &mut Workspace,
-        obs: &[f32],
-        prev: &[f32],
-        mode: Mode,
-        rng: &mut impl rand::Rng,
-    ) -> Choice;
+    /// One decision in situation `at`.
+    fn choose(&self, actor: &mut Workspace, at: Situation<'_>, rng: &mut impl rand::Rng) -> Choice;
 
     /// One gradient step on `batch`, and what it measured in the terms every learner
     /// reports.
@@ -100,17 +105,6 @@ pub struct Common {
     pub reward_clip: Option<f64>,
 }
 
-/// Runs `f` on both critic replicas (network, target, work space) at once, the second
-/// on another thread: the replicas are independent until their values meet in a min.
-pub fn both<B: Send, F>(critics: &mut [Mlp; 2], targets: &mut [Mlp; 2], bufs: &mut [B; 2], f: F)
-where
-    F: Fn(&mut Mlp, &mut Mlp, &mut B) + Sync,
-{
-    let ([c0, c1], [t0, t1], [b0, b1]) = (critics, targets, bufs);
-    let f = &f;
-    pair(|| f(c0, t0, b0), || f(c1, t1, b1));
-}
-
 /// Runs `f` (a whole update) on one of the process's worker threads, so that the
 /// [`pair`]s inside it hand work to the other worker through its queue rather than
 /// each waking the pool from outside (measured: 0.3 ms of an update's 7.5 on AMX).
@@ -127,6 +121,15 @@ where
     B: Send,
 {
     rayon::join(first, second)
+}
+
+/// Fills `noise` with independent standard-normal draws, in order: the `eps` of an
+/// update's reparameterised actor samples, drawn from the run's generator so that its
+/// seed fixes them.
+pub fn draw_normal<'a>(noise: impl IntoIterator<Item = &'a mut f32>, rng: &mut impl rand::Rng) {
+    for v in noise {
+        *v = StandardNormal.sample(rng);
+    }
 }
 
 /// Samples the squashed Gaussian whose `(mu, raw log-std)` are the first and second
@@ -222,84 +225,6 @@ pub fn actor_net(
     )
 }
 
-/// Two independently initialised critic replicas on `inputs = obs + act` inputs with
-/// `heads` outputs (1, or SAC-Krep's one per repeat count): hidden layers
-/// variance-scaling with gain sqrt(1/3) times ALF's ReLU gain sqrt(2), the output
-/// uniform in +-0.003 (docs/algorithm.md section 2).
-pub fn twin_critics(
-    inputs: usize,
-    hidden: &[usize],
-    heads: usize,
-    rng: &mut impl rand::Rng,
-) -> [Mlp; 2] {
-    let hidden_init = Init::VarianceScaling {
-        gain: (2.0f32 / 3.0).sqrt(),
-    };
-    let mut critic = || {
-        Mlp::new(
-            inputs,
-            hidden,
-            heads,
-            hidden_init,
-            Init::Uniform { limit: 0.003 },
-            rng,
-        )
-    };
-    [critic(), critic()]
-}
-
-/// The Polyak update of both target replicas from their online critics.
-pub fn polyak(targets: &mut [Mlp; 2], critics: &[Mlp; 2], tau: f32) {
-    for (t, o) in targets.iter_mut().zip(critics) {
-        t.polyak_from(o, tau);
-    }
-}
-
-/// True when a checkpoint's critics and targets all have the shape of `critic`.
-pub fn critics_fit(critics: &[Mlp; 2], targets: &[Mlp; 2], critic: &Mlp) -> bool {
-    critics.iter().chain(targets).all(|c| c.same_shape(critic))
-}
-
-/// Work space of one critic replica in a SAC-family update, so that the two replicas run
-/// on separate cores: their target, probe and regression passes and gradients.
-#[derive(Clone)]
-pub struct Replica {
-    critic_cache: Cache,
-    probe_cache: Cache,
-    target_cache: Cache,
-    /// `Qbar_i` at the target input and `Q_i` at the probe input, row-major
-    /// `rows x heads`.
-    pub target_q: Vec<f32>,
-    /// See `target_q`.
-    pub probe_q: Vec<f32>,
-    /// `dL/dQ_i` of the regression, `rows x heads` (set by [`critic_backward`]).
-    dq: Mat<f32>,
-    /// `dL/dQ_i` of the actor's loss at the probe, `rows x heads` (the caller's).
-    pub dq_probe: Mat<f32>,
-    /// `dL/d(probe input)` (set by [`critic_backward`]).
-    pub dx_probe: Mat<f32>,
-    /// This replica's regression loss.
-    pub loss: f32,
-}
-
-impl Replica {
-    /// Work space for `rows` rows of `critic`.
-    pub fn new(critic: &Mlp, rows: usize) -> Self {
-        let heads = critic.outputs();
-        Self {
-            critic_cache: critic.cache(rows),
-            probe_cache: critic.cache(rows),
-            target_cache: critic.cache(rows),
-            target_q: vec![0.0; rows * heads],
-            probe_q: vec![0.0; rows * heads],
-            dq: Mat::zeros(rows, heads),
-            dq_probe: Mat::zeros(rows, heads),
-            dx_probe: Mat::zeros(rows, critic.inputs()),
-            loss: 0.0,
-        }
-    }
-}
-
 /// A SAC-family update's three critic inputs: the stored `[s, a]` that is regressed, the
 /// target's input at the next state, and the actor's probe `[s, a~]`.
 #[derive(Clone)]
@@ -336,64 +261,68 @@ impl CriticInputs {
     }
 }
 
+/// Work space of one critic replica in a SAC-family update (SAC, its repeat variants,
+/// SAC-Hybrid), so that the two replicas run on separate cores: the target pass, the
+/// values at the target and at the probe, and the regression.
+#[derive(Clone)]
+pub struct Replica {
+    target_cache: Cache,
+    /// `Qbar_i` at the target input and `Q_i` at the probe input, row-major
+    /// `rows x heads`.
+    pub target_q: Vec<f32>,
+    /// See `target_q`.
+    pub probe_q: Vec<f32>,
+    /// The regression and the probe's gradient.
+    pub fit: Fit,
+}
+
+impl Replica {
+    /// Work space for `rows` rows of `critic`.
+    pub fn new(critic: &Mlp, rows: usize) -> Self {
+        let heads = critic.outputs();
+        Self {
+            target_cache: critic.cache(rows),
+            target_q: vec![0.0; rows * heads],
+            probe_q: vec![0.0; rows * heads],
+            fit: Fit::new(critic, rows),
+        }
+    }
+
+    /// The pair's work spaces for `rows` rows of `critics`.
+    pub fn pair(critics: &TwinCritics, rows: usize) -> [Self; 2] {
+        let c = &critics.online[0];
+        [Self::new(c, rows), Self::new(c, rows)]
+    }
+}
+
 /// Phase 1 of a SAC-family update, each replica on its own core: the target critic at
-/// `x.next`, the online critic at `x.probe` (both kept row-major in the replica) and the
-/// regression's forward pass at `x.fit`.
-pub fn critic_forward(
-    critics: &mut [Mlp; 2],
-    targets: &mut [Mlp; 2],
-    replicas: &mut [Replica; 2],
-    x: &CriticInputs,
-) {
-    both(critics, targets, replicas, |critic, target, r| {
+/// `x.next` and the online critic at `x.probe`, both kept row-major in the replica.
+pub fn critic_forward(critics: &mut TwinCritics, replicas: &mut [Replica; 2], x: &CriticInputs) {
+    critics.both(replicas, |critic, target, r| {
         let t = target.forward(x.next.as_ref(), &mut r.target_cache);
         row_major(t, &mut r.target_q);
-        let p = critic.forward(x.probe.as_ref(), &mut r.probe_cache);
+        let p = r.fit.probe(critic, x.probe.as_ref());
         row_major(p, &mut r.probe_q);
-        critic.forward(x.fit.as_ref(), &mut r.critic_cache);
     });
 }
 
-/// Phase 2: the mean squared error of head `head(i)` of row `i` against `y[i]` into the
-/// critics' parameter gradients (each replica's loss in `Replica::loss`), and the probe's
-/// `dq_probe` back to its input (`Replica::dx_probe`). Returns the summed loss.
+/// Phase 2: each replica's regression of head `head(i)` of row `i` of `x.fit` onto
+/// `y[i]` (mean over the rows) and its probe's `dq_probe` back to `x.probe`
+/// ([`Fit::regress`]). Returns the summed loss.
 pub fn critic_backward(
-    critics: &mut [Mlp; 2],
-    targets: &mut [Mlp; 2],
+    critics: &mut TwinCritics,
     replicas: &mut [Replica; 2],
     x: &CriticInputs,
     y: &[f32],
     head: impl Fn(usize) -> usize + Sync,
 ) -> f32 {
     let inv = 1.0 / y.len() as f32;
-    both(critics, targets, replicas, |critic, _, r| {
-        let q = r.critic_cache.output();
-        let mut loss = 0.0;
-        for (i, &y) in y.iter().enumerate() {
-            let h = head(i);
-            let err = q[(i, h)] - y;
-            loss += err * err * inv;
-            for k in 0..q.ncols() {
-                r.dq[(i, k)] = if k == h { 2.0 * err * inv } else { 0.0 };
-            }
-        }
-        r.loss = loss;
-        critic.backward(
-            x.fit.as_ref(),
-            &mut r.critic_cache,
-            r.dq.as_ref(),
-            None,
-            Grads::Params(Accum::Replace),
-        );
-        critic.backward(
-            x.probe.as_ref(),
-            &mut r.probe_cache,
-            r.dq_probe.as_ref(),
-            Some(r.dx_probe.as_mut()),
-            Grads::InputOnly,
-        );
+    critics.both(replicas, |critic, _, r| {
+        let targets = y.iter().enumerate().map(|(i, &y)| (head(i), y));
+        r.fit
+            .regress(critic, x.fit.as_ref(), targets, inv, x.probe.as_ref());
     });
-    replicas[0].loss + replicas[1].loss
+    replicas[0].fit.loss + replicas[1].fit.loss
 }
 
 /// The actor's gradient through its squashed Gaussian head: per row `i` and action `k`,
@@ -401,7 +330,7 @@ pub fn critic_backward(
 /// (where the probe holds `a~`), taken back to the mean (column `k` of `d_actor`) and the log std
 /// (column `A + k`), with the entropy term `entropy_scale` (alpha over the batch size).
 pub fn gaussian_head_grads(
-    [dx0, dx1]: [&Mat<f32>; 2],
+    [f0, f1]: [&Fit; 2],
     col: usize,
     samples: &[SquashedGaussian],
     entropy_scale: f32,
@@ -410,7 +339,7 @@ pub fn gaussian_head_grads(
     let a = samples.len() / d_actor.nrows();
     for i in 0..d_actor.nrows() {
         for k in 0..a {
-            let g_action = dx0[(i, col + k)] + dx1[(i, col + k)];
+            let g_action = f0.dx_probe[(i, col + k)] + f1.dx_probe[(i, col + k)];
             let (d_mu, d_ls) = samples[i * a + k].backward(g_action, entropy_scale);
             d_actor[(i, k)] = d_mu;
             d_actor[(i, a + k)] = d_ls;

@@ -11,13 +11,15 @@
 //! transition ended the episode. An episode end inside a segment stops the walk; a
 //! truncated one bootstraps from the stored final observation.
 
-use crate::act::{Choice, Mode, Workspace};
+use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::entropy;
 use crate::export;
 use crate::learner::Learn;
+use crate::learner::critics::OTHER_SHAPES;
+use crate::learner::temperature::Temperatures;
 use crate::learner::{
-    Actions, Common, actor_net, both, concat, critics_fit, gather, gaussian_head_grads, polyak,
-    row_log_prob, sample_actor, twin_critics,
+    Actions, Common, Fit, TwinCritics, actor_net, concat, draw_normal, gather, gaussian_head_grads,
+    row_log_prob, sample_actor, to_min,
 };
 use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
@@ -25,7 +27,6 @@ use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
 use faer::{Accum, Mat, MatRef};
 use rand::RngExt as _;
-use rand_distr::{Distribution, StandardNormal};
 use taac_infer::format::{Actor as InferActor, Model, Switching};
 
 /// Which critic target.
@@ -159,24 +160,21 @@ struct Eval {
     vbar: Vec<f32>,
 }
 
+/// One critic replica's share of an [`Eval`]: both options online, both at the
+/// targets, and (training only) the regression with the actor's probe at `a_hat`.
 #[derive(Clone)]
 struct EvalReplica {
     prev_cache: Cache,
-    probe_cache: Cache,
     target_cache: Cache,
     q_prev: Vec<f32>,
     q_hat: Vec<f32>,
     tq_prev: Vec<f32>,
     tq_hat: Vec<f32>,
-    /// Training only: the regression forward, its gradient, and the probe's.
-    critic_cache: Cache,
-    dq: Mat<f32>,
-    dq_probe: Mat<f32>,
-    dx_probe: Mat<f32>,
-    loss: f32,
+    fit: Fit,
 }
 
-/// What of a [`Taac`] learner a checkpoint keeps: everything learned, no work space.
+/// What of a [`Taac`] learner a checkpoint keeps: everything learned, no work space
+/// (its fields' order is the binary checkpoint's layout).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TaacState {
     projection: Mlp,
@@ -196,8 +194,7 @@ pub struct TaacState {
 struct Nets<'n> {
     projection: &'n Mlp,
     actor: &'n Mlp,
-    critics: &'n mut [Mlp; 2],
-    targets: &'n mut [Mlp; 2],
+    critics: &'n mut TwinCritics,
 }
 
 /// The [`Nets`] of a [`Taac`], borrowed field by field, so that its other fields (the
@@ -208,7 +205,6 @@ macro_rules! nets {
             projection: &$taac.projection,
             actor: &$taac.actor,
             critics: &mut $taac.critics,
-            targets: &mut $taac.targets,
         }
     };
 }
@@ -240,17 +236,13 @@ pub struct Taac {
     pub projection: Mlp,
     /// The actor after the projection: `[s, proj(a_prev)] -> (mu, raw log-std)`.
     pub actor: Mlp,
-    /// Critic replicas `Q_i(s, a)`.
-    pub critics: [Mlp; 2],
-    /// Their Polyak targets.
-    pub targets: [Mlp; 2],
-    /// `log alpha''` (policy) and `log alpha'` (switch).
-    pub log_alpha: [f32; 2],
+    /// Critic replicas `Q_i(s, a)` and their targets.
+    pub critics: TwinCritics,
+    /// `alpha''` (policy) and `alpha'` (switch).
+    pub alpha: Temperatures<2>,
     /// Reward normaliser.
     pub normalizer: Option<RewardNormalizer>,
     actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
     batch_eval: Eval,
     final_eval: Eval,
     rewards: Vec<f32>,
@@ -285,21 +277,16 @@ impl Taac {
         let (rows, t_len) = (config.segments * config.length, config.length);
         let projection = Mlp::new(a, &[], o, Init::XavierUniform, Init::XavierUniform, rng);
         let actor = actor_net(2 * o, &h, a, 0, rng);
-        let critics = twin_critics(o + a, &h, 1, rng);
-        let targets = critics.clone();
+        let critics = TwinCritics::new(o + a, &h, 1, config.common.lr, rng);
+        let critic = &critics.online[0];
         let replica = || EvalReplica {
-            prev_cache: critics[0].cache(rows),
-            probe_cache: critics[0].cache(rows),
-            target_cache: critics[0].cache(rows),
+            prev_cache: critic.cache(rows),
+            target_cache: critic.cache(rows),
             q_prev: vec![0.0; rows],
             q_hat: vec![0.0; rows],
             tq_prev: vec![0.0; rows],
             tq_hat: vec![0.0; rows],
-            critic_cache: critics[0].cache(rows),
-            dq: Mat::zeros(rows, 1),
-            dq_probe: Mat::zeros(rows, 1),
-            dx_probe: Mat::zeros(rows, o + a),
-            loss: 0.0,
+            fit: Fit::new(critic, rows),
         };
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let eval = || Eval {
@@ -319,8 +306,7 @@ impl Taac {
         };
         Self {
             actor_opt: Adam::for_mlps(config.common.lr, [&projection, &actor]),
-            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
-            alpha_opt: Adam::new(config.common.lr, [1, 1]),
+            alpha: Temperatures::new(config.common.lr, &[1, 1]),
             normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             batch_eval: eval(),
             final_eval: eval(),
@@ -344,8 +330,6 @@ impl Taac {
             projection,
             actor,
             critics,
-            targets,
-            log_alpha: [0.0, 0.0],
         }
     }
 
@@ -365,7 +349,6 @@ impl Taac {
             projection,
             actor: trunk,
             critics,
-            targets,
         } = nets;
         let Rows {
             obs,
@@ -373,9 +356,7 @@ impl Taac {
             vbar_rows,
         } = at;
         let (n, o, a) = (obs.nrows(), config.common.obs_dim, config.common.act_dim);
-        for v in &mut e.noise[..n * a] {
-            *v = StandardNormal.sample(rng);
-        }
+        draw_normal(&mut e.noise[..n * a], rng);
         let p = projection.forward(prev, &mut e.proj_cache);
         for i in 0..n {
             for d in 0..o {
@@ -403,12 +384,12 @@ impl Taac {
             e.xt_prev.as_ref().subrows(0, m),
             e.xt_hat.as_ref().subrows(0, m),
         );
-        both(critics, targets, &mut e.replica, |critic, target, r| {
+        critics.both(&mut e.replica, |critic, target, r| {
             let copy = |dst: &mut Vec<f32>, m: MatRef<'_, f32>| {
                 dst[..m.nrows()].copy_from_slice(crate::nn::linear::column(m, 0))
             };
             copy(&mut r.q_prev, critic.forward(xq_prev, &mut r.prev_cache));
-            copy(&mut r.q_hat, critic.forward(xq_hat, &mut r.probe_cache));
+            copy(&mut r.q_hat, r.fit.probe(critic, xq_hat));
             copy(&mut r.tq_prev, target.forward(xt_prev, &mut r.target_cache));
             copy(&mut r.tq_hat, target.forward(xt_hat, &mut r.target_cache));
         });
@@ -431,16 +412,17 @@ impl Taac {
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> TaacState {
+        let (critics, targets, critic_opt) = self.critics.parts();
         TaacState {
             projection: self.projection.clone(),
             trunk: self.actor.clone(),
-            critics: self.critics.clone(),
-            targets: self.targets.clone(),
-            log_alpha: self.log_alpha,
+            critics,
+            targets,
+            log_alpha: self.alpha.log,
             normalizer: self.normalizer.clone(),
             actor_opt: self.actor_opt.clone(),
-            critic_opt: self.critic_opt.clone(),
-            alpha_opt: self.alpha_opt.clone(),
+            critic_opt,
+            alpha_opt: self.alpha.opt().clone(),
         }
     }
 
@@ -449,38 +431,35 @@ impl Taac {
     /// # Errors
     /// Networks of other shapes than this learner's (a checkpoint of another run).
     pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
-        let fits = s.projection.same_shape(&self.projection)
-            && s.trunk.same_shape(&self.actor)
-            && critics_fit(&s.critics, &s.targets, &self.critics[0]);
-        if !fits {
-            return Err("the checkpoint's networks have other shapes than this run's".into());
+        // every field by name: one added to the state must be restored, or this fails to build
+        let TaacState {
+            projection,
+            trunk,
+            critics,
+            targets,
+            log_alpha,
+            normalizer,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+        } = s;
+        if !(projection.same_shape(&self.projection) && trunk.same_shape(&self.actor)) {
+            return Err(OTHER_SHAPES.into());
         }
-        self.projection = s.projection;
-        self.actor = s.trunk;
-        self.critics = s.critics;
-        self.targets = s.targets;
-        self.log_alpha = s.log_alpha;
-        self.normalizer = s.normalizer;
-        self.actor_opt = s.actor_opt;
-        self.critic_opt = s.critic_opt;
-        self.alpha_opt = s.alpha_opt;
+        self.critics.restore(critics, targets, critic_opt)?;
+        (self.projection, self.actor, self.actor_opt) = (projection, trunk, actor_opt);
+        self.alpha.restore(log_alpha, alpha_opt);
+        self.normalizer = normalizer;
         Ok(())
     }
 
     /// One gradient step: [`Taac::gradients`], then the optimisers and the targets.
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
         let stats = self.gradients(batch, rng);
-        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.critics.step(self.config.common.tau);
         self.actor_opt
             .step_mlps([&mut self.projection, &mut self.actor]);
-        let [mut lp, mut lb] = self.log_alpha;
-        let [gp, gb] = stats.alpha_grads;
-        self.alpha_opt.step_slices(
-            &mut [std::slice::from_mut(&mut lp), std::slice::from_mut(&mut lb)],
-            &[&[gp], &[gb]],
-        );
-        self.log_alpha = [lp, lb];
-        polyak(&mut self.targets, &self.critics, self.config.common.tau);
+        self.alpha.step(stats.alpha_grads);
         stats
     }
 
@@ -495,7 +474,7 @@ impl Taac {
             (c.segments, c.length),
             "batch shape"
         );
-        let [alpha_pi, alpha_beta] = self.log_alpha.map(f32::exp);
+        let [alpha_pi, alpha_beta] = self.alpha.alphas();
         RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut self.rewards);
         self.value_options(batch, alpha_beta, rng);
         self.value_truncations(batch, alpha_beta, rng);
@@ -625,9 +604,8 @@ impl Taac {
             out.entropy -= log_pi * scale;
             out.beta_entropy += entropy::binary(f64::from(beta1)) as f32 * scale;
             out.repeat += (1.0 - beta1) * scale;
-            let second = r1.q_hat[i] < r0.q_hat[i];
-            r0.dq_probe[(i, 0)] = if second { 0.0 } else { -beta1 * scale };
-            r1.dq_probe[(i, 0)] = if second { -beta1 * scale } else { 0.0 };
+            [r0.fit.dq_probe[(i, 0)], r1.fit.dq_probe[(i, 0)]] =
+                to_min([r0.q_hat[i], r1.q_hat[i]], -beta1 * scale);
         }
         out
     }
@@ -647,37 +625,11 @@ impl Taac {
         let (roots, g) = (&self.roots, &self.targets_g);
         let xq_root = self.xq_root.as_ref().subrows(0, roots.len());
         let xq_hat = e.xq_hat.as_ref();
-        both(
-            &mut self.critics,
-            &mut self.targets,
-            &mut e.replica,
-            |critic, _, r| {
-                let q = critic.forward(xq_root, &mut r.critic_cache);
-                let mut loss = 0.0;
-                for (j, &i) in roots.iter().enumerate() {
-                    let err = q[(j, 0)] - g[i];
-                    loss += err * err * scale;
-                    r.dq[(j, 0)] = 2.0 * err * scale;
-                }
-                r.loss = loss;
-                critic.backward(
-                    xq_root,
-                    &mut r.critic_cache,
-                    r.dq.as_ref().subrows(0, xq_root.nrows()),
-                    None,
-                    Grads::Params(Accum::Replace),
-                );
-                let dx = Some(r.dx_probe.as_mut());
-                critic.backward(
-                    xq_hat,
-                    &mut r.probe_cache,
-                    r.dq_probe.as_ref(),
-                    dx,
-                    Grads::InputOnly,
-                );
-            },
-        );
-        e.replica[0].loss + e.replica[1].loss
+        self.critics.both(&mut e.replica, |critic, _, r| {
+            let targets = roots.iter().map(|&i| (0, g[i]));
+            r.fit.regress(critic, xq_root, targets, scale, xq_hat);
+        });
+        e.replica[0].fit.loss + e.replica[1].fit.loss
     }
 
     /// The actor's gradients: the squashed Gaussian, the actor, then the projection of
@@ -688,7 +640,7 @@ impl Taac {
         let scale = 1.0 / rows as f32;
         let e = &mut self.batch_eval;
         gaussian_head_grads(
-            [&e.replica[0].dx_probe, &e.replica[1].dx_probe],
+            [&e.replica[0].fit, &e.replica[1].fit],
             o,
             &e.samples,
             alpha_pi * scale,
@@ -731,7 +683,7 @@ impl Taac {
                     .map(|l| l.forward_macs(rows) as f64)
                     .sum::<f64>()
         };
-        let critic = &self.critics[0];
+        let critic = &self.critics.online[0];
         // the targets read only `later` rows, the regression only `roots`
         let part = |n: usize| n as f64 / rows as f64;
         let (targets, regression) = (part(self.later.len()), part(self.roots.len()));
@@ -752,18 +704,12 @@ impl Learn for Taac {
     }
 
     fn workspace(&self) -> Workspace {
-        Workspace::from_nets(Some(&self.projection), &self.actor, &self.critics[0])
+        Workspace::from_nets(Some(&self.projection), &self.actor, &self.critics.online[0])
     }
 
     /// TAAC's two-stage decision.
-    fn choose(
-        &self,
-        actor: &mut Workspace,
-        obs: &[f32],
-        prev: &[f32],
-        mode: Mode,
-        rng: &mut impl rand::Rng,
-    ) -> Choice {
+    fn choose(&self, actor: &mut Workspace, at: Situation<'_>, rng: &mut impl rand::Rng) -> Choice {
+        let Situation { obs, prev, mode } = at;
         let o = obs.len();
         if mode == Mode::Uniform {
             let a_hat: Vec<f32> = prev.iter().map(|_| rng.random_range(-1.0..=1.0)).collect();
@@ -796,13 +742,13 @@ impl Learn for Taac {
             mode,
             rng,
         );
-        let q0 = actor.value(&self.critics, obs, prev);
-        let q1 = actor.value(&self.critics, obs, &a_hat);
+        let q0 = actor.value(&self.critics.online, obs, prev);
+        let q1 = actor.value(&self.critics.online, obs, &a_hat);
         let switched = match mode {
             Mode::Greedy => q1 > q0,
             _ => {
                 let beta1 =
-                    switch_probability(q0, q1, self.log_alpha[1].exp(), self.config.advantage_clip);
+                    switch_probability(q0, q1, self.alpha.alphas()[1], self.config.advantage_clip);
                 rng.random::<f32>() < beta1
             }
         };
@@ -844,10 +790,10 @@ impl Learn for Taac {
             log_std: export::dense(heads, a..2 * a),
         };
         Ok(Model {
-            switch_alpha: self.log_alpha[1].exp(),
+            switch_alpha: self.alpha.alphas()[1],
             advantage_clip: c.advantage_clip,
             switching: Switching::Critic,
-            ..export::model(&c.common, spec, actor, &self.critics)?
+            ..export::model(&c.common, spec, actor, &self.critics.online)?
         })
     }
 

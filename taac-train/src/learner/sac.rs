@@ -16,20 +16,21 @@
 //! the parameters as they were, then steps the three optimisers, then the targets, as
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
-use crate::act::{Choice, Mode, Workspace};
+use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::export;
 use crate::learner::Learn;
+use crate::learner::critics::OTHER_SHAPES;
+use crate::learner::repeat::{Repeat, boltzmann, choose_count};
+use crate::learner::temperature::Temperatures;
 use crate::learner::{
-    Common, CriticInputs, Replica, actor_net, critic_backward, critic_forward, critics_fit,
-    gaussian_head_grads, polyak, row_log_prob, sample_actor, twin_critics,
+    Common, CriticInputs, Replica, TwinCritics, actor_net, critic_backward, critic_forward,
+    draw_normal, gaussian_head_grads, row_log_prob, sample_actor, to_min,
 };
 use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
-use crate::repeat::{Repeat, boltzmann, choose_count};
 use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
 use faer::{Accum, Mat};
-use rand_distr::{Distribution, StandardNormal};
 use taac_infer::format::{Actor as InferActor, Dense, Model};
 
 /// SAC's hyperparameters (docs/algorithm.md section 12, SimpleControl defaults).
@@ -69,7 +70,8 @@ pub struct SacStats {
     pub q: f32,
 }
 
-/// What of a [`Sac`] learner a checkpoint keeps.
+/// What of a [`Sac`] learner a checkpoint keeps (its fields' order is the binary
+/// checkpoint's layout).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SacState {
     actor: Mlp,
@@ -94,20 +96,15 @@ pub struct Sac {
     pub config: SacConfig,
     /// Actor: `s -> (mu, raw log-std)` in the first and second `act_dim` columns.
     pub actor: Mlp,
-    /// The two critic replicas `Q_i(s, a)`.
-    pub critics: [Mlp; 2],
-    /// Their Polyak targets.
-    pub targets: [Mlp; 2],
-    /// `log alpha`.
-    pub log_alpha: f32,
-    /// `log alpha'` of SAC-Krep's count policy.
-    pub log_alpha_repeat: f32,
+    /// The two critic replicas `Q_i(s, a)` and their targets.
+    pub critics: TwinCritics,
+    /// `alpha`, the action policy's temperature.
+    pub alpha: Temperatures<1>,
+    /// `alpha'` of SAC-Krep's count policy (stepped only with more than one count).
+    pub repeat_alpha: Temperatures<1>,
     /// The reward normaliser.
     pub normalizer: Option<RewardNormalizer>,
     actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
-    repeat_alpha_opt: Adam,
     buf: Buffers,
     replica: [Replica; 2],
 }
@@ -142,8 +139,7 @@ impl Sac {
         );
         let k = config.repeat.heads();
         let actor = actor_net(o, &h, a, 0, rng);
-        let critics = twin_critics(o + a, &h, k, rng);
-        let targets = critics.clone();
+        let critics = TwinCritics::new(o + a, &h, k, config.common.lr, rng);
         let unset = SquashedGaussian::sample(0.0, 0.0, (0.0, 0.0), 0.0);
         let buf = Buffers {
             next_cache: actor.cache(b),
@@ -159,34 +155,31 @@ impl Sac {
         };
         Self {
             actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
-            critic_opt: Adam::for_mlps(config.common.lr, critics.iter()),
-            alpha_opt: Adam::new(config.common.lr, [1]),
-            repeat_alpha_opt: Adam::new(config.common.lr, [1]),
+            alpha: Temperatures::new(config.common.lr, &[1]),
+            repeat_alpha: Temperatures::new(config.common.lr, &[1]),
             normalizer: config.common.reward_clip.map(RewardNormalizer::new),
-            replica: [Replica::new(&critics[0], b), Replica::new(&critics[0], b)],
+            replica: Replica::pair(&critics, b),
             config,
             actor,
             critics,
-            targets,
-            log_alpha: 0.0,
-            log_alpha_repeat: 0.0,
             buf,
         }
     }
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> SacState {
+        let (critics, targets, critic_opt) = self.critics.parts();
         SacState {
             actor: self.actor.clone(),
-            critics: self.critics.clone(),
-            targets: self.targets.clone(),
-            log_alpha: self.log_alpha,
+            critics,
+            targets,
+            log_alpha: self.alpha.log[0],
             normalizer: self.normalizer.clone(),
             actor_opt: self.actor_opt.clone(),
-            critic_opt: self.critic_opt.clone(),
-            alpha_opt: self.alpha_opt.clone(),
-            log_alpha_repeat: self.log_alpha_repeat,
-            repeat_alpha_opt: Some(self.repeat_alpha_opt.clone()),
+            critic_opt,
+            alpha_opt: self.alpha.opt().clone(),
+            log_alpha_repeat: self.repeat_alpha.log[0],
+            repeat_alpha_opt: Some(self.repeat_alpha.opt().clone()),
         }
     }
 
@@ -195,23 +188,28 @@ impl Sac {
     /// # Errors
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: SacState) -> Result<(), String> {
-        let fits = s.actor.same_shape(&self.actor)
-            && critics_fit(&s.critics, &s.targets, &self.critics[0]);
-        if !fits {
-            return Err("the checkpoint's networks have other shapes than this run's".into());
+        // every field by name: one added to the state must be restored, or this fails to build
+        let SacState {
+            actor,
+            critics,
+            targets,
+            log_alpha,
+            normalizer,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+            log_alpha_repeat,
+            repeat_alpha_opt,
+        } = s;
+        if !actor.same_shape(&self.actor) {
+            return Err(OTHER_SHAPES.into());
         }
-        self.actor = s.actor;
-        self.critics = s.critics;
-        self.targets = s.targets;
-        self.log_alpha = s.log_alpha;
-        self.normalizer = s.normalizer;
-        self.actor_opt = s.actor_opt;
-        self.critic_opt = s.critic_opt;
-        self.alpha_opt = s.alpha_opt;
-        self.log_alpha_repeat = s.log_alpha_repeat;
-        if let Some(opt) = s.repeat_alpha_opt {
-            self.repeat_alpha_opt = opt;
-        }
+        self.critics.restore(critics, targets, critic_opt)?;
+        (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
+        self.alpha.restore([log_alpha], alpha_opt);
+        // a checkpoint from before SAC-Krep's temperature had an optimiser: a fresh one
+        let repeat_opt = repeat_alpha_opt.unwrap_or_else(|| self.repeat_alpha.opt().clone());
+        self.repeat_alpha.restore([log_alpha_repeat], repeat_opt);
         Ok(())
     }
 
@@ -225,44 +223,30 @@ impl Sac {
     /// If the batch's shape differs from the configuration.
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
         let stats = self.gradients(batch, rng);
-        self.critic_opt.step_mlps(self.critics.iter_mut());
+        self.critics.step(self.config.common.tau);
         self.actor_opt.step_mlps([&mut self.actor]);
-        let mut la = [self.log_alpha];
-        self.alpha_opt
-            .step_slices(&mut [&mut la], &[&[stats.alpha_grad]]);
-        self.log_alpha = la[0];
+        self.alpha.step([stats.alpha_grad]);
         if self.config.repeat.heads() > 1 {
-            let mut la = [self.log_alpha_repeat];
-            self.repeat_alpha_opt
-                .step_slices(&mut [&mut la], &[&[stats.repeat_alpha_grad]]);
-            self.log_alpha_repeat = la[0];
+            self.repeat_alpha.step([stats.repeat_alpha_grad]);
         }
-        polyak(&mut self.targets, &self.critics, self.config.common.tau);
         stats
     }
 
     /// The losses of `batch` and their gradients, left in the networks' gradient
     /// buffers; nothing is stepped. [`Sac::update`] is this followed by the optimisers.
     pub fn gradients(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
-        let (n, a, o) = (
-            self.config.batch,
-            self.config.common.act_dim,
-            self.config.common.obs_dim,
-        );
-        assert_eq!(batch.segments * batch.length, n, "batch rows");
-        let (gamma, range) = (self.config.common.gamma, self.config.common.log_std_range);
+        let n = batch.rows(self.config.batch);
+        let c = &self.config.common;
+        let (o, a, gamma, range) = (c.obs_dim, c.act_dim, c.gamma, c.log_std_range);
         let heads = self.config.repeat.heads();
-        let alpha = self.log_alpha.exp();
-        let alpha_k = self.log_alpha_repeat.exp();
+        let ([alpha], [alpha_k]) = (self.alpha.alphas(), self.repeat_alpha.alphas());
         let b = &mut self.buf;
 
         // rewards, normalised from the sampled batch (App. I.1)
         RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
 
         // the actor on s' (for the soft target) and on s (for its own loss)
-        for v in b.noise.iter_mut().flatten() {
-            *v = StandardNormal.sample(rng);
-        }
+        draw_normal(b.noise.iter_mut().flatten(), rng);
         let actor = &self.actor;
         let noise = &b.noise;
         let (next_cache, next_samples) = (&mut b.next_cache, &mut b.next_samples);
@@ -295,12 +279,7 @@ impl Sac {
             &b.next_samples,
             &b.samples,
         );
-        critic_forward(
-            &mut self.critics,
-            &mut self.targets,
-            &mut self.replica,
-            &b.x,
-        );
+        critic_forward(&mut self.critics, &mut self.replica, &b.x);
 
         // soft target y = r + gamma^f (1 - term) (V(s', a') - alpha log pi(a'|s')), V the
         // soft value over counts of min_i Qbar_i (SAC: min_i Qbar_i(s', a') itself), and the
@@ -331,9 +310,8 @@ impl Sac {
             repeat_entropy += h / n as f32;
             for k in 0..heads {
                 let g = -b.probs[i * heads + k] / n as f32;
-                let second = r1.probe_q[i * heads + k] < r0.probe_q[i * heads + k];
-                r0.dq_probe[(i, k)] = if second { 0.0 } else { g };
-                r1.dq_probe[(i, k)] = if second { g } else { 0.0 };
+                let q = [r0.probe_q[i * heads + k], r1.probe_q[i * heads + k]];
+                [r0.fit.dq_probe[(i, k)], r1.fit.dq_probe[(i, k)]] = to_min(q, g);
             }
         }
 
@@ -341,18 +319,13 @@ impl Sac {
         // stored count (a hold cut short by the episode's end had the outcome of the
         // shorter count), probe backward (input)
         let frames = &batch.frames;
-        let critic_loss = critic_backward(
-            &mut self.critics,
-            &mut self.targets,
-            &mut self.replica,
-            &b.x,
-            &b.y,
-            |i| usize::from(frames[i]).clamp(1, heads) - 1,
-        );
+        let critic_loss = critic_backward(&mut self.critics, &mut self.replica, &b.x, &b.y, |i| {
+            usize::from(frames[i]).clamp(1, heads) - 1
+        });
 
         // the actor through the squashed Gaussian
         gaussian_head_grads(
-            [&self.replica[0].dx_probe, &self.replica[1].dx_probe],
+            [&self.replica[0].fit, &self.replica[1].fit],
             o,
             &b.samples,
             alpha / n as f32,
@@ -399,7 +372,7 @@ impl Sac {
                     .sum::<f64>()
         };
         let bwd_input = |m: &Mlp| fwd(m);
-        let critic = &self.critics[0];
+        let critic = &self.critics.online[0];
         let macs = fwd(&self.actor) * 2.0 // next-state and current-state samples
             + fwd(critic) * 2.0 * 3.0 // targets, regression, actor probe; two replicas
             + bwd_params(critic) * 2.0
@@ -415,19 +388,13 @@ impl Learn for Sac {
     }
 
     fn workspace(&self) -> Workspace {
-        Workspace::from_nets(None, &self.actor, &self.critics[0])
+        Workspace::from_nets(None, &self.actor, &self.critics.online[0])
     }
 
     /// SAC's action and how long to hold it (SAC collects with its own stochastic actor
     /// from the start).
-    fn choose(
-        &self,
-        actor: &mut Workspace,
-        obs: &[f32],
-        _prev: &[f32],
-        mode: Mode,
-        rng: &mut impl rand::Rng,
-    ) -> Choice {
+    fn choose(&self, actor: &mut Workspace, at: Situation<'_>, rng: &mut impl rand::Rng) -> Choice {
+        let Situation { obs, mode, .. } = at;
         for (d, v) in obs.iter().enumerate() {
             actor.x_actor[(0, d)] = *v;
         }
@@ -448,9 +415,9 @@ impl Learn for Sac {
             Repeat::Never => 1,
             Repeat::Fixed(n) => n,
             Repeat::Learned(_) => {
-                actor.values(&self.critics, obs, &action);
+                actor.values(&self.critics.online, obs, &action);
                 let greedy = mode == Mode::Greedy;
-                let alpha = self.log_alpha_repeat.exp();
+                let [alpha] = self.repeat_alpha.alphas();
                 choose_count(&actor.q, &mut actor.probs, alpha, greedy, rng)
             }
         };
@@ -512,7 +479,7 @@ impl Learn for Sac {
         Ok(Model {
             switching,
             switch_alpha,
-            ..export::model(&c.common, spec, actor, &self.critics)?
+            ..export::model(&c.common, spec, actor, &self.critics.online)?
         })
     }
 
