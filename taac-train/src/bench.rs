@@ -356,7 +356,7 @@ pub fn checkpoints(
             dir.join("bench-checkpoint.bin"),
             dir.join("bench-checkpoint.json"),
         );
-        let timed = |f: &mut dyn FnMut() -> Result<(), String>| {
+        let timed = |f: &mut dyn FnMut() -> Result<(), crate::error::Error>| {
             let start = std::time::Instant::now();
             f().map(|()| start.elapsed().as_secs_f64())
         };
@@ -366,7 +366,7 @@ pub fn checkpoints(
             let json_save_seconds =
                 timed(&mut || crate::checkpoint::save(&json, &trainer.state()))?;
             let size = |p: &std::path::Path| std::fs::metadata(p).map_or(0, |m| m.len());
-            Ok::<_, String>(CheckpointCost {
+            Ok::<_, crate::error::Error>(CheckpointCost {
                 plant: (*plant).to_string(),
                 rows: trainer.stored(),
                 bytes: size(&bin),

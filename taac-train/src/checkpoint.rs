@@ -14,6 +14,7 @@
 //! An episode in progress at the checkpoint is not kept: a resumed run starts fresh
 //! episodes, and the counts of frames and updates go on from the checkpoint.
 
+use crate::error::Error;
 use faer::Mat;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -67,11 +68,10 @@ pub mod mat {
 ///
 /// # Errors
 /// Any I/O or serialisation error; `path` is then unchanged.
-pub fn save<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), String> {
-    let text =
-        serde_json::to_vec(value).map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
+pub fn save<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), Error> {
+    let text = serde_json::to_vec(value)
+        .map_err(|e| Error::Internal(format!("cannot serialise the checkpoint: {e}")))?;
     crate::rundir::write_atomically(path, &text)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// The first bytes of a binary checkpoint.
@@ -89,9 +89,9 @@ const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 ///
 /// # Errors
 /// Any I/O or serialisation error; `path` is then unchanged.
-pub fn save_binary<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), String> {
+pub fn save_binary<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), Error> {
     let payload = postcard::to_allocvec(value)
-        .map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
+        .map_err(|e| Error::Internal(format!("cannot serialise the checkpoint: {e}")))?;
     let mut bytes = Vec::with_capacity(HEADER_BYTES + payload.len() + 4);
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&BINARY_VERSION.to_le_bytes());
@@ -99,17 +99,16 @@ pub fn save_binary<T: Serialize>(path: &std::path::Path, value: &T) -> Result<()
     bytes.extend_from_slice(&payload);
     bytes.extend_from_slice(&CRC32.checksum(&bytes).to_le_bytes());
     crate::rundir::write_atomically(path, &bytes)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// The encoded size of `value` in a binary checkpoint.
 ///
 /// # Errors
 /// The serialiser's.
-pub fn binary_len<T: Serialize>(value: &T) -> Result<u64, String> {
+pub fn binary_len<T: Serialize>(value: &T) -> Result<u64, Error> {
     postcard::experimental::serialized_size(value)
         .map(|n| (HEADER_BYTES + n + 4) as u64)
-        .map_err(|e| format!("cannot serialise the run's state: {e}"))
+        .map_err(|e| Error::Internal(format!("cannot serialise the run's state: {e}")))
 }
 
 /// Reads the binary checkpoint at `path`, no larger than `max` bytes: its magic,
@@ -120,9 +119,9 @@ pub fn binary_len<T: Serialize>(value: &T) -> Result<u64, String> {
 pub fn read_binary<T: for<'de> Deserialize<'de>>(
     path: &std::path::Path,
     max: u64,
-) -> Result<T, String> {
+) -> Result<T, Error> {
     let bytes = read_bounded(path, max)?;
-    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
+    let bad = |why: String| not_this_runs(path, why);
     let Some((body, crc)) = bytes.split_last_chunk::<4>() else {
         return Err(bad(format!("{} bytes, too short", bytes.len())));
     };
@@ -170,13 +169,21 @@ pub fn same_shape<F: Serialize, T: Serialize>(
     path: &std::path::Path,
     fresh: &F,
     found: &T,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let expected = serde_json::to_value(fresh)
-        .map_err(|e| format!("cannot serialise the run's state: {e}"))?;
-    let found =
-        serde_json::to_value(found).map_err(|e| format!("cannot serialise the checkpoint: {e}"))?;
-    let bad = |why: String| format!("{} is not a checkpoint of this run: {why}", path.display());
-    same_structure(&expected, &found, &mut String::from("checkpoint")).map_err(bad)
+        .map_err(|e| Error::Internal(format!("cannot serialise the run's state: {e}")))?;
+    let found = serde_json::to_value(found)
+        .map_err(|e| Error::Internal(format!("cannot serialise the checkpoint: {e}")))?;
+    same_structure(&expected, &found, &mut String::from("checkpoint"))
+        .map_err(|why| not_this_runs(path, why))
+}
+
+/// [`Error::BadFile`]: `path` is not a checkpoint of this run, because `why`.
+pub(crate) fn not_this_runs(path: &std::path::Path, why: impl std::fmt::Display) -> Error {
+    Error::BadFile(format!(
+        "{} is not a checkpoint of this run: {why}",
+        path.display()
+    ))
 }
 
 /// Whether the file at `path` starts as a binary checkpoint (else it is taken for a
@@ -184,12 +191,12 @@ pub fn same_shape<F: Serialize, T: Serialize>(
 ///
 /// # Errors
 /// An unreadable file, named.
-pub fn is_binary(path: &std::path::Path) -> Result<bool, String> {
+pub fn is_binary(path: &std::path::Path) -> Result<bool, Error> {
     use std::io::Read;
     let mut start = [0u8; 8];
     let n = std::fs::File::open(path)
         .and_then(|f| f.take(8).read(&mut start))
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        .map_err(|e| Error::io(format!("cannot read {}", path.display()), e))?;
     Ok(n > 0 && start[0] != b'{' && !start[..n].iter().all(u8::is_ascii_whitespace))
 }
 
@@ -201,19 +208,19 @@ pub fn is_binary(path: &std::path::Path) -> Result<bool, String> {
 pub fn read_json<T: for<'de> Deserialize<'de>>(
     path: &std::path::Path,
     max: u64,
-) -> Result<T, String> {
+) -> Result<T, Error> {
     let text = read_bounded(path, max)?;
-    serde_json::from_slice(&text)
-        .map_err(|e| format!("{} is not a checkpoint of this run: {e}", path.display()))
+    serde_json::from_slice(&text).map_err(|e| not_this_runs(path, e))
 }
 
 /// Reads a small JSON file written by [`save`] (a run's configuration or summary).
 ///
 /// # Errors
 /// An unreadable, oversized or malformed file, named.
-pub fn load<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T, String> {
+pub fn load<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T, Error> {
     let text = read_bounded(path, SMALL_FILE_BYTES)?;
-    serde_json::from_slice(&text).map_err(|e| format!("{} is not valid: {e}", path.display()))
+    serde_json::from_slice(&text)
+        .map_err(|e| Error::BadFile(format!("{} is not valid: {e}", path.display())))
 }
 
 /// The largest configuration or summary [`load`] reads: far above any real one (a few
@@ -356,15 +363,15 @@ fn kind(v: &serde_json::Value) -> &'static str {
 ///
 /// # Errors
 /// An unreadable or oversized file, named.
-pub fn read_bounded(path: &std::path::Path, max: u64) -> Result<Vec<u8>, String> {
+pub fn read_bounded(path: &std::path::Path, max: u64) -> Result<Vec<u8>, Error> {
     use std::io::Read;
-    let cannot = |e: std::io::Error| format!("cannot read {}: {e}", path.display());
+    let cannot = |e: std::io::Error| Error::io(format!("cannot read {}", path.display()), e);
     let file = std::fs::File::open(path).map_err(cannot)?;
     let too_big = || {
-        format!(
+        Error::BadFile(format!(
             "{} is over {max} bytes, larger than any it can be",
             path.display()
-        )
+        ))
     };
     if file.metadata().map_err(cannot)?.len() > max {
         return Err(too_big());
@@ -424,15 +431,17 @@ mod tests {
     fn oversized_files_are_refused_unread() {
         let path = std::env::temp_dir().join(format!("taac-bounded-{}", std::process::id()));
         std::fs::write(&path, [b' '; 100]).unwrap();
+        let err = read_bounded(&path, 99).unwrap_err();
         assert!(
-            read_bounded(&path, 99)
-                .unwrap_err()
-                .contains("over 99 bytes")
+            matches!(&err, Error::BadFile(m) if m.contains("over 99 bytes")),
+            "{err}"
         );
         assert_eq!(read_bounded(&path, 100).unwrap().len(), 100);
         std::fs::remove_file(path).unwrap();
         if std::path::Path::new("/dev/zero").exists() {
-            let e = read_bounded(std::path::Path::new("/dev/zero"), 1000).unwrap_err();
+            let e = read_bounded(std::path::Path::new("/dev/zero"), 1000)
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("over 1000 bytes"), "{e}");
         }
     }

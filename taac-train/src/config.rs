@@ -1,6 +1,7 @@
 //! Training configuration: methods, the Table 6 presets per task category, and
 //! `--set key=value` overrides under the names docs/algorithm.md uses.
 
+use crate::error::Error;
 use crate::nn::gemm::Precision;
 use std::fmt;
 
@@ -50,14 +51,17 @@ impl Method {
     ///
     /// # Errors
     /// A message listing the known names.
-    pub fn parse(name: &str) -> Result<Self, String> {
+    pub fn parse(name: &str) -> Result<Self, Error> {
         Self::ALL
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, m)| *m)
             .ok_or_else(|| {
                 let known: Vec<_> = Self::ALL.iter().map(|(n, _)| *n).collect();
-                format!("unknown method '{name}' (known: {})", known.join(", "))
+                Error::Invalid(format!(
+                    "unknown method '{name}' (known: {})",
+                    known.join(", ")
+                ))
             })
     }
 
@@ -129,7 +133,7 @@ impl Hyper {
     ///
     /// # Errors
     /// A message listing the known presets.
-    pub fn preset(preset: &str) -> Result<Self, String> {
+    pub fn preset(preset: &str) -> Result<Self, Error> {
         let simple = Hyper {
             lr: 1e-4,
             gamma: 0.99,
@@ -193,10 +197,10 @@ impl Hyper {
                 num_updates_per_train_iter: 40,
                 ..simple
             }),
-            _ => Err(format!(
+            _ => Err(Error::Invalid(format!(
                 "unknown preset '{preset}' (known: {})",
                 PRESETS.join(", ")
-            )),
+            ))),
         }
     }
 
@@ -230,20 +234,24 @@ impl Hyper {
     ///
     /// # Errors
     /// A message naming an unknown key or a value that does not parse or is out of range.
-    pub fn set(&mut self, assignment: &str) -> Result<(), String> {
+    pub fn set(&mut self, assignment: &str) -> Result<(), Error> {
         let (key, value) = assignment.split_once('=').ok_or_else(|| {
-            format!(
+            Error::Invalid(format!(
                 "--set takes KEY=VALUE (e.g. --set lr=3e-4), got '{assignment}'; the keys: {}",
                 Self::KEYS.join(", ")
-            )
+            ))
         })?;
-        fn num<T: Setting>(key: &str, value: &str) -> Result<T, String> {
-            T::read(value.trim())
-                .ok_or_else(|| format!("bad value '{value}' for {key}: expected {}", T::EXPECTED))
+        fn num<T: Setting>(key: &str, value: &str) -> Result<T, Error> {
+            T::read(value.trim()).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "bad value '{value}' for {key}: expected {}",
+                    T::EXPECTED
+                ))
+            })
         }
         let positive = |key: &str, v: usize| {
             if v == 0 {
-                Err(format!("{key} must be positive"))
+                Err(Error::Invalid(format!("{key} must be positive")))
             } else {
                 Ok(v)
             }
@@ -257,7 +265,9 @@ impl Hyper {
             "mini_batch_length" => {
                 let v: usize = num(key, value)?;
                 if v < 2 {
-                    return Err("mini_batch_length must be at least 2".into());
+                    return Err(Error::Invalid(
+                        "mini_batch_length must be at least 2".into(),
+                    ));
                 }
                 self.mini_batch_length = v;
             }
@@ -278,17 +288,17 @@ impl Hyper {
             }
             "precision" => self.precision = Precision::parse(value.trim())?,
             "hidden" => {
-                let widths: Result<Vec<usize>, String> = value
+                let widths: Result<Vec<usize>, Error> = value
                     .split(',')
                     .map(|w| positive(key, num(key, w)?))
                     .collect();
                 self.hidden = widths?;
             }
             other => {
-                return Err(format!(
+                return Err(Error::Invalid(format!(
                     "unknown key '{other}' for --set; the keys: {}",
                     Self::KEYS.join(", ")
-                ));
+                )));
             }
         }
         self.check_ranges()
@@ -296,8 +306,14 @@ impl Hyper {
 
     /// The range of every value that has one by itself (each `--set` is checked
     /// against these as it is applied).
-    fn check_ranges(&self) -> Result<(), String> {
-        let within = |ok: bool, what: &str| if ok { Ok(()) } else { Err(what.to_string()) };
+    fn check_ranges(&self) -> Result<(), Error> {
+        let within = |ok: bool, what: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::Invalid(what.to_string()))
+            }
+        };
         within(
             self.gamma > 0.0 && self.gamma <= 1.0,
             "gamma must be in (0, 1]",
@@ -360,19 +376,19 @@ impl Hyper {
     ///
     /// # Errors
     /// A message naming the values that do not fit together.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), Error> {
         self.check_ranges()?;
         if self.log_std_min >= self.log_std_max {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "log_std_min ({}) must be below log_std_max ({})",
                 self.log_std_min, self.log_std_max
-            ));
+            )));
         }
         if self.replay_size < self.mini_batch_length {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "replay_size ({}) must hold at least one segment of mini_batch_length ({})",
                 self.replay_size, self.mini_batch_length
-            ));
+            )));
         }
         Ok(())
     }
@@ -484,6 +500,8 @@ mod tests {
                 let mut h = Hyper::preset("simple-control").unwrap();
                 let set = format!("{key}={value}");
                 let err = h.set(&set).expect_err(&set);
+                assert!(matches!(err, Error::Invalid(_)), "{set}: {err:?}");
+                let err = err.to_string();
                 let named = err.contains(key) || (key == "hidden" && err.contains("hidden width"));
                 assert!(named, "{set}: {err}");
             }
@@ -500,19 +518,20 @@ mod tests {
         h.set("lr=3e-4").unwrap();
         h.set("hidden=64,64").unwrap();
         assert_eq!((h.lr, h.hidden.clone()), (3e-4, vec![64, 64]));
-        let unknown = h.set("nope=1").unwrap_err();
+        let unknown = h.set("nope=1").unwrap_err().to_string();
         assert!(
             unknown.starts_with("unknown key 'nope' for --set; the keys: lr, gamma, num_envs,"),
             "{unknown}"
         );
         assert!(unknown.ends_with("precision, hidden"), "{unknown}");
         assert_eq!(
-            h.set("gamma=x").unwrap_err(),
+            h.set("gamma=x").unwrap_err().to_string(),
             "bad value 'x' for gamma: expected a number (0.005, 5e-3)"
         );
         assert!(
             h.set("lr")
                 .unwrap_err()
+                .to_string()
                 .starts_with("--set takes KEY=VALUE (e.g. --set lr=3e-4), got 'lr'; the keys: lr,")
         );
         // counts as the docs write them
@@ -520,7 +539,7 @@ mod tests {
         h.set("replay_size=100_000").unwrap();
         assert_eq!((h.initial_collect_steps, h.replay_size), (10_000, 100_000));
         assert_eq!(
-            h.set("eval_episodes=2.5").unwrap_err(),
+            h.set("eval_episodes=2.5").unwrap_err().to_string(),
             "bad value '2.5' for eval_episodes: expected a whole number (10000, 10_000 or 1e4)"
         );
         assert!(h.set("gamma=2").is_err());
@@ -539,29 +558,36 @@ mod tests {
         ] {
             let mut h = Hyper::preset("simple-control").unwrap();
             let key = bad.split('=').next().unwrap();
-            let err = h.set(bad).unwrap_err();
+            let err = h.set(bad).unwrap_err().to_string();
             assert!(err.contains(key), "{bad}: {err}");
         }
         // values that must fit together are checked once all are set
         let mut h = Hyper::preset("simple-control").unwrap();
         h.set("log_std_min=5").unwrap();
         h.set("log_std_max=-5").unwrap();
-        assert!(h.validate().unwrap_err().contains("log_std_min (5)"));
+        let err = h.validate().unwrap_err();
+        assert!(
+            matches!(&err, Error::Invalid(m) if m.contains("log_std_min (5)")),
+            "{err}"
+        );
         h.set("log_std_max=6").unwrap();
-        assert_eq!(h.validate(), Ok(()));
+        h.validate().unwrap();
         h.set("replay_size=2").unwrap();
-        assert!(h.validate().unwrap_err().contains("replay_size (2)"));
+        let err = h.validate().unwrap_err().to_string();
+        assert!(err.contains("replay_size (2)"), "{err}");
         assert!(h.set("mini_batch_length=1").is_err());
         assert!(
             Hyper::preset("driving")
                 .unwrap_err()
+                .to_string()
                 .starts_with("unknown preset 'driving'")
         );
         assert!(Hyper::preset("locomotion").unwrap().advantage_clip);
-        assert_eq!(Method::parse("taac-1td"), Ok(Method::Taac1td));
+        assert_eq!(Method::parse("taac-1td").unwrap(), Method::Taac1td);
         assert!(
             Method::parse("ppo")
                 .unwrap_err()
+                .to_string()
                 .contains("taac, taac-1td, taac-ntd, sac")
         );
     }

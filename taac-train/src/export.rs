@@ -12,6 +12,7 @@
 
 use crate::act::{Mode, Situation};
 use crate::bound;
+use crate::error::Error;
 use crate::learner::repeat::Repeat;
 use crate::learner::sac::Sac;
 use crate::learner::{Common, Learn as _};
@@ -49,8 +50,11 @@ pub(crate) fn trunk(net: &Mlp) -> heapless::Vec<Dense<Vec<f32>>, MAX_HIDDEN_LAYE
     out
 }
 
-fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, String> {
-    let out = m.layers.last().ok_or("empty critic")?;
+fn critic(m: &Mlp) -> Result<Critic<Vec<f32>>, Error> {
+    let out = m
+        .layers
+        .last()
+        .ok_or_else(|| Error::Internal("a critic without layers".into()))?;
     Ok(Critic {
         trunk: trunk(m),
         output: dense(out, 0..out.outputs()),
@@ -64,15 +68,18 @@ pub(crate) fn model(
     spec: &Spec,
     actor: InferActor<Vec<f32>>,
     critics: &[Mlp; 2],
-) -> Result<Model<Vec<f32>>, String> {
+) -> Result<Model<Vec<f32>>, Error> {
     fits_depth(c)?;
+    let narrow = |v: usize, what: &str| {
+        u16::try_from(v).map_err(|_| Error::Unsupported(format!("{what} {v} over 65535")))
+    };
     let mut hidden = heapless::Vec::new();
     for &h in &c.hidden {
-        let _ = hidden.push(u16::try_from(h).map_err(|_| format!("hidden width {h} over 65535"))?);
+        let _ = hidden.push(narrow(h, "hidden width")?);
     }
     Ok(Model {
-        obs_dim: u16::try_from(c.obs_dim).map_err(|_| "observation dimension over 65535")?,
-        act_dim: u16::try_from(c.act_dim).map_err(|_| "action dimension over 65535")?,
+        obs_dim: narrow(c.obs_dim, "observation dimension")?,
+        act_dim: narrow(c.act_dim, "action dimension")?,
         hidden,
         activation: Activation::Relu,
         obs_norm: None,
@@ -90,42 +97,41 @@ pub(crate) fn model(
 }
 
 /// More hidden layers than the format holds.
-fn fits_depth(c: &Common) -> Result<(), String> {
+fn fits_depth(c: &Common) -> Result<(), Error> {
     if c.hidden.len() > MAX_HIDDEN_LAYERS {
-        return Err(format!(
+        return Err(Error::Unsupported(format!(
             "{} hidden layers; the policy format holds {MAX_HIDDEN_LAYERS}",
             c.hidden.len()
-        ));
+        )));
     }
     Ok(())
 }
 
 /// A SAC-family learner's rule and the temperature its file carries.
-pub(crate) fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), String> {
+pub(crate) fn sac_rule(s: &Sac) -> Result<(Switching<Vec<f32>>, f32), Error> {
     Ok(match s.config.repeat {
         Repeat::Never => (Switching::Always, 1.0),
         Repeat::Fixed(n) => (
-            Switching::Hold(
-                u8::try_from(n)
-                    .map_err(|_| format!("a hold of {n} ticks; the format holds 255"))?,
-            ),
+            Switching::Hold(u8::try_from(n).map_err(|_| {
+                Error::Unsupported(format!("a hold of {n} ticks; the format holds 255"))
+            })?),
             1.0,
         ),
         Repeat::Learned(n) => match u8::try_from(n) {
             Ok(k) if n <= MAX_HOLD_COUNTS => (Switching::Count(k), s.repeat_alpha.alphas()[0]),
             _ => {
-                return Err(format!(
+                return Err(Error::Unsupported(format!(
                     "a choice among {n} hold counts; the format holds {MAX_HOLD_COUNTS}"
-                ));
+                )));
             }
         },
     })
 }
 
 /// A SAC-Hybrid learner whose action is longer than its observation.
-pub(crate) fn fits_projection(c: &Common) -> Result<(), String> {
+pub(crate) fn fits_projection(c: &Common) -> Result<(), Error> {
     if c.obs_dim < c.act_dim {
-        return Err(SHORT_OBSERVATION.into());
+        return Err(Error::Unsupported(SHORT_OBSERVATION.into()));
     }
     Ok(())
 }
@@ -141,7 +147,7 @@ const SHORT_OBSERVATION: &str = "this SAC-Hybrid policy's action is longer than 
 /// Why not: more hidden layers than the format holds, a SAC-Nrep hold over 255 ticks, a
 /// SAC-Krep choice among more than [`MAX_HOLD_COUNTS`] counts, or a SAC-Hybrid action
 /// longer than its observation.
-pub fn supported(learner: &Learner) -> Result<(), String> {
+pub fn supported(learner: &Learner) -> Result<(), Error> {
     fits_depth(learner.common())?;
     crate::each_learner!(learner, l => l.exportable())
 }
@@ -150,7 +156,7 @@ pub fn supported(learner: &Learner) -> Result<(), String> {
 ///
 /// # Errors
 /// More hidden layers than the format holds.
-pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, String> {
+pub fn to_model(learner: &Learner, spec: &Spec) -> Result<Model<Vec<f32>>, Error> {
     crate::each_learner!(learner, l => l.export_model(spec))
 }
 
@@ -261,8 +267,8 @@ pub fn export_checked(
     file: FileOptions<'_>,
     decisions: usize,
     seed: u64,
-) -> Result<(Vec<u8>, Parity), String> {
-    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+) -> Result<(Vec<u8>, Parity), Error> {
+    let mut env = firmware_sim::make(plant)?;
     export_checked_on(learner, env.as_mut(), file, decisions, seed)
 }
 
@@ -276,7 +282,7 @@ pub fn export_checked_on(
     file: FileOptions<'_>,
     decisions: usize,
     seed: u64,
-) -> Result<(Vec<u8>, Parity), String> {
+) -> Result<(Vec<u8>, Parity), Error> {
     let spec = env.spec().clone();
     let model = to_model(learner, &spec)?;
     let bytes = encode(&model, &spec, file)?;
@@ -285,7 +291,7 @@ pub fn export_checked_on(
 }
 
 /// The file of `model` trained on `spec`'s plant, its weights as `file` says.
-fn encode(model: &Model<Vec<f32>>, spec: &Spec, file: FileOptions<'_>) -> Result<Vec<u8>, String> {
+fn encode(model: &Model<Vec<f32>>, spec: &Spec, file: FileOptions<'_>) -> Result<Vec<u8>, Error> {
     let lines = |labels: &[&str], n: usize| {
         if labels.len() == n {
             labels.join("\n")
@@ -311,9 +317,11 @@ fn encode(model: &Model<Vec<f32>>, spec: &Spec, file: FileOptions<'_>) -> Result
     encode_quantized(&model.map(&|v: &Vec<f32>| F32Slice(v)), &wiring).map_err(|e| {
         let why = e.to_string();
         if file.weights == WeightEncoding::F16 && why.contains("not finite") {
-            format!("{why}: a weight is beyond f16's range (65504); export as f32 or int8")
+            Error::Unsupported(format!(
+                "{why}: a weight is beyond f16's range (65504); export as f32 or int8"
+            ))
         } else {
-            why
+            Error::Format(e)
         }
     })
 }
@@ -330,8 +338,8 @@ pub fn check_parity(
     plant: &str,
     decisions: usize,
     seed: u64,
-) -> Result<Parity, String> {
-    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+) -> Result<Parity, Error> {
+    let mut env = firmware_sim::make(plant)?;
     compare(learner, bytes, env.as_mut(), decisions, seed)
 }
 
@@ -342,10 +350,9 @@ fn compare(
     env: &mut dyn firmware_sim::Env,
     decisions: usize,
     seed: u64,
-) -> Result<Parity, String> {
+) -> Result<Parity, Error> {
     let spec = env.spec().clone();
-    let mut decider =
-        Decider::<64, 16, 1024>::from_bytes(bytes, seed).map_err(|e| e.to_string())?;
+    let mut decider = Decider::<64, 16, 1024>::from_bytes(bytes, seed)?;
     let weights = decider.policy().weights();
     // the f32 networks and the file's, widened, for the quantisation bound
     let wide = to_model(learner, &spec)?;
@@ -375,8 +382,7 @@ fn compare(
     let (o, a) = (spec.obs_dim, spec.act_dim());
     for episode in 0.. {
         let mut obs = vec![0.0; o];
-        env.reset(seed.wrapping_add(episode), &mut obs)
-            .map_err(|e| e.to_string())?;
+        env.reset(seed.wrapping_add(episode), &mut obs)?;
         decider.reset();
         let mut prev = vec![0.0; a];
         let mut held = 0; // ticks the trainer's last decision still holds for (SAC-Nrep)
@@ -401,9 +407,7 @@ fn compare(
                 choice
             };
             let bound = bound::at(&wide, &narrow, &normalised(&wide, &obs), &as_f64(&prev));
-            let theirs = decider
-                .decide(&obs, InferMode::Greedy)
-                .map_err(|e| e.to_string())?;
+            let theirs = decider.decide(&obs, InferMode::Greedy)?;
             parity.decisions += 1;
             let action_bound = bound.action as f32;
             parity.max_action_bound = parity.max_action_bound.max(action_bound);
@@ -425,12 +429,8 @@ fn compare(
             // each decision from the same previous action: keep the decider on the
             // trainer's trajectory (after a disagreement, and within a quantised file's
             // bound)
-            decider
-                .set_prev_action(&ours.action)
-                .map_err(|e| e.to_string())?;
-            let step = env
-                .step(&ours.action, &mut obs)
-                .map_err(|e| e.to_string())?;
+            decider.set_prev_action(&ours.action)?;
+            let step = env.step(&ours.action, &mut obs)?;
             prev = ours.action;
             if parity.decisions >= decisions
                 && (step.terminated || step.truncated || parity.decisions >= 10 * decisions)

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use taac_infer::format::WeightEncoding;
 use taac_train::bench;
+use taac_train::error::Error;
 use taac_train::run::Trainer;
 use taac_train::rundir::{self, RunArgs};
 use taac_train::{export, metrics, session};
@@ -225,15 +226,15 @@ fn failed(message: impl std::fmt::Display) -> ExitCode {
 }
 
 /// The run in `dir` as of its last checkpoint.
-fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), String> {
+fn load_run(dir: &std::path::Path) -> Result<(RunArgs, Trainer), Error> {
     let args = rundir::read_args(dir)?;
     let (method, hyper) = args.resolve()?;
     let mut trainer = Trainer::new(&args.plant, method, hyper, args.seed)?;
     let Some(path) = rundir::checkpoint_in(dir) else {
-        return Err(format!(
+        return Err(Error::Invalid(format!(
             "{} has no checkpoint yet (resume it to write one)",
             dir.display()
-        ));
+        )));
     };
     trainer.restore_file(&path)?;
     Ok((args, trainer))
@@ -380,7 +381,7 @@ fn export_file(
     match export::export_checked(&trainer.learner, plant, file, 1000, seed) {
         Ok((bytes, parity)) if parity.passed_within(tolerance) => {
             if let Err(e) = rundir::write_atomically(path, &bytes) {
-                return bad_input(format!("cannot write {}: {e}", path.display()));
+                return bad_input(e);
             }
             let quantised = if how.weights == WeightEncoding::F32 {
                 String::new()
@@ -403,7 +404,7 @@ fn export_file(
             if let Some(header) = c_array {
                 let text = firmware_sim::policy_file::c_array(&bytes, "taac_policy");
                 if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
-                    return bad_input(format!("cannot write {}: {e}", header.display()));
+                    return bad_input(e);
                 }
                 firmware_sim::say!(
                     "wrote {} (taac_policy, {} bytes)",
@@ -487,10 +488,11 @@ fn slurm_script(
     if let Err(e) = plan.validate() {
         return bad_input(e);
     }
-    let absolute = |p: &std::path::Path| -> Result<std::path::PathBuf, String> {
-        std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+    let absolute = |p: &std::path::Path| -> Result<std::path::PathBuf, Error> {
+        std::fs::create_dir_all(p)
+            .map_err(|e| Error::io(format!("cannot create {}", p.display()), e))?;
         p.canonicalize()
-            .map_err(|e| format!("cannot resolve {}: {e}", p.display()))
+            .map_err(|e| Error::io(format!("cannot resolve {}", p.display()), e))
     };
     let (root, dir) = match (absolute(out), absolute(dir)) {
         (Ok(r), Ok(d)) => (r, d),
@@ -512,7 +514,7 @@ fn slurm_script(
     }
     let path = dir.join("sweep.sbatch");
     if let Err(e) = rundir::write_atomically(&path, script.as_bytes()) {
-        return bad_input(format!("cannot write {}: {e}", path.display()));
+        return bad_input(e);
     }
     let runs = plan.jobs(&slurm.root).len();
     firmware_sim::say!(
@@ -712,6 +714,7 @@ fn train(args: RunArgs, frames: Option<u64>, out: &std::path::Path, resume: bool
             export_policy(&trainer, &args.plant, args.seed, &dir)
         }
         Err(session::Failure::Input(e)) => bad_input(e),
+        Err(session::Failure::CannotResume(e)) => bad_input(format!("cannot resume: {e}")),
         Err(session::Failure::Stopped { frame, error }) => stopped(out, frame, &error),
     }
 }

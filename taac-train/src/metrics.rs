@@ -120,11 +120,13 @@ pub fn parse(text: &str) -> Result<Vec<Row>, String> {
 ///
 /// # Errors
 /// A message naming the file and what is wrong with it.
-pub fn read(dir: &Path) -> Result<Vec<Row>, String> {
+pub fn read(dir: &Path) -> Result<Vec<Row>, crate::error::Error> {
+    use crate::error::Error;
     let path = dir.join(crate::rundir::METRICS);
     let bytes = crate::checkpoint::read_bounded(&path, MAX_BYTES)?;
-    let text = String::from_utf8(bytes).map_err(|_| format!("{} is not text", path.display()))?;
-    parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    let text = String::from_utf8(bytes)
+        .map_err(|_| Error::BadFile(format!("{} is not text", path.display())))?;
+    parse(&text).map_err(|e| Error::BadFile(format!("{}: {e}", path.display())))
 }
 
 /// The largest `metrics.csv` [`read`] takes: millions of rows (a row is about 60 bytes).

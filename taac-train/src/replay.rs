@@ -201,7 +201,8 @@ impl Replay {
     ///
     /// # Errors
     /// The first stream that breaks one, named.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), crate::error::Error> {
+        use crate::error::Error;
         let (o, a, cap) = (self.obs_dim, self.act_dim, self.capacity);
         for (e, s) in self.streams.iter().enumerate() {
             // the filled rows, or (a JSON checkpoint) every slot; frames may be absent
@@ -216,10 +217,10 @@ impl Replay {
                 .all(|(n, w)| rows(n, w))
                 && (s.frames.is_empty() || rows(s.frames.len(), 1));
             if !sized {
-                return Err(format!(
+                return Err(Error::BadFile(format!(
                     "its replay stream {e} has columns of another length than its {} rows",
                     s.len
-                ));
+                )));
             }
             let placed = s.len <= cap && s.head < cap.max(1) && (s.len == cap || s.head == s.len);
             let flags = s
@@ -228,13 +229,13 @@ impl Replay {
                 .all(|f| f & !(SWITCHED | TERMINATED | TRUNCATED) == 0);
             let frames = s.frames.iter().take(s.len).all(|&f| f >= 1);
             if !(placed && flags && frames) {
-                return Err(format!(
+                return Err(Error::BadFile(format!(
                     "its replay stream {e} is inconsistent (next slot {}, {} rows of {cap}{}{})",
                     s.head,
                     s.len,
                     if flags { "" } else { ", unknown flags" },
                     if frames { "" } else { ", a row of zero frames" }
-                ));
+                )));
             }
         }
         Ok(())

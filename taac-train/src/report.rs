@@ -7,6 +7,7 @@
 //! `random` the mean return of a uniform random policy over [`RANDOM_EPISODES`] seeded
 //! episodes and `best` the best mean final score of any method in the report.
 
+use crate::error::Error;
 use crate::metrics::{Row, first_frame_at_least, mean, over_seeds, read, std_dev};
 use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
 use firmware_sim::plot::{Panel, Series, line_panels};
@@ -68,15 +69,15 @@ impl Record {
 ///
 /// # Errors
 /// A root that holds no run, or a run whose files are unreadable.
-pub fn collect(roots: &[PathBuf]) -> Result<Vec<Record>, String> {
+pub fn collect(roots: &[PathBuf]) -> Result<Vec<Record>, Error> {
     let mut records = Vec::new();
     for root in roots {
         let dirs = find_runs(root);
         if dirs.is_empty() {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "no run directory (with config.json) under {}",
                 root.display()
-            ));
+            )));
         }
         // a run that has not evaluated yet has no metrics.csv: nothing to report
         for dir in dirs.into_iter().filter(|d| d.join("metrics.csv").is_file()) {
@@ -258,8 +259,8 @@ pub struct PlantInfo {
 ///
 /// # Errors
 /// An unknown plant, or a bridged one that fails.
-pub fn plant_info(plant: &str) -> Result<PlantInfo, String> {
-    let mut env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
+pub fn plant_info(plant: &str) -> Result<PlantInfo, Error> {
+    let mut env = firmware_sim::make(plant)?;
     Ok(PlantInfo {
         threshold: env.spec().reward_threshold,
         random: random_return(env.as_mut(), RANDOM_EPISODES)?,
@@ -271,18 +272,18 @@ pub fn plant_info(plant: &str) -> Result<PlantInfo, String> {
 ///
 /// # Errors
 /// A bridged environment that fails.
-pub fn random_return(env: &mut dyn firmware_sim::Env, episodes: usize) -> Result<f64, String> {
+pub fn random_return(env: &mut dyn firmware_sim::Env, episodes: usize) -> Result<f64, Error> {
     let spec = env.spec().clone();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0x5eed);
     let (mut obs, mut action) = (vec![0.0; spec.obs_dim], vec![0.0; spec.act_dim()]);
     let mut total = 0.0;
     for seed in 0..episodes as u64 {
-        env.reset(seed, &mut obs).map_err(|e| e.to_string())?;
+        env.reset(seed, &mut obs)?;
         loop {
             action
                 .iter_mut()
                 .for_each(|a| *a = rng.random_range(-1.0..=1.0));
-            let step = env.step(&action, &mut obs).map_err(|e| e.to_string())?;
+            let step = env.step(&action, &mut obs)?;
             total += step.reward;
             if step.terminated || step.truncated {
                 break;
@@ -381,8 +382,8 @@ fn method_rank(name: &str) -> usize {
 /// What `random` returns.
 pub fn build(
     records: &[Record],
-    info: &dyn Fn(&str) -> Result<PlantInfo, String>,
-) -> Result<Vec<Task>, String> {
+    info: &dyn Fn(&str) -> Result<PlantInfo, Error>,
+) -> Result<Vec<Task>, Error> {
     let mut by_task: BTreeMap<&str, BTreeMap<&str, Vec<&Record>>> = BTreeMap::new();
     for r in records {
         by_task
@@ -522,8 +523,9 @@ fn file_name(plant: &str) -> String {
 ///
 /// # Errors
 /// The directory or a file cannot be written.
-pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| Error::io(format!("cannot create {}", out.display()), e))?;
     let mut md = String::from("# Learning results\n\n");
     let _ = writeln!(md, "Regenerate with `{command}`.\n");
     md.push_str(
@@ -623,8 +625,7 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
             &task.plant,
             "environment frames",
             &[panel],
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         let _ = writeln!(md, "![{}]({name})\n", task.plant);
     }
     let methods = n_scores(&all);
@@ -655,11 +656,11 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Strin
         "n-score",
         "environment frames",
         &[panel],
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     md.push_str("![mean n-score](n-score.png)\n");
     let path = out.join("report.md");
-    std::fs::write(&path, md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    std::fs::write(&path, md)
+        .map_err(|e| Error::io(format!("cannot write {}", path.display()), e))?;
     Ok(path)
 }
 

@@ -11,7 +11,7 @@
 use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::config::{Hyper, Method};
 use crate::entropy;
-use crate::error::{StepError, finite_obs, finite_reward};
+use crate::error::{Error, StepError, finite_obs, finite_reward};
 use crate::learner::ez::{self, Explorer};
 use crate::learner::hybrid::{Hybrid, HybridConfig, HybridState};
 use crate::learner::repeat::Repeat;
@@ -82,7 +82,7 @@ impl Learner {
     }
 
     /// Continues from a checkpoint's state.
-    fn restore(&mut self, state: LearnerState) -> Result<(), String> {
+    fn restore(&mut self, state: LearnerState) -> Result<(), Error> {
         each_learner!(self, l => l.restore_checkpoint(state))
     }
 }
@@ -420,9 +420,9 @@ impl Trainer {
     ///
     /// # Errors
     /// An unknown plant.
-    pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, String> {
-        let eval_env = firmware_sim::make(plant).map_err(|e| e.to_string())?;
-        let envs = firmware_sim::make_many(plant, hyper.num_envs).map_err(|e| e.to_string())?;
+    pub fn new(plant: &str, method: Method, hyper: Hyper, seed: u64) -> Result<Self, Error> {
+        let eval_env = firmware_sim::make(plant)?;
+        let envs = firmware_sim::make_many(plant, hyper.num_envs)?;
         Self::with_envs(plant, envs, eval_env, method, hyper, seed)
     }
 
@@ -441,19 +441,21 @@ impl Trainer {
         method: Method,
         hyper: Hyper,
         seed: u64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, Error> {
         if envs.len() != hyper.num_envs {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "{} environments given for num_envs = {}",
                 envs.len(),
                 hyper.num_envs
-            ));
+            )));
         }
         let same = |s: &firmware_sim::Spec, t: &firmware_sim::Spec| {
             (s.obs_dim, &s.action_low, &s.action_high) == (t.obs_dim, &t.action_low, &t.action_high)
         };
         if envs.iter().any(|e| !same(e.spec(), eval_env.spec())) {
-            return Err("the environments differ in observation or action dimensions".into());
+            return Err(Error::Invalid(
+                "the environments differ in observation or action dimensions".into(),
+            ));
         }
         let backend = Backend::resolve(hyper.precision)?;
         gemm::select(backend);
@@ -466,8 +468,7 @@ impl Trainer {
         let mut streams = Vec::with_capacity(hyper.num_envs);
         for (e, mut env) in envs.into_iter().enumerate() {
             let mut obs = vec![0.0; o];
-            env.reset(episode_seed(seed, e, 0), &mut obs)
-                .map_err(|e| e.to_string())?;
+            env.reset(episode_seed(seed, e, 0), &mut obs)?;
             streams.push(Stream {
                 env,
                 explorer: Explorer::default(),
@@ -679,20 +680,20 @@ impl Trainer {
     /// What a checkpoint's structure cannot show: it was made by this configuration,
     /// its replay positions and counters agree with each other, and its generator can
     /// draw (an all-zero xoshiro state gives zeros forever, and sampling would hang).
-    fn check(&self, s: &TrainerState) -> Result<(), String> {
+    fn check(&self, s: &TrainerState) -> Result<(), Error> {
         if let Some(why) = s
             .settings
             .as_ref()
             .and_then(|was| was.differs(&self.settings()))
         {
-            return Err(format!(
+            return Err(Error::BadFile(format!(
                 "the run's configuration changed since: {why} (config.json was edited?)"
-            ));
+            )));
         }
         s.replay.check()?;
         let mut probe = s.rng.clone();
         if (0..4).all(|_| rand::RngExt::random::<u64>(&mut probe) == 0) {
-            return Err("its generator state is all zeros".into());
+            return Err(Error::BadFile("its generator state is all zeros".into()));
         }
         let per_iteration = self.hyper.unroll_length * self.hyper.num_envs;
         let consistent = s.frames > 0
@@ -704,7 +705,7 @@ impl Trainer {
             && s.rollout_repeats.0 <= s.rollout_repeats.1
             && s.warmup.1 <= s.warmup.0;
         if !consistent {
-            return Err(format!(
+            return Err(Error::BadFile(format!(
                 "its counters disagree (frames {}, {} rows stored, updates {}, pending {}, rollout repeats {:?}, warm-up {:?})",
                 s.frames,
                 s.replay.len(),
@@ -712,7 +713,7 @@ impl Trainer {
                 s.pending,
                 s.rollout_repeats,
                 s.warmup
-            ));
+            )));
         }
         Ok(())
     }
@@ -722,18 +723,22 @@ impl Trainer {
     ///
     /// # Errors
     /// A checkpoint of another method, plant or network shape.
-    pub fn restore(&mut self, s: TrainerState) -> Result<(), String> {
+    pub fn restore(&mut self, s: TrainerState) -> Result<(), Error> {
         self.check(&s)?;
         self.learner.restore(s.learner)?;
         if s.episodes.len() != self.streams.len() {
-            return Err("the checkpoint has another number of environments".into());
+            return Err(Error::BadFile(
+                "the checkpoint has another number of environments".into(),
+            ));
         }
         let probe = self.replay.batch(1, 1);
         let restored = s.replay.batch(1, 1);
         if (probe.obs.ncols(), probe.action.ncols())
             != (restored.obs.ncols(), restored.action.ncols())
         {
-            return Err("the checkpoint's replay is of another plant".into());
+            return Err(Error::BadFile(
+                "the checkpoint's replay is of another plant".into(),
+            ));
         }
         self.frames = s.frames;
         self.updates = s.updates;
@@ -750,10 +755,7 @@ impl Trainer {
             stream.hold = None;
             stream.prev.iter_mut().for_each(|p| *p = 0.0);
             let seed = episode_seed(self.seed, e, stream.episodes);
-            stream
-                .env
-                .reset(seed, &mut stream.obs)
-                .map_err(|err| err.to_string())?;
+            stream.env.reset(seed, &mut stream.obs)?;
         }
         Ok(())
     }
@@ -793,7 +795,7 @@ impl Trainer {
     ///
     /// # Errors
     /// Any I/O error; `path` is then unchanged.
-    pub fn save_checkpoint(&self, path: &std::path::Path) -> Result<(), String> {
+    pub fn save_checkpoint(&self, path: &std::path::Path) -> Result<(), Error> {
         crate::checkpoint::save_binary(path, &self.state_with(&self.replay))
     }
 
@@ -805,7 +807,7 @@ impl Trainer {
     ///
     /// # Errors
     /// An unreadable checkpoint, or one that is not of this run.
-    pub fn restore_file(&mut self, path: &std::path::Path) -> Result<(), String> {
+    pub fn restore_file(&mut self, path: &std::path::Path) -> Result<(), Error> {
         use crate::checkpoint as ck;
         let fresh = self.state_with(self.replay.shape());
         let small = ck::binary_len(&fresh)?;
@@ -820,8 +822,11 @@ impl Trainer {
         let replay = std::mem::replace(&mut state.replay, shape);
         ck::same_shape(path, &fresh, &state)?;
         state.replay = replay;
-        self.restore(state)
-            .map_err(|e| format!("{} is not a checkpoint of this run: {e}", path.display()))
+        self.restore(state).map_err(|e| match e {
+            // a plant that fails its reset is the plant's fault, not the file's
+            Error::Env(_) => e,
+            e => ck::not_this_runs(path, e),
+        })
     }
 
     /// Rows stored in the replay, all streams together.

@@ -4,6 +4,7 @@
 //! directory, for `report`.
 
 use crate::config::{Hyper, Method};
+use crate::error::Error;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::Write;
@@ -48,8 +49,9 @@ pub fn checkpoint_in(dir: &Path) -> Option<PathBuf> {
 /// left behind by a killed writer.
 ///
 /// # Errors
-/// Any I/O error; the temporary file is removed on failure, and `path` is unchanged.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// [`Error::Io`] naming `path`; the temporary file is removed on failure, and `path`
+/// is unchanged.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     static CALLS: AtomicU64 = AtomicU64::new(0);
     let call = CALLS.fetch_add(1, Ordering::Relaxed) + 1;
     crash_point(call, Stage::Before);
@@ -66,7 +68,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         std::process::id(),
         call
     ));
-    let result = (|| {
+    let result = (|| -> std::io::Result<()> {
         let mut file = File::options().write(true).create_new(true).open(&tmp)?;
         let (first, second) = bytes.split_at(bytes.len() / 2);
         file.write_all(first)?;
@@ -86,7 +88,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result
+    result.map_err(|e| Error::io(format!("cannot write {}", path.display()), e))
 }
 
 /// Where inside a write [`crash_point`] can stop the process.
@@ -141,12 +143,12 @@ impl RunDir {
     ///
     /// # Errors
     /// The directory holds a run (resume it instead), is in use, or cannot be created.
-    pub fn create(path: &Path) -> Result<Self, String> {
+    pub fn create(path: &Path) -> Result<Self, Error> {
         std::fs::create_dir_all(path)
-            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+            .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
         let dir = Self::lock(path)?;
         let held: Vec<String> = std::fs::read_dir(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?
+            .map_err(|e| Error::io(format!("cannot read {}", path.display()), e))?
             .filter_map(Result::ok)
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .filter(|n| n != LOCK && !is_temp(n))
@@ -157,7 +159,7 @@ impl RunDir {
             } else {
                 "exists and is not empty; choose a new --out"
             };
-            return Err(format!("{} {what}", path.display()));
+            return Err(Error::Invalid(format!("{} {what}", path.display())));
         }
         Ok(dir)
     }
@@ -166,17 +168,17 @@ impl RunDir {
     ///
     /// # Errors
     /// No run there (no [`CONFIG`]), or another process is training in it.
-    pub fn open(path: &Path) -> Result<Self, String> {
+    pub fn open(path: &Path) -> Result<Self, Error> {
         if !path.join(CONFIG).is_file() {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "{} holds no run (no {CONFIG}); start one with train --out",
                 path.display()
-            ));
+            )));
         }
         Self::lock(path)
     }
 
-    fn lock(path: &Path) -> Result<Self, String> {
+    fn lock(path: &Path) -> Result<Self, Error> {
         let lock_path = path.join(LOCK);
         let mut file = File::options()
             .read(true)
@@ -184,17 +186,17 @@ impl RunDir {
             .create(true)
             .truncate(false)
             .open(&lock_path)
-            .map_err(|e| format!("cannot open {}: {e}", lock_path.display()))?;
+            .map_err(|e| Error::io(format!("cannot open {}", lock_path.display()), e))?;
         if let Err(e) = file.try_lock() {
             let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
             return Err(match e {
-                std::fs::TryLockError::WouldBlock => format!(
+                std::fs::TryLockError::WouldBlock => Error::Locked(format!(
                     "{} is in use by another taac-train (pid {}); wait for it to finish or stop it",
                     path.display(),
                     holder.trim()
-                ),
+                )),
                 std::fs::TryLockError::Error(e) => {
-                    format!("cannot lock {}: {e}", lock_path.display())
+                    Error::io(format!("cannot lock {}", lock_path.display()), e)
                 }
             });
         }
@@ -238,9 +240,8 @@ impl RunDir {
     ///
     /// # Errors
     /// The I/O error, naming the file.
-    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<(), String> {
-        let path = self.file(name);
-        write_atomically(&path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<(), Error> {
+        write_atomically(&self.file(name), bytes)
     }
 }
 
@@ -310,12 +311,12 @@ impl RunArgs {
     ///
     /// # Errors
     /// An unknown method, preset or key, or a bad value.
-    pub fn resolve(&self) -> Result<(Method, Hyper), String> {
+    pub fn resolve(&self) -> Result<(Method, Hyper), Error> {
         if !(1..=MAX_FRAMES).contains(&self.frames) {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "the frame budget must be between 1 and {MAX_FRAMES}, not {}",
                 self.frames
-            ));
+            )));
         }
         let method = Method::parse(&self.method)?;
         let mut hyper = Hyper::preset(&self.preset)?;
@@ -358,7 +359,7 @@ pub struct Summary {
 ///
 /// # Errors
 /// A missing or unreadable file.
-pub fn read_args(dir: &Path) -> Result<RunArgs, String> {
+pub fn read_args(dir: &Path) -> Result<RunArgs, Error> {
     crate::checkpoint::load(&dir.join(CONFIG))
 }
 
@@ -429,7 +430,8 @@ mod tests {
             frames: u64::MAX,
             ..args.clone()
         };
-        assert!(endless.resolve().unwrap_err().contains("frame budget"));
+        let err = endless.resolve().unwrap_err().to_string();
+        assert!(err.contains("frame budget"), "{err}");
         assert!(read_summary(&found[0]).is_none());
         std::fs::remove_dir_all(root).unwrap();
     }

@@ -6,6 +6,7 @@
 //! finds on the way (a resume's notes, the initial collection, each evaluation) goes to
 //! a [`Watch`]; the caller exports the policy.
 
+use crate::error::Error;
 use crate::metrics::{self, Row};
 use crate::run::Trainer;
 use crate::rundir::{
@@ -53,8 +54,11 @@ pub enum Outcome {
 /// Why a run did not end.
 #[derive(Debug)]
 pub enum Failure {
-    /// An argument, a setting or a file of the run refused (nothing written).
-    Input(String),
+    /// An argument, a setting or a file of the run refused, or a write that failed.
+    Input(Error),
+    /// The run in the directory could not be continued: its configuration, checkpoint
+    /// or metrics refused (nothing written).
+    CannotResume(Error),
     /// A step failed (a bridged plant that died, a non-finite value) at `frame`; the
     /// run resumes from its last checkpoint.
     Stopped {
@@ -86,7 +90,7 @@ pub fn train(
         None
     };
     let args = if held.is_some() {
-        let stored = read_args(out).map_err(|e| Failure::Input(format!("cannot resume: {e}")))?;
+        let stored = read_args(out).map_err(Failure::CannotResume)?;
         // a resumed run keeps its configuration; only the frame budget may change, and
         // only when asked
         let budget = frames.map_or(stored.frames, |f| f.max(stored.frames));
@@ -115,13 +119,14 @@ pub fn train(
         .map_err(Failure::Input)?;
     let mut rows: Vec<Row> = Vec::new();
     // a directory killed before its first checkpoint starts again from its config
-    let cannot_resume = |e: String| Failure::Input(format!("cannot resume: {e}"));
     if let Some(checkpoint) = checkpoint_in(out).filter(|_| resume) {
-        trainer.restore_file(&checkpoint).map_err(cannot_resume)?;
+        trainer
+            .restore_file(&checkpoint)
+            .map_err(Failure::CannotResume)?;
         rows = match metrics::read(out) {
             Ok(r) => r,
             Err(_) if !dir.file(METRICS).exists() => Vec::new(),
-            Err(e) => return Err(cannot_resume(e)),
+            Err(e) => return Err(Failure::CannotResume(e)),
         };
         watch.say(&format!(
             "resuming {} at frame {}",

@@ -10,6 +10,7 @@
 //! this sweep narrowed to one run (`--task N`), so a pre-empted or failed task that is
 //! requeued, or the script submitted again, resumes its run and skips finished ones.
 
+use crate::error::Error;
 use crate::rundir::{self, RunArgs};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -62,16 +63,18 @@ impl Plan {
     ///
     /// # Errors
     /// An unknown method or preset, a bad override, an empty list, an unknown plant.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), Error> {
         if self.methods.is_empty() || self.plants.is_empty() || self.seeds.is_empty() {
-            return Err("a sweep needs at least one method, one plant and one seed".into());
+            return Err(Error::Invalid(
+                "a sweep needs at least one method, one plant and one seed".into(),
+            ));
         }
         for job in self.jobs(Path::new(".")) {
             job.args.resolve()?;
         }
         for plant in &self.plants {
             if !plant.starts_with(firmware_sim::bridge::PREFIX) {
-                firmware_sim::make(plant).map_err(|e| e.to_string())?;
+                firmware_sim::make(plant)?;
             }
         }
         Ok(())
@@ -150,7 +153,7 @@ fn other_settings(found: &RunArgs, want: &RunArgs) -> Option<String> {
 pub struct Outcome {
     /// The run.
     pub job: Job,
-    /// `None` when it finished (now or before), else what went wrong.
+    /// `None` when it finished (now or before), else what went wrong (its message).
     pub error: Option<String>,
     /// Whether it had finished before this sweep started.
     pub skipped: bool,
@@ -189,38 +192,36 @@ fn train_args(job: &Job, state: State) -> Vec<String> {
 }
 
 /// Runs `job` with the `taac-train` program `exe`.
-fn run_one(exe: &Path, job: &Job) -> Result<(), String> {
+fn run_one(exe: &Path, job: &Job) -> Result<(), Error> {
     let state = state(job);
     if state == State::Other {
         let why = rundir::read_args(&job.dir)
             .ok()
             .and_then(|found| other_settings(&found, &job.args))
             .unwrap_or_default();
-        return Err(format!(
+        return Err(Error::Invalid(format!(
             "{} holds a run of other settings ({why}); the sweep leaves it alone: move it, or sweep into another --out",
             job.dir.display()
-        ));
+        )));
     }
     if state == State::Fresh && job.dir.exists() {
         // started but stopped before its first checkpoint: nothing to keep
         std::fs::remove_dir_all(&job.dir)
-            .map_err(|e| format!("cannot clear {}: {e}", job.dir.display()))?;
+            .map_err(|e| Error::io(format!("cannot clear {}", job.dir.display()), e))?;
     }
     if let Some(parent) = job.dir.parent() {
         std::fs::create_dir_all(parent)
-            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+            .map_err(|e| Error::io(format!("cannot create {}", parent.display()), e))?;
     }
-    let log = std::fs::File::create(&job.log)
-        .map_err(|e| format!("cannot write {}: {e}", job.log.display()))?;
-    let err = log
-        .try_clone()
-        .map_err(|e| format!("cannot write {}: {e}", job.log.display()))?;
+    let cannot_log = |e| Error::io(format!("cannot write {}", job.log.display()), e);
+    let log = std::fs::File::create(&job.log).map_err(cannot_log)?;
+    let err = log.try_clone().map_err(cannot_log)?;
     let status = Command::new(exe)
         .args(train_args(job, state))
         .stdout(log)
         .stderr(err)
         .status()
-        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+        .map_err(|e| Error::io(format!("cannot start {}", exe.display()), e))?;
     if status.success() {
         Ok(())
     } else {
@@ -230,7 +231,10 @@ fn run_one(exe: &Path, job: &Job) -> Result<(), String> {
             .rev()
             .find(|l| l.starts_with("error"))
             .unwrap_or("no error line");
-        Err(format!("{status}: {last} (log: {})", job.log.display()))
+        Err(Error::RunFailed(format!(
+            "{status}: {last} (log: {})",
+            job.log.display()
+        )))
     }
 }
 
@@ -248,17 +252,18 @@ pub fn run(
     task: Option<usize>,
     exe: &Path,
     report: &(dyn Fn(&str) + Sync),
-) -> Result<Vec<Outcome>, String> {
+) -> Result<Vec<Outcome>, Error> {
     let jobs = plan.jobs(root);
     let total = jobs.len();
     if let Some(t) = task.filter(|&t| t >= total) {
-        return Err(format!(
+        return Err(Error::Invalid(format!(
             "--task {t} is not a run of this sweep (it has {total}: 0 to {})",
             total - 1
-        ));
+        )));
     }
-    std::fs::create_dir_all(root.join("logs"))
-        .map_err(|e| format!("cannot create {}: {e}", root.join("logs").display()))?;
+    let logs = root.join("logs");
+    std::fs::create_dir_all(&logs)
+        .map_err(|e| Error::io(format!("cannot create {}", logs.display()), e))?;
     let queue = Mutex::new(
         jobs.into_iter()
             .enumerate()
@@ -288,7 +293,7 @@ pub fn run(
                         None
                     } else {
                         report(&format!("{name}: started"));
-                        let result = run_one(exe, &job).err();
+                        let result = run_one(exe, &job).err().map(|e| e.to_string());
                         match &result {
                             None => report(&format!("{name}: finished")),
                             Some(e) => report(&format!("{name}: FAILED {e}")),
@@ -336,17 +341,17 @@ pub const SLURM_CPUS_PER_TASK: usize = 2;
 /// # Errors
 /// An option that is not `KEY=VALUE` with a key of letters, digits and `-`, or a sweep
 /// directory whose path has whitespace.
-pub fn slurm_script(plan: &Plan, slurm: &Slurm) -> Result<String, String> {
+pub fn slurm_script(plan: &Plan, slurm: &Slurm) -> Result<String, Error> {
     if slurm
         .root
         .display()
         .to_string()
         .contains(char::is_whitespace)
     {
-        return Err(format!(
+        return Err(Error::Invalid(format!(
             "--out {}: a sweep for Slurm needs a path without spaces (the #SBATCH --output line cannot carry one)",
             slurm.root.display()
-        ));
+        )));
     }
     let n = plan.jobs(&slurm.root).len();
     let logs = slurm.root.join("logs");
@@ -362,9 +367,9 @@ pub fn slurm_script(plan: &Plan, slurm: &Slurm) -> Result<String, String> {
     ];
     for (key, value) in &slurm.options {
         if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || c == '-') {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "--slurm-option '{key}={value}': the key must be an sbatch option's name (letters, digits, -)"
-            ));
+            )));
         }
         match options.iter_mut().find(|(k, _)| k == key) {
             Some(slot) => slot.1.clone_from(value),
@@ -468,6 +473,7 @@ mod tests {
         assert!(
             slurm_script(&plan(), &bad)
                 .unwrap_err()
+                .to_string()
                 .contains("sbatch option")
         );
         let spaced = Slurm {
@@ -477,6 +483,7 @@ mod tests {
         assert!(
             slurm_script(&plan(), &spaced)
                 .unwrap_err()
+                .to_string()
                 .contains("without spaces")
         );
         assert_eq!(shell_quote("it's"), "'it'\\''s'");
@@ -566,7 +573,9 @@ mod tests {
             write_config(&other);
             assert_eq!(state(&job), State::Other, "{other:?}");
         }
-        let err = run_one(Path::new("/no/such/taac-train"), &job).unwrap_err();
+        let err = run_one(Path::new("/no/such/taac-train"), &job)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("holds a run of other settings (its preset is 'locomotion', the sweep's 'simple-control')"), "{err}");
         std::fs::remove_dir_all(root).unwrap();
     }
@@ -576,13 +585,13 @@ mod tests {
         assert!(plan().validate().is_ok(), "gym names are checked when run");
         let mut p = plan();
         p.methods.push("ppo".into());
-        assert!(p.validate().unwrap_err().contains("ppo"));
+        assert!(p.validate().unwrap_err().to_string().contains("ppo"));
         let mut p = plan();
         p.plants.push("Segway-v9".into());
-        assert!(p.validate().unwrap_err().contains("Segway-v9"));
+        assert!(p.validate().unwrap_err().to_string().contains("Segway-v9"));
         let mut p = plan();
         p.overrides.push("warp=9".into());
-        assert!(p.validate().unwrap_err().contains("warp"));
+        assert!(p.validate().unwrap_err().to_string().contains("warp"));
         let mut p = plan();
         p.seeds.clear();
         assert!(p.validate().is_err());

@@ -286,13 +286,13 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
         c
     };
     // this test alone selects backends in this binary (the selection is per process)
-    assert_eq!(Backend::resolve(Precision::F32), Ok(Backend::F32));
+    assert_eq!(Backend::resolve(Precision::F32).unwrap(), Backend::F32);
     gemm::select(Backend::F32);
     assert_eq!(run(), want, "forced f32 is faer bit for bit");
     match Backend::resolve(Precision::Bf16) {
         Ok(backend) => {
             assert_eq!(backend, Backend::AmxBf16);
-            assert_eq!(Backend::resolve(Precision::Auto), Ok(Backend::AmxBf16));
+            assert_eq!(Backend::resolve(Precision::Auto).unwrap(), Backend::AmxBf16);
             gemm::select(backend);
             assert_ne!(run(), want, "bf16 products round their operands");
             assert_eq!(
@@ -303,15 +303,19 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
             gemm::select(Backend::F32);
         }
         Err(e) => {
-            assert!(e.contains("precision=f32 or auto"), "{e}");
-            assert_eq!(Backend::resolve(Precision::Auto), Ok(Backend::F32));
+            assert!(
+                matches!(&e, taac_train::error::Error::Unsupported(m) if m.contains("precision=f32 or auto")),
+                "{e}"
+            );
+            assert_eq!(Backend::resolve(Precision::Auto).unwrap(), Backend::F32);
             let _ = amx_or_skip("bf16 selection");
         }
     }
-    assert_eq!(Precision::parse("bf16"), Ok(Precision::Bf16));
+    assert_eq!(Precision::parse("bf16").unwrap(), Precision::Bf16);
     assert!(
         Precision::parse("fp8")
             .unwrap_err()
+            .to_string()
             .contains("f32, bf16, auto")
     );
 }

@@ -277,7 +277,10 @@ fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
         config, &mut rng,
     )));
     let why = taac_train::export::supported(&short).unwrap_err();
-    assert!(why.contains("longer than its observation"), "{why}");
+    assert!(
+        matches!(&why, taac_train::error::Error::Unsupported(m) if m.contains("longer than its observation")),
+        "{why}"
+    );
 }
 
 #[test]

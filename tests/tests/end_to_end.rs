@@ -321,6 +321,11 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     let mut sac = Trainer::new("Pendulum-v1", Method::Sac, h.clone(), 4).unwrap();
     let err = sac.restore_file(&path).unwrap_err();
     assert!(
+        matches!(err, taac_train::error::Error::BadFile(_)),
+        "{err:?}"
+    );
+    let err = err.to_string();
+    assert!(
         err.ends_with("checkpoint.learner has `Taac`, which this run's has not"),
         "{err}"
     );
@@ -328,10 +333,10 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     bytes[100] ^= 4;
     std::fs::write(&path, &bytes).unwrap();
     let mut fresh = Trainer::new("Pendulum-v1", Method::Taac, h, 4).unwrap();
-    let err = fresh.restore_file(&path).unwrap_err();
+    let err = fresh.restore_file(&path).unwrap_err().to_string();
     assert!(err.ends_with("its CRC does not match (corrupted)"), "{err}");
     std::fs::write(&json, b"{ not json").unwrap();
-    let err = fresh.restore_file(&json).unwrap_err();
+    let err = fresh.restore_file(&json).unwrap_err().to_string();
     assert!(err.contains("is not a checkpoint of this run"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

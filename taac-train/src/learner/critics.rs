@@ -7,6 +7,7 @@
 //! which rows are regressed onto what) stays in the method's module; the passes that are
 //! the same for all of them live here once.
 
+use crate::error::Error;
 use crate::nn::{Adam, Cache, Grads, Init, Mlp};
 use faer::{Accum, Mat, MatRef};
 
@@ -84,14 +85,9 @@ impl TwinCritics {
     ///
     /// # Errors
     /// A network of another shape (a checkpoint of another run).
-    pub fn restore(
-        &mut self,
-        online: [Mlp; 2],
-        targets: [Mlp; 2],
-        opt: Adam,
-    ) -> Result<(), String> {
+    pub fn restore(&mut self, online: [Mlp; 2], targets: [Mlp; 2], opt: Adam) -> Result<(), Error> {
         if !self.fits(&online, &targets) {
-            return Err(OTHER_SHAPES.into());
+            return Err(Error::BadFile(OTHER_SHAPES.into()));
         }
         (self.online, self.targets, self.opt) = (online, targets, opt);
         Ok(())
@@ -234,7 +230,7 @@ mod tests {
         let other = TwinCritics::new(3, &[5], 1, 1e-2, &mut rng);
         let (o, t, a) = other.parts();
         let kept = twins.online[0].layers[0].w[(0, 0)];
-        assert_eq!(twins.restore(o, t, a), Err(OTHER_SHAPES.to_string()));
+        assert!(matches!(twins.restore(o, t, a), Err(Error::BadFile(m)) if m == OTHER_SHAPES));
         assert_eq!(twins.online[0].layers[0].w[(0, 0)], kept);
     }
 }

@@ -18,6 +18,7 @@
 //! the executed action is `a_hat` if `switched`, else `prev_action`).
 
 use crate::act::{Choice, Mode, Situation, Workspace};
+use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::critics::OTHER_SHAPES;
@@ -178,7 +179,7 @@ impl Hybrid {
     ///
     /// # Errors
     /// Networks of other shapes than this learner's.
-    pub fn restore(&mut self, s: HybridState) -> Result<(), String> {
+    pub fn restore(&mut self, s: HybridState) -> Result<(), Error> {
         // every field by name: one added to the state must be restored, or this fails to build
         let HybridState {
             actor,
@@ -191,7 +192,7 @@ impl Hybrid {
             alpha_opt,
         } = s;
         if !actor.same_shape(&self.actor) {
-            return Err(OTHER_SHAPES.into());
+            return Err(Error::BadFile(OTHER_SHAPES.into()));
         }
         self.critics.restore(critics, targets, critic_opt)?;
         (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
@@ -427,11 +428,15 @@ impl Learn for Hybrid {
     /// whose projection columns are `a_prev`'s weights, then zeros. The switch logits
     /// become the gate head; the 2-head critics on `[s, a_prev, a_hat]` come along as
     /// the format's critics (telemetry).
-    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config.common;
         let (o, a) = (c.obs_dim, c.act_dim);
         export::fits_projection(c)?;
-        let heads = self.actor.layers.last().ok_or("empty actor")?;
+        let heads = self
+            .actor
+            .layers
+            .last()
+            .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
         let mut trunk = export::trunk(&self.actor);
         if let Some(first) = trunk.first_mut() {
             // each row [w_s, w_a] becomes [w_s, w_a, 0...0]: O + O inputs
@@ -461,7 +466,7 @@ impl Learn for Hybrid {
         })
     }
 
-    fn exportable(&self) -> Result<(), String> {
+    fn exportable(&self) -> Result<(), Error> {
         export::fits_projection(&self.config.common)
     }
 }

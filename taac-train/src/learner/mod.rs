@@ -13,6 +13,7 @@ pub mod taac;
 pub mod temperature;
 
 use crate::act::{Choice, Situation, Workspace};
+use crate::error::Error;
 use crate::nn::{Cache, Init, Mlp, SquashedGaussian};
 use crate::replay::SegmentBatch;
 use crate::run::{LearnerState, UpdateStats};
@@ -29,10 +30,15 @@ macro_rules! checkpoints_as {
             $crate::run::LearnerState::$variant(Box::new(self.state()))
         }
 
-        fn restore_checkpoint(&mut self, state: $crate::run::LearnerState) -> Result<(), String> {
+        fn restore_checkpoint(
+            &mut self,
+            state: $crate::run::LearnerState,
+        ) -> Result<(), $crate::error::Error> {
             match state {
                 $crate::run::LearnerState::$variant(s) => self.restore(*s),
-                _ => Err("the checkpoint is of another method".into()),
+                _ => Err($crate::error::Error::BadFile(
+                    "the checkpoint is of another method".into(),
+                )),
             }
         }
     };
@@ -65,19 +71,19 @@ pub trait Learn {
     ///
     /// # Errors
     /// A state of another method, or of other shapes.
-    fn restore_checkpoint(&mut self, state: LearnerState) -> Result<(), String>;
+    fn restore_checkpoint(&mut self, state: LearnerState) -> Result<(), Error>;
 
     /// The policy file's contents on a plant with `spec`, its decision rule included.
     ///
     /// # Errors
     /// What the format cannot hold (see [`Learn::exportable`]).
-    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String>;
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error>;
 
     /// Whether the format holds its rule (the depth of its networks is checked apart).
     ///
     /// # Errors
     /// Why not.
-    fn exportable(&self) -> Result<(), String>;
+    fn exportable(&self) -> Result<(), Error>;
 }
 
 /// What every learner's configuration holds: the plant's dimensions, the networks'

@@ -17,6 +17,7 @@
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
 use crate::act::{Choice, Mode, Situation, Workspace};
+use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::critics::OTHER_SHAPES;
@@ -187,7 +188,7 @@ impl Sac {
     ///
     /// # Errors
     /// Networks of other shapes than this learner's.
-    pub fn restore(&mut self, s: SacState) -> Result<(), String> {
+    pub fn restore(&mut self, s: SacState) -> Result<(), Error> {
         // every field by name: one added to the state must be restored, or this fails to build
         let SacState {
             actor,
@@ -202,7 +203,7 @@ impl Sac {
             repeat_alpha_opt,
         } = s;
         if !actor.same_shape(&self.actor) {
-            return Err(OTHER_SHAPES.into());
+            return Err(Error::BadFile(OTHER_SHAPES.into()));
         }
         self.critics.restore(critics, targets, critic_opt)?;
         (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
@@ -453,11 +454,15 @@ impl Learn for Sac {
     /// projection and weights are zero, under `Switching::Always` (SAC, SAC-EZ),
     /// `Switching::Hold` (SAC-Nrep: one decision per N ticks) or `Switching::Count`
     /// (SAC-Krep: its N-head critic picks each hold, at its count temperature).
-    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config;
         let (switching, switch_alpha) = export::sac_rule(self)?;
         let (o, a) = (c.common.obs_dim, c.common.act_dim);
-        let heads = self.actor.layers.last().ok_or("empty actor")?;
+        let heads = self
+            .actor
+            .layers
+            .last()
+            .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
         let mut trunk = export::trunk(&self.actor);
         if let Some(first) = trunk.first_mut() {
             // each row [w_s] becomes [w_s, 0...0]: the projection's O inputs count for nothing
@@ -483,7 +488,7 @@ impl Learn for Sac {
         })
     }
 
-    fn exportable(&self) -> Result<(), String> {
+    fn exportable(&self) -> Result<(), Error> {
         export::sac_rule(self).map(|_| ())
     }
 }

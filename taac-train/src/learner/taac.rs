@@ -13,6 +13,7 @@
 
 use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::entropy;
+use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
 use crate::learner::critics::OTHER_SHAPES;
@@ -430,7 +431,7 @@ impl Taac {
     ///
     /// # Errors
     /// Networks of other shapes than this learner's (a checkpoint of another run).
-    pub fn restore(&mut self, s: TaacState) -> Result<(), String> {
+    pub fn restore(&mut self, s: TaacState) -> Result<(), Error> {
         // every field by name: one added to the state must be restored, or this fails to build
         let TaacState {
             projection,
@@ -444,7 +445,7 @@ impl Taac {
             alpha_opt,
         } = s;
         if !(projection.same_shape(&self.projection) && trunk.same_shape(&self.actor)) {
-            return Err(OTHER_SHAPES.into());
+            return Err(Error::BadFile(OTHER_SHAPES.into()));
         }
         self.critics.restore(critics, targets, critic_opt)?;
         (self.projection, self.actor, self.actor_opt) = (projection, trunk, actor_opt);
@@ -779,10 +780,14 @@ impl Learn for Taac {
     crate::learner::checkpoints_as!(Taac);
 
     /// The actor as the file's, the critics as its critics, under [`Switching::Critic`].
-    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, String> {
+    fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config;
         let a = c.common.act_dim;
-        let heads = self.actor.layers.last().ok_or("empty actor")?;
+        let heads = self
+            .actor
+            .layers
+            .last()
+            .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
         let actor = InferActor {
             prev_projection: export::dense(&self.projection.layers[0], 0..c.common.obs_dim),
             trunk: export::trunk(&self.actor),
@@ -797,7 +802,7 @@ impl Learn for Taac {
         })
     }
 
-    fn exportable(&self) -> Result<(), String> {
+    fn exportable(&self) -> Result<(), Error> {
         Ok(())
     }
 }

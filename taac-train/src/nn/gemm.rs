@@ -12,6 +12,7 @@
 
 use super::amx::{Amx, BLOCK};
 use super::pack;
+use crate::error::Error;
 use faer::linalg::matmul::matmul;
 use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, MatMut, MatRef, Par};
@@ -42,12 +43,16 @@ impl Precision {
     ///
     /// # Errors
     /// A message listing the known names.
-    pub fn parse(name: &str) -> Result<Self, String> {
+    pub fn parse(name: &str) -> Result<Self, Error> {
         Self::ALL
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, p)| *p)
-            .ok_or_else(|| format!("unknown precision '{name}' (known: f32, bf16, auto)"))
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "unknown precision '{name}' (known: f32, bf16, auto)"
+                ))
+            })
     }
 
     /// Its command-line name.
@@ -73,18 +78,18 @@ impl Backend {
     ///
     /// # Errors
     /// `bf16` on a machine whose CPU or kernel does not allow AMX.
-    pub fn resolve(precision: Precision) -> Result<Self, String> {
+    pub fn resolve(precision: Precision) -> Result<Self, Error> {
         let amx = Amx::get().is_some();
         match precision {
             Precision::F32 => Ok(Backend::F32),
             Precision::Auto if amx => Ok(Backend::AmxBf16),
             Precision::Auto => Ok(Backend::F32),
             Precision::Bf16 if amx => Ok(Backend::AmxBf16),
-            Precision::Bf16 => Err(
+            Precision::Bf16 => Err(Error::Unsupported(
                 "precision=bf16 needs AMX-BF16 (a CPU with AMX tiles and a Linux kernel that \
                  grants them); this machine has none: use precision=f32 or auto"
                     .into(),
-            ),
+            )),
         }
     }
 
