@@ -363,15 +363,7 @@ impl Sac {
     pub fn update_flops(&self) -> f64 {
         let n = self.config.batch;
         let fwd = |m: &Mlp| m.forward_macs(n) as f64;
-        // backward: weight gradients everywhere, input gradients above the first layer
-        let bwd_params = |m: &Mlp| {
-            fwd(m)
-                + m.layers
-                    .iter()
-                    .skip(1)
-                    .map(|l| l.forward_macs(n) as f64)
-                    .sum::<f64>()
-        };
+        let bwd_params = |m: &Mlp| m.backward_macs(n) as f64;
         let bwd_input = |m: &Mlp| fwd(m);
         let critic = &self.critics.online[0];
         let macs = fwd(&self.actor) * 2.0 // next-state and current-state samples

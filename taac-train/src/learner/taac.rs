@@ -676,14 +676,7 @@ impl Taac {
     pub fn update_flops(&self) -> f64 {
         let rows = self.config.segments * self.config.length;
         let fwd = |m: &Mlp| m.forward_macs(rows) as f64;
-        let bwd_params = |m: &Mlp| {
-            fwd(m)
-                + m.layers
-                    .iter()
-                    .skip(1)
-                    .map(|l| l.forward_macs(rows) as f64)
-                    .sum::<f64>()
-        };
+        let bwd_params = |m: &Mlp| m.backward_macs(rows) as f64;
         let critic = &self.critics.online[0];
         // the targets read only `later` rows, the regression only `roots`
         let part = |n: usize| n as f64 / rows as f64;

@@ -184,4 +184,41 @@ impl Mlp {
     pub fn forward_macs(&self, rows: usize) -> usize {
         self.layers.iter().map(|l| l.forward_macs(rows)).sum()
     }
+
+    /// Multiply-adds of the backward pass of a parameter update over `rows` rows: every
+    /// layer's weight gradient (a forward pass's worth), and the input gradient of every
+    /// layer but the first (nothing below it needs one).
+    pub fn backward_macs(&self, rows: usize) -> usize {
+        let input_grads: usize = self
+            .layers
+            .iter()
+            .skip(1)
+            .map(|l| l.forward_macs(rows))
+            .sum();
+        self.forward_macs(rows) + input_grads
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// By hand, 3 -> 4 -> 2 over 5 rows: the products are 5x3 by 3x4 (60 multiply-adds)
+    /// and 5x4 by 4x2 (40); the backward pass repeats both for the weight gradients and
+    /// the second for the input gradient of its layer (the first needs none).
+    #[test]
+    fn multiply_adds_are_counted_per_product() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
+        let net = Mlp::new(
+            3,
+            &[4],
+            2,
+            Init::XavierUniform,
+            Init::XavierUniform,
+            &mut rng,
+        );
+        assert_eq!(net.forward_macs(5), 100);
+        assert_eq!(net.backward_macs(5), 140);
+    }
 }
