@@ -8,7 +8,7 @@ use crate::learner::Common;
 use crate::learner::repeat::Repeat;
 use crate::learner::sac::{Sac, SacConfig};
 use crate::learner::taac::{Taac, TaacConfig, Target};
-use crate::nn::amx::{self, Amx};
+use crate::nn::amx::{self, Amx, Bf16Vector};
 use crate::nn::gemm::{self, Backend};
 use crate::replay::{Replay, Transition};
 use faer::{Accum, Mat};
@@ -77,12 +77,17 @@ pub fn peak(backend: Backend, threads: usize) -> Option<f64> {
     let passes = match backend {
         Backend::F32 => 2_000_000,
         Backend::AmxBf16 => 10_000,
+        Backend::VectorBf16 => 1_500_000,
     };
     let once = || match backend {
         Backend::F32 => amx::fma_peak(passes),
         Backend::AmxBf16 => Amx::get().map(|a| {
             a.tile_peak(passes);
             amx::TILE_PEAK_FLOPS
+        }),
+        Backend::VectorBf16 => Bf16Vector::get().map(|v| {
+            v.dot_peak(passes);
+            amx::DOT_PEAK_FLOPS
         }),
     };
     let flops_per_pass = once()?;
@@ -117,7 +122,7 @@ pub fn gemm_256() -> f64 {
 /// selection is left at f32).
 pub fn measure(updates: usize) -> Vec<Measured> {
     let mut out = Vec::new();
-    for backend in [Backend::F32, Backend::AmxBf16] {
+    for backend in [Backend::F32, Backend::AmxBf16, Backend::VectorBf16] {
         let (Some(one), Some(two)) = (peak(backend, 1), peak(backend, 2)) else {
             continue;
         };

@@ -1,28 +1,46 @@
-//! The AMX bf16 products against an f64 reference and faer's f32, with an error bound
-//! derived from bf16 rounding, on ragged shapes, transposed operands, zeros, huge
-//! values and non-finite inputs; and the f32 path chosen when asked.
+//! The bf16 products, on AMX tiles and on AVX-512 BF16 vectors, against an f64
+//! reference and faer's f32, with an error bound derived from bf16 rounding, on ragged
+//! shapes, transposed operands, zeros, huge values and non-finite inputs; and the f32
+//! path chosen when asked.
 //!
-//! On a machine without AMX the tile tests say so on stderr and in their result line
-//! ("skipped: no AMX"); with `TAAC_REQUIRE_AMX=1` (CI on an AMX machine) they fail.
+//! A test runs on each unit this machine has and says on stderr which it lacks
+//! ("SKIPPED ...: no AMX"); with `TAAC_REQUIRE_AMX=1` or `TAAC_REQUIRE_BF16=1` (CI, on a
+//! machine that has the unit) a missing unit fails the test instead.
 
 use taac_test_support::skip;
 
 use faer::{Accum, Mat, MatRef};
 use rand::{RngExt as _, SeedableRng};
-use taac_train::nn::amx::Amx;
+use taac_train::nn::amx::{Amx, Bf16Vector, Unit};
 use taac_train::nn::gemm::{self, Backend, Epilogue, Precision};
 use taac_train::nn::pack;
 
-/// The token, or `None` after saying why the test does nothing here.
-fn amx_or_skip(test: &str) -> Option<Amx> {
-    let amx = Amx::get();
-    if amx.is_none() {
+/// The vector token, or `None` after saying why the test does nothing here.
+fn vectors_or_skip(test: &str) -> Option<Bf16Vector> {
+    let v = Bf16Vector::get();
+    if v.is_none() {
         skip::skip(
-            &format!("{test}: no AMX on this machine"),
-            "TAAC_REQUIRE_AMX",
+            &format!("{test}: no AVX-512 BF16 on this machine"),
+            "TAAC_REQUIRE_BF16",
         );
     }
-    amx
+    v
+}
+
+/// The bf16 units this machine has, after saying which it lacks.
+fn units(test: &str) -> Vec<Unit> {
+    let mut units: Vec<Unit> = vectors_or_skip(test)
+        .map(Unit::Vectors)
+        .into_iter()
+        .collect();
+    match Amx::get() {
+        Some(amx) => units.push(Unit::Tiles(amx)),
+        None => skip::skip(
+            &format!("{test}: no AMX on this machine"),
+            "TAAC_REQUIRE_AMX",
+        ),
+    }
+    units
 }
 
 fn random(rows: usize, cols: usize, scale: f32, rng: &mut impl rand::Rng) -> Mat<f32> {
@@ -71,10 +89,13 @@ fn check(
 }
 
 #[test]
-fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
-    let Some(amx) = amx_or_skip("amx ragged shapes") else {
-        return;
-    };
+fn bf16_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
+    for unit in units("bf16 ragged shapes") {
+        ragged_shapes(unit);
+    }
+}
+
+fn ragged_shapes(unit: Unit) {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
     // (m, n, k): whole tiles, ragged edges in every dimension, one tile, many tiles
     let shapes = [
@@ -110,9 +131,9 @@ fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
                 } else {
                     b_store.as_ref()
                 };
-                let what = format!("{m}x{n}x{k}, a^T {transpose_a}, b^T {transpose_b}");
+                let what = format!("{unit:?} {m}x{n}x{k}, a^T {transpose_a}, b^T {transpose_b}");
                 let mut c = Mat::<f32>::from_fn(m, n, |_, _| f32::NAN);
-                gemm::amx_product(amx, c.as_mut(), Accum::Replace, a, b, Epilogue::None);
+                gemm::bf16_product(unit, c.as_mut(), Accum::Replace, a, b, Epilogue::None);
                 check(&what, c.as_ref(), None, a, b);
                 // and against faer's f32, which is itself within k u_f32 of exact
                 let mut f = Mat::<f32>::zeros(m, n);
@@ -121,7 +142,7 @@ fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
                 // accumulation adds onto what is there
                 let base = random(m, n, 1.0, &mut rng);
                 let mut acc = base.clone();
-                gemm::amx_product(amx, acc.as_mut(), Accum::Add, a, b, Epilogue::None);
+                gemm::bf16_product(unit, acc.as_mut(), Accum::Add, a, b, Epilogue::None);
                 check(
                     &format!("{what}, accumulated"),
                     acc.as_ref(),
@@ -136,7 +157,7 @@ fn amx_products_are_within_the_bf16_bound_on_ragged_and_transposed_shapes() {
 
 #[test]
 fn the_vector_packers_lay_out_what_the_reference_packers_do() {
-    let Some(amx) = amx_or_skip("amx packers") else {
+    let Some(vectors) = vectors_or_skip("bf16 packers") else {
         return;
     };
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(6);
@@ -149,10 +170,10 @@ fn the_vector_packers_lay_out_what_the_reference_packers_do() {
             m.as_ref().reverse_rows(),
         ] {
             let (mut fast, mut reference) = (vec![7u16; 3], Vec::new());
-            amx.pack_rows(src, &mut fast);
+            vectors.pack_rows(src, &mut fast);
             pack::rows(src, &mut reference);
             assert_eq!(fast, reference, "rows layout of {r}x{c}");
-            amx.pack_vnni(src, &mut fast);
+            vectors.pack_vnni(src, &mut fast);
             pack::vnni(src, &mut reference);
             assert_eq!(fast, reference, "VNNI layout of {r}x{c}");
         }
@@ -161,9 +182,12 @@ fn the_vector_packers_lay_out_what_the_reference_packers_do() {
 
 #[test]
 fn epilogues_give_the_values_of_a_separate_pass_bit_for_bit() {
-    let Some(amx) = amx_or_skip("amx epilogues") else {
-        return;
-    };
+    for unit in units("bf16 epilogues") {
+        epilogues(unit);
+    }
+}
+
+fn epilogues(unit: Unit) {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(10);
     // (m, n, k): ragged edges (the value-by-value path), and a product large enough to
     // be packed and multiplied in halves on the two workers, both ways of splitting
@@ -184,8 +208,8 @@ fn epilogues_give_the_values_of_a_separate_pass_bit_for_bit() {
         ];
         for epilogue in epilogues {
             let mut separate = Mat::<f32>::zeros(m, n);
-            gemm::amx_product(
-                amx,
+            gemm::bf16_product(
+                unit,
                 separate.as_mut(),
                 Accum::Replace,
                 a.as_ref(),
@@ -200,32 +224,35 @@ fn epilogues_give_the_values_of_a_separate_pass_bit_for_bit() {
                 }
             }
             let mut fused = Mat::<f32>::from_fn(m, n, |_, _| f32::NAN);
-            gemm::amx_product(
-                amx,
+            gemm::bf16_product(
+                unit,
                 fused.as_mut(),
                 Accum::Replace,
                 a.as_ref(),
                 b.as_ref(),
                 epilogue,
             );
-            assert_eq!(fused, separate, "{m}x{n}x{k}, {epilogue:?}");
+            assert_eq!(fused, separate, "{unit:?} {m}x{n}x{k}, {epilogue:?}");
         }
     }
 }
 
 #[test]
-fn amx_products_of_zeros_huge_and_non_finite_values() {
-    let Some(amx) = amx_or_skip("amx special values") else {
-        return;
-    };
+fn bf16_products_of_zeros_huge_and_non_finite_values() {
+    for unit in units("bf16 special values") {
+        special_values(unit);
+    }
+}
+
+fn special_values(unit: Unit) {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
     let (m, n, k) = (40, 24, 70);
     // zeros give exact zeros
     let zero_a = Mat::<f32>::zeros(m, k);
     let b = random(k, n, 1.0, &mut rng);
     let mut c = Mat::<f32>::from_fn(m, n, |_, _| 5.0);
-    gemm::amx_product(
-        amx,
+    gemm::bf16_product(
+        unit,
         c.as_mut(),
         Accum::Replace,
         zero_a.as_ref(),
@@ -236,8 +263,8 @@ fn amx_products_of_zeros_huge_and_non_finite_values() {
     // huge operands, products near f32's top: the bound is relative, so it holds
     let a = random(m, k, 1e18, &mut rng);
     let b = random(k, n, 1e18, &mut rng);
-    gemm::amx_product(
-        amx,
+    gemm::bf16_product(
+        unit,
         c.as_mut(),
         Accum::Replace,
         a.as_ref(),
@@ -249,8 +276,8 @@ fn amx_products_of_zeros_huge_and_non_finite_values() {
     let mut a = random(m, k, 1.0, &mut rng);
     a[(3, 10)] = f32::NAN;
     a[(7, 0)] = f32::INFINITY;
-    gemm::amx_product(
-        amx,
+    gemm::bf16_product(
+        unit,
         c.as_mut(),
         Accum::Replace,
         a.as_ref(),
@@ -289,10 +316,16 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
     assert_eq!(Backend::resolve(Precision::F32).unwrap(), Backend::F32);
     gemm::select(Backend::F32);
     assert_eq!(run(), want, "forced f32 is faer bit for bit");
+    let amx = Amx::get().is_some();
     match Backend::resolve(Precision::Bf16) {
         Ok(backend) => {
-            assert_eq!(backend, Backend::AmxBf16);
-            assert_eq!(Backend::resolve(Precision::Auto).unwrap(), Backend::AmxBf16);
+            let (bf16, auto) = if amx {
+                (Backend::AmxBf16, Backend::AmxBf16)
+            } else {
+                (Backend::VectorBf16, Backend::F32)
+            };
+            assert_eq!(backend, bf16);
+            assert_eq!(Backend::resolve(Precision::Auto).unwrap(), auto);
             gemm::select(backend);
             assert_ne!(run(), want, "bf16 products round their operands");
             assert_eq!(
@@ -308,7 +341,7 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
                 "{e}"
             );
             assert_eq!(Backend::resolve(Precision::Auto).unwrap(), Backend::F32);
-            let _ = amx_or_skip("bf16 selection");
+            let _ = units("bf16 selection");
         }
     }
     assert_eq!(Precision::parse("bf16").unwrap(), Precision::Bf16);

@@ -603,17 +603,28 @@ fn a_sweep_runs_resumes_and_reports() {
 fn precision_is_chosen_recorded_and_refused_where_the_machine_lacks_it() {
     let dir = scratch("precision");
     let amx = taac_train::nn::amx::Amx::get().is_some();
-    if !amx {
-        assert!(
-            std::env::var_os("TAAC_REQUIRE_AMX").is_none(),
-            "TAAC_REQUIRE_AMX is set but this machine cannot use AMX"
-        );
-        eprintln!("precision: no AMX here; bf16 is checked to be refused");
+    let vectors = taac_train::nn::amx::Bf16Vector::get().is_some();
+    for (has, unit, require) in [
+        (amx, "AMX", "TAAC_REQUIRE_AMX"),
+        (vectors, "AVX-512 BF16", "TAAC_REQUIRE_BF16"),
+    ] {
+        if !has {
+            assert!(
+                std::env::var_os(require).is_none(),
+                "{require} is set but this machine has no {unit}"
+            );
+            eprintln!("precision: no {unit} here");
+        }
     }
-    let bf16 = amx.then_some("bf16-amx");
+    // bf16 on the tiles, else on the vectors, else refused; auto on the tiles or f32
+    let bf16 = if amx {
+        Some("bf16-amx")
+    } else {
+        vectors.then_some("bf16-avx512")
+    };
     let cases = [
         ("f32", Some("f32-faer")),
-        ("auto", Some(bf16.unwrap_or("f32-faer"))),
+        ("auto", Some(if amx { "bf16-amx" } else { "f32-faer" })),
         ("bf16", bf16),
     ];
     for (precision, backend) in cases {

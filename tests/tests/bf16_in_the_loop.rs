@@ -1,4 +1,4 @@
-//! A policy trained with bf16 products on AMX exports the f32 master weights, and the
+//! A policy trained with bf16 products (AMX tiles, or AVX-512 BF16 vectors) exports the f32 master weights, and the
 //! trainer's own evaluation runs the f32 forward pass the file runs: the loop gives the
 //! trainer's returns and repeat ratio. Its own process (a test binary of its own),
 //! since a process trains in one precision.
@@ -7,16 +7,18 @@ use taac_test_support::skip;
 
 use firmware_sim::sil;
 use taac_train::config::{Hyper, Method};
-use taac_train::nn::amx::Amx;
-use taac_train::nn::gemm::Backend;
+use taac_train::nn::gemm::{Backend, Precision};
 use taac_train::run::Trainer;
 
 #[test]
 fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
-    if Amx::get().is_none() {
-        skip::skip("no AMX on this machine", "TAAC_REQUIRE_AMX");
+    let Ok(backend) = Backend::resolve(Precision::Bf16) else {
+        skip::skip(
+            "no bf16 unit (AMX tiles or AVX-512 BF16) on this machine",
+            "TAAC_REQUIRE_BF16",
+        );
         return;
-    }
+    };
     let mut h = Hyper::preset("simple-control").unwrap();
     // wide enough layers and a tall enough batch (16 segments of 4 rows) for the tiles
     for s in [
@@ -29,7 +31,7 @@ fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
     }
     for method in [Method::Taac, Method::Sac] {
         let mut t = Trainer::new("Pendulum-v1", method, h.clone(), 5).unwrap();
-        assert_eq!(t.backend, Backend::AmxBf16);
+        assert_eq!(t.backend, backend);
         while t.frames < 700 {
             t.step().unwrap();
         }

@@ -1,4 +1,5 @@
-//! Intel AMX tiles: the one place in the trainer with `unsafe` code.
+//! The bf16 matrix units, Intel AMX tiles and AVX-512 BF16 vectors: the one place in
+//! the trainer with `unsafe` code.
 //!
 //! AMX needs three things no safe Rust API gives on stable: the CPUID bits (AMX-TILE
 //! and AMX-BF16), the Linux permission to use the tile data state
@@ -6,19 +7,26 @@
 //! instruction kills the process), and the instructions themselves, which stable Rust
 //! reaches only through `asm!` (the AMX intrinsics are nightly-only). [`Amx::get`]
 //! checks the first two once per process and hands out a token; only the token runs
-//! [`Amx::product`], so no tile instruction executes on a machine that lacks them.
+//! [`Unit::product`] on the tiles, so no tile instruction executes on a machine that
+//! lacks them.
 //!
-//! [`Amx::pack_rows`] and [`Amx::pack_vnni`] round and lay out the operands 32 values
+//! [`Bf16Vector::pack_rows`] and [`Bf16Vector::pack_vnni`] round and lay out the operands 32 values
 //! at a time with AVX-512 BF16 (`vcvtne2ps2bf16`, ties to even), for the two storage
 //! orders the networks hand them, and leave any other to [`super::pack`]'s safe code,
 //! which defines the layouts and is the reference the tests hold them to.
 //!
-//! [`Amx::product`] multiplies operands so packed:
+//! [`Unit::product`] multiplies operands so packed:
 //! `D = TA * TB` with `TA` in row blocks of 16 rows x 32 bf16 and `TB` in the VNNI
 //! layout (pairs of `k` interleaved), both zero-padded to whole blocks. Each step of
 //! its inner loop keeps a 32 x 32 block of `D` in four f32 accumulator tiles, loads two
 //! tiles of each operand and issues four `tdpbf16ps` (each 16 x 16 x 32 multiply-adds,
 //! bf16 x bf16 products summed in f32). The tiles live only inside one `asm!` block.
+//!
+//! Where the CPU has AVX-512 BF16 but no tiles (AMD Zen 4 and 5, some Intel server
+//! parts), [`Unit::product`] multiplies the same packed operands with
+//! `vdpbf16ps` (each lane adds a pair of bf16 products to an f32): eight rows of a 32 x
+//! 32 block at a time, in sixteen accumulator registers. Measured here (AMD EPYC), the
+//! instruction does twice the multiply-adds of an f32 `vfmadd` per cycle.
 
 #![allow(unsafe_code)]
 
@@ -27,8 +35,9 @@ use super::pack;
 use faer::reborrow::ReborrowMut as _;
 use faer::{Accum, MatMut, MatRef};
 use std::arch::x86_64::{
-    __m512, __m512bh, __m512i, _mm512_cvtne2ps_pbh, _mm512_i32scatter_epi32, _mm512_loadu_si512,
-    _mm512_maskz_loadu_ps, _mm512_permutexvar_epi16, _mm512_storeu_si512,
+    __m512, __m512bh, __m512i, _mm512_cvtne2ps_pbh, _mm512_dpbf16_ps, _mm512_i32scatter_epi32,
+    _mm512_loadu_si512, _mm512_maskz_loadu_ps, _mm512_permutexvar_epi16, _mm512_set1_epi32,
+    _mm512_setzero_ps, _mm512_storeu_ps, _mm512_storeu_si512,
 };
 use std::sync::OnceLock;
 
@@ -38,6 +47,25 @@ pub const BLOCK: usize = 512;
 /// Proof that this process may run AMX bf16 instructions.
 #[derive(Clone, Copy, Debug)]
 pub struct Amx(());
+
+/// Proof that this process may run AVX-512 F, BW and BF16 instructions: the packers'
+/// and the vector kernel's. Every machine with [`Amx`] has them ([`Amx::vector`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Bf16Vector(());
+
+impl Bf16Vector {
+    /// The token, if this CPU has AVX-512 F, BW and BF16 (checked once per process).
+    pub fn get() -> Option<Bf16Vector> {
+        static AVAILABLE: OnceLock<bool> = OnceLock::new();
+        AVAILABLE
+            .get_or_init(|| {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512bw")
+                    && std::arch::is_x86_feature_detected!("avx512bf16")
+            })
+            .then_some(Bf16Vector(()))
+    }
+}
 
 /// The tile configuration `ldtilecfg` reads: palette 1, all eight tiles 16 rows of
 /// 64 bytes (tiles 0-3 accumulate `D`, 4-5 hold `TA`, 6-7 hold `TB`).
@@ -119,12 +147,36 @@ impl Amx {
             .then_some(Amx(()))
     }
 
+    /// The vector token (AMX's checks include AVX-512 F, BW and BF16).
+    pub fn vector(self) -> Bf16Vector {
+        Bf16Vector(())
+    }
+}
+
+/// The token of a bf16 unit, which a packed product runs on.
+#[derive(Clone, Copy, Debug)]
+pub enum Unit {
+    /// AMX tiles.
+    Tiles(Amx),
+    /// AVX-512 BF16 vectors.
+    Vectors(Bf16Vector),
+}
+
+impl Unit {
+    /// The packers' token (both units have the vectors).
+    pub fn vector(self) -> Bf16Vector {
+        match self {
+            Unit::Tiles(amx) => amx.vector(),
+            Unit::Vectors(v) => v,
+        }
+    }
+
     /// `c = (TA TB)^T` (`Accum::Replace`) or `c += (TA TB)^T` (`Accum::Add`) over packed
     /// operands, `c` being `m x n`: `ta` holds the `n` rows of `TA` and `tb` the `m`
     /// columns of `TB`, each in `kblocks` blocks of [`BLOCK`] bf16 along `k` (the
-    /// layouts of [`super::pack`]). Where `c` is column-major, each 16 x 16 tile of
-    /// `c^T` is stored straight into (or loaded from, to add) `c`'s columns; tiles
-    /// that cross `c`'s edge, or a `c` of another layout, go through a 4 KB buffer.
+    /// layouts of [`super::pack`]). Each 32 x 32 block of `c^T` is computed into a 4 KB
+    /// buffer (`block` on the tiles, `vector_block` on the vectors: the same result
+    /// up to the order of each entry's f32 sum) and copied into `c`'s columns.
     ///
     /// # Panics
     /// If `ta` or `tb` is shorter than its blocks, `kblocks` is zero, or an epilogue
@@ -134,67 +186,98 @@ impl Amx {
         ta: &[u16],
         tb: &[u16],
         kblocks: usize,
-        mut c: MatMut<'_, f32>,
+        c: MatMut<'_, f32>,
         accum: Accum,
         epilogue: Epilogue<'_>,
     ) {
-        let (m, n) = (c.nrows(), c.ncols());
-        let (row_pairs, col_pairs) = (pack::block_pairs(n), pack::block_pairs(m));
-        assert!(kblocks > 0, "an AMX product needs at least one k block");
-        assert!(
-            matches!(epilogue, Epilogue::None) || matches!(accum, Accum::Replace),
-            "an epilogue follows a product that replaces c"
-        );
-        let span = kblocks * BLOCK;
-        assert!(
-            ta.len() >= row_pairs * 2 * span,
-            "TA shorter than its blocks"
-        );
-        assert!(
-            tb.len() >= col_pairs * 2 * span,
-            "TB shorter than its blocks"
-        );
-        // two buffers: block b's tiles are stored into one while block b - 1's are
-        // copied out of the other, so the copy overlaps the tile unit's work instead of
-        // waiting for its last store (measured: 3.4 TFLOP/s without any copy, 0.5 with
-        // the copy after each block's store)
-        let mut bufs = [[0.0f32; 1024]; 2];
-        let mut pending: Option<(usize, usize, usize)> = None;
-        // SAFETY: the token proves the CPU has AMX-TILE and the kernel granted the tile
-        // state to this process; CONFIG is a valid palette-1 configuration in a live,
-        // 64-byte-aligned static.
-        unsafe {
-            std::arch::asm!(
-                "ldtilecfg [{cfg}]",
-                cfg = in(reg) &raw const CONFIG,
-                options(nostack, readonly, preserves_flags),
-            );
-        }
-        // j outer: a pair of TB's column blocks stays in L1 while TA (the smaller
-        // operand in the networks' products) streams past it
-        let mut count = 0;
-        for j in 0..col_pairs {
-            let b = &tb[2 * j * span..(2 * j + 2) * span];
-            for i in 0..row_pairs {
-                let a = &ta[2 * i * span..(2 * i + 2) * span];
-                let slot = count % 2;
-                count += 1;
-                // SAFETY: the configuration is loaded above; `a` and `b` are two blocks'
-                // spans each.
-                unsafe { block(a, b, kblocks, &mut bufs[slot]) };
-                if let Some((pi, pj, ps)) = pending.replace((i, j, slot)) {
-                    write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
+        match self {
+            Unit::Tiles(_) => {
+                // SAFETY: the token proves the CPU has AMX-TILE and the kernel granted
+                // the tile state to this process; CONFIG is a valid palette-1
+                // configuration in a live, 64-byte-aligned static.
+                unsafe {
+                    std::arch::asm!(
+                        "ldtilecfg [{cfg}]",
+                        cfg = in(reg) &raw const CONFIG,
+                        options(nostack, readonly, preserves_flags),
+                    );
+                }
+                // SAFETY: the configuration is loaded above; `blocks` hands over two
+                // blocks' spans of each operand.
+                blocks(ta, tb, kblocks, c, accum, epilogue, |a, b, d| unsafe {
+                    block(a, b, kblocks, d);
+                });
+                // SAFETY: releases the tile state of this thread (tiles back to their
+                // initial, unconfigured state, so context switches need not save them);
+                // no operands.
+                unsafe {
+                    std::arch::asm!("tilerelease", options(nostack, nomem, preserves_flags));
                 }
             }
+            // SAFETY: the token proves AVX-512 F, BW and BF16; `blocks` hands over two
+            // blocks' spans of each operand.
+            Unit::Vectors(_) => blocks(ta, tb, kblocks, c, accum, epilogue, |a, b, d| unsafe {
+                vector_block(a, b, kblocks, d);
+            }),
         }
-        if let Some((pi, pj, ps)) = pending {
-            write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
+    }
+}
+
+/// Every 32 x 32 block of `c = (TA TB)^T` (or `c += ...`), each computed into a buffer
+/// by `block` (from its two row blocks of `ta` and two column blocks of `tb`) and
+/// written out through `epilogue` ([`write_block`]), for the two products above.
+///
+/// # Panics
+/// If `ta` or `tb` is shorter than its blocks, `kblocks` is zero, or an epilogue comes
+/// with `Accum::Add`.
+fn blocks(
+    ta: &[u16],
+    tb: &[u16],
+    kblocks: usize,
+    mut c: MatMut<'_, f32>,
+    accum: Accum,
+    epilogue: Epilogue<'_>,
+    mut block: impl FnMut(&[u16], &[u16], &mut [f32; 1024]),
+) {
+    let (m, n) = (c.nrows(), c.ncols());
+    let (row_pairs, col_pairs) = (pack::block_pairs(n), pack::block_pairs(m));
+    assert!(kblocks > 0, "a bf16 product needs at least one k block");
+    assert!(
+        matches!(epilogue, Epilogue::None) || matches!(accum, Accum::Replace),
+        "an epilogue follows a product that replaces c"
+    );
+    let span = kblocks * BLOCK;
+    assert!(
+        ta.len() >= row_pairs * 2 * span,
+        "TA shorter than its blocks"
+    );
+    assert!(
+        tb.len() >= col_pairs * 2 * span,
+        "TB shorter than its blocks"
+    );
+    // two buffers: block b's tiles are stored into one while block b - 1's are
+    // copied out of the other, so the copy overlaps the tile unit's work instead of
+    // waiting for its last store (measured: 3.4 TFLOP/s without any copy, 0.5 with
+    // the copy after each block's store)
+    let mut bufs = [[0.0f32; 1024]; 2];
+    let mut pending: Option<(usize, usize, usize)> = None;
+    // j outer: a pair of TB's column blocks stays in L1 while TA (the smaller
+    // operand in the networks' products) streams past it
+    let mut count = 0;
+    for j in 0..col_pairs {
+        let b = &tb[2 * j * span..(2 * j + 2) * span];
+        for i in 0..row_pairs {
+            let a = &ta[2 * i * span..(2 * i + 2) * span];
+            let slot = count % 2;
+            count += 1;
+            block(a, b, &mut bufs[slot]);
+            if let Some((pi, pj, ps)) = pending.replace((i, j, slot)) {
+                write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
+            }
         }
-        // SAFETY: releases the tile state of this thread (tiles back to their initial,
-        // unconfigured state, so context switches need not save them); no operands.
-        unsafe {
-            std::arch::asm!("tilerelease", options(nostack, nomem, preserves_flags));
-        }
+    }
+    if let Some((pi, pj, ps)) = pending {
+        write_block(&bufs[ps], pi, pj, c.rb_mut(), accum, &epilogue);
     }
 }
 
@@ -256,6 +339,75 @@ unsafe fn block(a: &[u16], b: &[u16], kblocks: usize, d: &mut [f32; 1024]) {
             options(nostack),
         );
     }
+}
+
+/// [`block`] on AVX-512 BF16 vectors: the same 32 x 32 block of `D = TA TB` into `d`
+/// in the same tile order. Eight rows of `D` at a time, each as two 16-column halves in
+/// two accumulators (sixteen registers), step by step through the pairs of `k`: one
+/// 64-byte row of each of `TB`'s two column blocks (sixteen columns' pairs) is loaded,
+/// and each row's pair of `TA` is broadcast and multiplied into both with `vdpbf16ps`
+/// (each lane: `acc += a[2p] b[2p][j] + a[2p + 1] b[2p + 1][j]`, products and sums in
+/// f32).
+///
+/// # Safety
+/// AVX-512 F, BW and BF16 are available; `a` and `b` hold at least `2 kblocks` blocks
+/// each.
+#[target_feature(enable = "avx512f,avx512bw,avx512bf16")]
+unsafe fn vector_block(a: &[u16], b: &[u16], kblocks: usize, d: &mut [f32; 1024]) {
+    let span = kblocks * BLOCK;
+    assert!(
+        a.len() >= 2 * span && b.len() >= 2 * span,
+        "operands shorter than their blocks"
+    );
+    for chunk in 0..4 {
+        let mut acc = [[_mm512_setzero_ps(); 2]; 8];
+        // rows 8 chunk .. 8 chunk + 8 of TA lie in one of its two row blocks
+        let (half, first) = ((8 * chunk) / 16, (8 * chunk) % 16);
+        for kb in 0..kblocks {
+            let (b0, b1) = (&b[kb * BLOCK..][..BLOCK], &b[span + kb * BLOCK..][..BLOCK]);
+            // the eight rows' 32 values of this k block: row rr at 32 (first + rr)
+            let rows = &a[half * span + kb * BLOCK + 32 * first..][..8 * 32];
+            for p in 0..16 {
+                // SAFETY: row p of each TB block is its 32 u16 at 32 p (p < 16), inside
+                // the 512 of the block slices taken above.
+                let (v0, v1) = unsafe {
+                    (
+                        as_bf16(_mm512_loadu_si512(b0.as_ptr().add(32 * p).cast())),
+                        as_bf16(_mm512_loadu_si512(b1.as_ptr().add(32 * p).cast())),
+                    )
+                };
+                for (rr, row_acc) in acc.iter_mut().enumerate() {
+                    // SAFETY: values 2 p and 2 p + 1 of row rr are u16 number 32 rr + 2 p
+                    // and the next, inside the 256 of `rows` (rr < 8, p < 16); the read
+                    // takes the pair as one unaligned u32 (lower address, lower half).
+                    let pair = unsafe {
+                        rows.as_ptr()
+                            .add(32 * rr + 2 * p)
+                            .cast::<i32>()
+                            .read_unaligned()
+                    };
+                    let av = as_bf16(_mm512_set1_epi32(pair));
+                    row_acc[0] = _mm512_dpbf16_ps(row_acc[0], av, v0);
+                    row_acc[1] = _mm512_dpbf16_ps(row_acc[1], av, v1);
+                }
+            }
+        }
+        for (rr, row_acc) in acc.iter().enumerate() {
+            let row = 8 * chunk + rr;
+            for (t, v) in row_acc.iter().enumerate() {
+                let out = &mut d[(2 * (row / 16) + t) * 256 + (row % 16) * 16..][..16];
+                // SAFETY: `out` is 16 f32, the 64 bytes the store writes.
+                unsafe { _mm512_storeu_ps(out.as_mut_ptr(), *v) };
+            }
+        }
+    }
+}
+
+/// The 32 bf16 lanes of a 512-bit integer vector.
+#[target_feature(enable = "avx512f,avx512bw,avx512bf16")]
+fn as_bf16(v: __m512i) -> __m512bh {
+    // SAFETY: both types are 64 bytes of plain lanes; any bit pattern is valid in each.
+    unsafe { std::mem::transmute::<__m512i, __m512bh>(v) }
 }
 
 /// Writes (or adds) block `(i, j)` of `D = c^T`, held in `d` as four 16 x 16 tiles,
@@ -366,6 +518,48 @@ impl Amx {
                 stride = in(reg) 64usize,
                 n = inout(reg) passes.max(1) => _,
                 options(nostack, readonly),
+            );
+        }
+    }
+}
+
+/// FLOP of one pass of [`Bf16Vector::dot_peak`]'s loop: twelve `vdpbf16ps`, each 16
+/// lanes of two multiply-adds.
+pub const DOT_PEAK_FLOPS: f64 = 12.0 * 16.0 * 2.0 * 2.0;
+
+impl Bf16Vector {
+    /// Runs `passes` passes of twelve independent `vdpbf16ps` on registers (twelve
+    /// accumulators cover the latency on two pipes): the most this core's vectors can
+    /// do in bf16, for the bench's bound.
+    pub fn dot_peak(self, passes: usize) {
+        // SAFETY: the token proves AVX-512 BF16; the loop touches only zmm0-zmm11,
+        // zmm14 and zmm15 (declared clobbered), the named counter and the flags, and no
+        // memory.
+        unsafe {
+            std::arch::asm!(
+                "vpxord zmm14, zmm14, zmm14",
+                "vpxord zmm15, zmm15, zmm15",
+                "2:",
+                "vdpbf16ps zmm0, zmm14, zmm15",
+                "vdpbf16ps zmm1, zmm14, zmm15",
+                "vdpbf16ps zmm2, zmm14, zmm15",
+                "vdpbf16ps zmm3, zmm14, zmm15",
+                "vdpbf16ps zmm4, zmm14, zmm15",
+                "vdpbf16ps zmm5, zmm14, zmm15",
+                "vdpbf16ps zmm6, zmm14, zmm15",
+                "vdpbf16ps zmm7, zmm14, zmm15",
+                "vdpbf16ps zmm8, zmm14, zmm15",
+                "vdpbf16ps zmm9, zmm14, zmm15",
+                "vdpbf16ps zmm10, zmm14, zmm15",
+                "vdpbf16ps zmm11, zmm14, zmm15",
+                "dec {n}",
+                "jnz 2b",
+                n = inout(reg) passes.max(1) => _,
+                out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
+                out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
+                out("zmm8") _, out("zmm9") _, out("zmm10") _, out("zmm11") _,
+                out("zmm14") _, out("zmm15") _,
+                options(nostack, nomem),
             );
         }
     }
@@ -621,7 +815,7 @@ fn size_for(dst: &mut Vec<u16>, len: usize, padded: bool) {
     }
 }
 
-impl Amx {
+impl Bf16Vector {
     /// [`pack::rows`], 32 values at a time where the source is row- or column-major.
     pub fn pack_rows(self, src: MatRef<'_, f32>, dst: &mut Vec<u16>) {
         let (r, k) = (src.nrows(), src.ncols());

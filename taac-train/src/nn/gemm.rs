@@ -1,8 +1,8 @@
 //! The networks' matrix products, on the backend a run chose.
 //!
-//! Two backends: faer in f32 (every machine), and bf16 mixed precision on Intel AMX
-//! tiles ([`super::amx`]): operands rounded to bf16, products summed in f32, results
-//! in f32. Weights, gradients and Adam's moments stay f32 in both (the master copy);
+//! Three backends: faer in f32 (every machine), and bf16 mixed precision on Intel AMX
+//! tiles or, where a CPU has no tiles, on AVX-512 BF16 vectors ([`super::amx`]):
+//! operands rounded to bf16, products summed in f32, results in f32. Weights, gradients and Adam's moments stay f32 in both (the master copy);
 //! only the operands of a product are rounded, and only for that product.
 //!
 //! The backend is chosen once per process ([`select`]), since a run's products all run
@@ -10,7 +10,7 @@
 //! [`exact_f32`], so a run's greedy evaluation uses the f32 forward pass that its
 //! exported file will run on the target, whatever the training backend.
 
-use super::amx::{Amx, BLOCK};
+use super::amx::{Amx, BLOCK, Bf16Vector, Unit};
 use super::pack;
 use crate::error::Error;
 use faer::linalg::matmul::matmul;
@@ -71,13 +71,21 @@ pub enum Backend {
     F32,
     /// AMX tiles, bf16 operands and f32 sums.
     AmxBf16,
+    /// AVX-512 BF16 vectors (`vdpbf16ps`), bf16 operands and f32 sums: where the CPU
+    /// has no tiles.
+    VectorBf16,
 }
 
 impl Backend {
     /// The backend `precision` gets on this machine.
     ///
+    /// `bf16` is AMX's tiles where the CPU and kernel allow them, else AVX-512 BF16's
+    /// vectors; `auto` is AMX's tiles or f32. The vectors are not chosen by `auto`:
+    /// their update is about 1.2x f32's here (`taac-train bench`), too little to give up
+    /// by default a trainer that computes exactly what its exported f32 file will.
+    ///
     /// # Errors
-    /// `bf16` on a machine whose CPU or kernel does not allow AMX.
+    /// `bf16` on a machine with neither.
     pub fn resolve(precision: Precision) -> Result<Self, Error> {
         let amx = Amx::get().is_some();
         match precision {
@@ -85,9 +93,11 @@ impl Backend {
             Precision::Auto if amx => Ok(Backend::AmxBf16),
             Precision::Auto => Ok(Backend::F32),
             Precision::Bf16 if amx => Ok(Backend::AmxBf16),
+            Precision::Bf16 if Bf16Vector::get().is_some() => Ok(Backend::VectorBf16),
             Precision::Bf16 => Err(Error::Unsupported(
                 "precision=bf16 needs AMX-BF16 (a CPU with AMX tiles and a Linux kernel that \
-                 grants them); this machine has none: use precision=f32 or auto"
+                 grants them) or AVX-512 BF16; this machine has neither: use precision=f32 \
+                 or auto"
                     .into(),
             )),
         }
@@ -98,11 +108,12 @@ impl Backend {
         match self {
             Backend::F32 => "f32-faer",
             Backend::AmxBf16 => "bf16-amx",
+            Backend::VectorBf16 => "bf16-avx512",
         }
     }
 }
 
-/// The process's backend: 0 f32, 1 AMX.
+/// The process's backend: 0 f32, 1 AMX, 2 AVX-512 BF16.
 static SELECTED: AtomicU8 = AtomicU8::new(0);
 
 thread_local! {
@@ -115,15 +126,29 @@ thread_local! {
 /// Makes `backend` the one every later product of this process runs on (outside
 /// [`exact_f32`]).
 pub fn select(backend: Backend) {
-    SELECTED.store(u8::from(backend == Backend::AmxBf16), Ordering::Relaxed);
+    let code = match backend {
+        Backend::F32 => 0,
+        Backend::AmxBf16 => 1,
+        Backend::VectorBf16 => 2,
+    };
+    SELECTED.store(code, Ordering::Relaxed);
 }
 
 /// The backend selected for this process.
 pub fn selected() -> Backend {
-    if SELECTED.load(Ordering::Relaxed) == 1 {
-        Backend::AmxBf16
-    } else {
-        Backend::F32
+    match SELECTED.load(Ordering::Relaxed) {
+        1 => Backend::AmxBf16,
+        2 => Backend::VectorBf16,
+        _ => Backend::F32,
+    }
+}
+
+/// The bf16 unit of `backend`, if it has one and this machine has it.
+pub fn unit_of(backend: Backend) -> Option<Unit> {
+    match backend {
+        Backend::F32 => None,
+        Backend::AmxBf16 => Amx::get().map(Unit::Tiles),
+        Backend::VectorBf16 => Bf16Vector::get().map(Unit::Vectors),
     }
 }
 
@@ -140,10 +165,10 @@ pub fn exact_f32<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
-/// Smallest `m`, `n` and `k` worth a trip through the tiles: below it the padding to
-/// whole tiles costs more than faer's f32 product (the networks' input layers and
+/// Smallest `m`, `n` and `k` worth a trip through a bf16 unit: below it the padding to
+/// whole blocks costs more than faer's f32 product (the networks' input layers and
 /// output heads stay on faer).
-pub const AMX_MIN_DIM: usize = 16;
+pub const BF16_MIN_DIM: usize = 16;
 
 /// What a product does to each value on its way into `c`: fused into the AMX path's
 /// copy out of the tiles, so that the output is written once (with f32 products, a pass
@@ -238,12 +263,12 @@ pub fn product_with(
         matches!(epilogue, Epilogue::None) || matches!(accum, Accum::Replace),
         "an epilogue follows a product that replaces c"
     );
-    let large = a.nrows().min(a.ncols()).min(b.ncols()) >= AMX_MIN_DIM;
-    let amx = (selected() == Backend::AmxBf16 && large && EXACT.with(Cell::get) == 0)
-        .then(Amx::get)
+    let large = a.nrows().min(a.ncols()).min(b.ncols()) >= BF16_MIN_DIM;
+    let unit = (large && EXACT.with(Cell::get) == 0)
+        .then(|| unit_of(selected()))
         .flatten();
-    match amx {
-        Some(amx) => amx_product(amx, c, accum, a, b, epilogue),
+    match unit {
+        Some(unit) => bf16_product(unit, c, accum, a, b, epilogue),
         None => {
             matmul(c.rb_mut(), accum, a, b, 1.0, Par::Seq);
             if !matches!(epilogue, Epilogue::None) {
@@ -255,11 +280,11 @@ pub fn product_with(
     }
 }
 
-/// `c (+)= a b` on the tiles, computed as `c^T = b^T a^T`: the networks' matrices are
-/// column-major, so `b^T`'s rows and `a^T`'s pairs of rows are contiguous, and each
+/// `c (+)= a b` on a bf16 unit, computed as `c^T = b^T a^T`: the networks' matrices
+/// are column-major, so `b^T`'s rows and `a^T`'s pairs of rows are contiguous, and each
 /// accumulator tile's rows are columns of `c`.
-pub fn amx_product(
-    amx: Amx,
+pub fn bf16_product(
+    unit: Unit,
     c: MatMut<'_, f32>,
     accum: Accum,
     a: MatRef<'_, f32>,
@@ -278,12 +303,12 @@ pub fn amx_product(
         let (ta, tb) = (&mut ta, &mut tb);
         if halves {
             rayon::join(
-                || amx.pack_rows(b.transpose(), ta),
-                || amx.pack_vnni(a.transpose(), tb),
+                || unit.vector().pack_rows(b.transpose(), ta),
+                || unit.vector().pack_vnni(a.transpose(), tb),
             );
         } else {
-            amx.pack_rows(b.transpose(), ta);
-            amx.pack_vnni(a.transpose(), tb);
+            unit.vector().pack_rows(b.transpose(), ta);
+            unit.vector().pack_vnni(a.transpose(), tb);
         }
         let kblocks = pack::kblocks(k);
         let span = 2 * kblocks * BLOCK; // one pair of blocks
@@ -294,9 +319,9 @@ pub fn amx_product(
             let (top, bottom) = c.split_at_row_mut(32 * left);
             let (tb_top, tb_bottom) = tb.split_at(left * span);
             rayon::join(
-                || amx.product(ta, tb_top, kblocks, top, accum, epilogue.rows(0)),
+                || unit.product(ta, tb_top, kblocks, top, accum, epilogue.rows(0)),
                 || {
-                    amx.product(
+                    unit.product(
                         ta,
                         tb_bottom,
                         kblocks,
@@ -312,9 +337,9 @@ pub fn amx_product(
             let (first, second) = c.split_at_col_mut(32 * left);
             let (ta_first, ta_second) = ta.split_at(left * span);
             rayon::join(
-                || amx.product(ta_first, tb, kblocks, first, accum, epilogue.cols(0)),
+                || unit.product(ta_first, tb, kblocks, first, accum, epilogue.cols(0)),
                 || {
-                    amx.product(
+                    unit.product(
                         ta_second,
                         tb,
                         kblocks,
@@ -325,7 +350,7 @@ pub fn amx_product(
                 },
             );
         } else {
-            amx.product(ta, tb, kblocks, c, accum, epilogue);
+            unit.product(ta, tb, kblocks, c, accum, epilogue);
         }
     }
     PACKED.with(|p| *p.borrow_mut() = (ta, tb));
