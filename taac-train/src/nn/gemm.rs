@@ -81,7 +81,7 @@ impl Backend {
     ///
     /// `bf16` is AMX's tiles where the CPU and kernel allow them, else AVX-512 BF16's
     /// vectors; `auto` is AMX's tiles or f32. The vectors are not chosen by `auto`:
-    /// their update is about 1.2x f32's here (`taac-train bench`), too little to give up
+    /// their update is at most about 1.2x f32's here (`taac-train bench`), too little to give up
     /// by default a trainer that computes exactly what its exported f32 file will.
     ///
     /// # Errors
