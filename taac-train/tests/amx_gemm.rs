@@ -20,7 +20,7 @@ fn vectors_or_skip(test: &str) -> Option<Bf16Vector> {
     let v = Bf16Vector::get();
     if v.is_none() {
         skip::skip(
-            &format!("{test}: no AVX-512 BF16 on this machine"),
+            &format!("{test}, on AVX-512 BF16 vectors: not on this machine"),
             "TAAC_REQUIRE_BF16",
         );
     }
@@ -36,7 +36,7 @@ fn units(test: &str) -> Vec<Unit> {
     match Amx::get() {
         Some(amx) => units.push(Unit::Tiles(amx)),
         None => skip::skip(
-            &format!("{test}: no AMX on this machine"),
+            &format!("{test}, on AMX tiles: not on this machine"),
             "TAAC_REQUIRE_AMX",
         ),
     }
