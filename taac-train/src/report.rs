@@ -314,6 +314,12 @@ pub struct Line {
     pub frames_per_second: f64,
     /// Per seed, the first evaluation frame whose return reached the task's threshold.
     pub first_frames: Vec<Option<u64>>,
+    /// Per seed, the final score.
+    pub finals: Vec<f64>,
+    /// Per seed, the initial collection's episodes and how many met the plant's
+    /// success criterion (`None` before a run finishes, or from a build that did not
+    /// count them).
+    pub warmups: Vec<Option<(u64, u64)>>,
     /// Mean over seeds of the learning curve: `(frame, eval return)` at the frames
     /// every seed has.
     pub curve: Vec<(f64, f64)>,
@@ -423,6 +429,11 @@ pub fn build(
                         .iter()
                         .map(|r| threshold.and_then(|t| first_frame_at_least(&r.rows, t)))
                         .collect(),
+                    warmups: runs
+                        .iter()
+                        .map(|r| r.summary.as_ref().map(|s| s.warmup).filter(|w| w.0 > 0))
+                        .collect(),
+                    finals,
                 }
             })
             .collect();
@@ -514,6 +525,68 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
     }
 }
 
+/// Per finished run of a task with a threshold, how many of its initial collection's
+/// episodes met the plant's success criterion beside whether the run solved the task,
+/// and per method the share solved with and without a success in the warm-up: whether
+/// a method needs the warm-up to find the goal (MountainCar's flag) is what this shows.
+fn warmups(md: &mut String, tasks: &[Task]) {
+    let counted = |l: &Line| l.warmups.iter().any(Option::is_some);
+    if !tasks
+        .iter()
+        .any(|t| t.threshold.is_some() && t.lines.iter().any(counted))
+    {
+        return;
+    }
+    md.push_str(
+        "\n## The warm-up's successes and the outcome\n\nPer finished run: the episodes of \
+         its initial collection (nothing learned yet) that met the plant's success \
+         criterion, and whether its final score reached the task's threshold.\n\n\
+         | task | method | per seed: warm-up successes / episodes, solved | solved with a success in the warm-up | solved without |\n\
+         |---|---|---|---|---|\n",
+    );
+    for task in tasks {
+        let Some(threshold) = task.threshold else {
+            continue;
+        };
+        for line in task.lines.iter().filter(|l| counted(l)) {
+            let (mut with, mut without) = ((0, 0), (0, 0));
+            let mut cells = Vec::new();
+            for ((seed, warmup), &score) in line.seeds.iter().zip(&line.warmups).zip(&line.finals) {
+                let Some((episodes, successes)) = *warmup else {
+                    continue;
+                };
+                let solved = score >= threshold;
+                let tally = if successes > 0 {
+                    &mut with
+                } else {
+                    &mut without
+                };
+                *tally = (tally.0 + u32::from(solved), tally.1 + 1);
+                cells.push(format!(
+                    "{seed}: {successes}/{episodes}, {}",
+                    if solved { "solved" } else { "not" }
+                ));
+            }
+            let share = |(solved, of): (u32, u32)| {
+                if of == 0 {
+                    "-".to_string()
+                } else {
+                    format!("{solved} of {of}")
+                }
+            };
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} |",
+                task.plant,
+                line.method,
+                cells.join("; "),
+                share(with),
+                share(without)
+            );
+        }
+    }
+}
+
 fn file_name(plant: &str) -> String {
     format!("{}.png", plant.replace(':', "_"))
 }
@@ -601,6 +674,7 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error
         let _ = writeln!(md, "| {name} | {} | {} |", group.len(), scores.join(", "));
     }
     beside_the_paper(&mut md, tasks, &all);
+    warmups(&mut md, tasks);
     md.push_str("\n## Learning curves\n\n");
     for task in tasks {
         let series = task
@@ -844,7 +918,57 @@ mod tests {
         assert_eq!(a.lines[0].first_frames, [None, Some(100)]);
         assert_eq!(tasks[1].lines[0].first_frames, [None]);
         assert!(out.join("A.png").is_file() && out.join("n-score.png").is_file());
+        assert!(
+            !md.contains("warm-up's successes"),
+            "no run has finished: {md}"
+        );
         std::fs::remove_dir_all(out).unwrap();
+    }
+
+    #[test]
+    fn warm_up_successes_are_set_beside_whether_each_run_solved_the_task() {
+        let finished = |seed, returns: &[f64], warmup| {
+            let mut r = record("A", "taac", seed, returns);
+            r.summary = Some(Summary {
+                frames: 100,
+                final_return: *returns.last().unwrap(),
+                final_returns: vec![],
+                repeat_ratio: 0.5,
+                seconds: 1.0,
+                frames_per_second: 100.0,
+                warmup,
+                backend: None,
+            });
+            r
+        };
+        let records = [
+            finished(0, &[0.0, 10.0], (10, 2)),
+            finished(1, &[0.0, 20.0], (10, 0)),
+            finished(2, &[0.0, 30.0], (11, 3)),
+            // unfinished: not counted
+            record("A", "sac", 0, &[0.0, 5.0]),
+        ];
+        let info = |_: &str| {
+            Ok(PlantInfo {
+                random: 0.0,
+                threshold: Some(12.0),
+            })
+        };
+        let tasks = build(&records, &info).unwrap();
+        assert_eq!(
+            tasks[0].lines[0].warmups,
+            [Some((10, 2)), Some((10, 0)), Some((11, 3))]
+        );
+        assert_eq!(tasks[0].lines[1].warmups, [None]);
+        let mut md = String::new();
+        warmups(&mut md, &tasks);
+        assert!(
+            md.contains(
+                "| A | taac | 0: 2/10, not; 1: 0/10, solved; 2: 3/11, solved | 1 of 2 | 1 of 1 |"
+            ),
+            "{md}"
+        );
+        assert!(!md.contains("| A | sac |"), "{md}");
     }
 
     #[test]
