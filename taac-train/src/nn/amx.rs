@@ -10,10 +10,11 @@
 //! [`Unit::product`] on the tiles, so no tile instruction executes on a machine that
 //! lacks them.
 //!
-//! [`Bf16Vector::pack_rows`] and [`Bf16Vector::pack_vnni`] round and lay out the operands 32 values
-//! at a time with AVX-512 BF16 (`vcvtne2ps2bf16`, ties to even), for the two storage
-//! orders the networks hand them, and leave any other to [`super::pack`]'s safe code,
-//! which defines the layouts and is the reference the tests hold them to.
+//! [`Bf16Vector::pack_rows`] and [`Bf16Vector::pack_vnni`] round and lay out the
+//! operands 32 values at a time with AVX-512 BF16 (`vcvtne2ps2bf16`, ties to even), for
+//! the two storage orders the networks hand them, and leave any other to
+//! [`super::pack`]'s safe code, which defines the layouts and is the reference the
+//! tests hold them to.
 //!
 //! [`Unit::product`] multiplies operands so packed:
 //! `D = TA * TB` with `TA` in row blocks of 16 rows x 32 bf16 and `TB` in the VNNI
@@ -192,26 +193,34 @@ impl Unit {
     ) {
         match self {
             Unit::Tiles(_) => {
-                // SAFETY: the token proves the CPU has AMX-TILE and the kernel granted
-                // the tile state to this process; CONFIG is a valid palette-1
-                // configuration in a live, 64-byte-aligned static.
-                unsafe {
-                    std::arch::asm!(
-                        "ldtilecfg [{cfg}]",
-                        cfg = in(reg) &raw const CONFIG,
-                        options(nostack, readonly, preserves_flags),
-                    );
-                }
-                // SAFETY: the configuration is loaded above; `blocks` hands over two
-                // blocks' spans of each operand.
-                blocks(ta, tb, kblocks, c, accum, epilogue, |a, b, d| unsafe {
-                    block(a, b, kblocks, d);
+                // the tiles are configured before the first block, once `blocks` has
+                // checked the operands, and released after the last
+                let mut configured = false;
+                blocks(ta, tb, kblocks, c, accum, epilogue, |a, b, d| {
+                    if !configured {
+                        // SAFETY: the token proves the CPU has AMX-TILE and the kernel
+                        // granted the tile state to this process; CONFIG is a valid
+                        // palette-1 configuration in a live, 64-byte-aligned static.
+                        unsafe {
+                            std::arch::asm!(
+                                "ldtilecfg [{cfg}]",
+                                cfg = in(reg) &raw const CONFIG,
+                                options(nostack, readonly, preserves_flags),
+                            );
+                        }
+                        configured = true;
+                    }
+                    // SAFETY: the configuration is loaded; `blocks` hands over two
+                    // blocks' spans of each operand.
+                    unsafe { block(a, b, kblocks, d) };
                 });
-                // SAFETY: releases the tile state of this thread (tiles back to their
-                // initial, unconfigured state, so context switches need not save them);
-                // no operands.
-                unsafe {
-                    std::arch::asm!("tilerelease", options(nostack, nomem, preserves_flags));
+                if configured {
+                    // SAFETY: releases the tile state of this thread (tiles back to their
+                    // initial, unconfigured state, so context switches need not save
+                    // them); no operands.
+                    unsafe {
+                        std::arch::asm!("tilerelease", options(nostack, nomem, preserves_flags));
+                    }
                 }
             }
             // SAFETY: the token proves AVX-512 F, BW and BF16; `blocks` hands over two
