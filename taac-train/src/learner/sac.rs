@@ -208,9 +208,12 @@ impl Sac {
         self.critics.restore(critics, targets, critic_opt)?;
         (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
         self.alpha.restore([log_alpha], alpha_opt);
-        // a checkpoint from before SAC-Krep's temperature had an optimiser: a fresh one
-        let repeat_opt = repeat_alpha_opt.unwrap_or_else(|| self.repeat_alpha.opt().clone());
-        self.repeat_alpha.restore([log_alpha_repeat], repeat_opt);
+        match repeat_alpha_opt {
+            Some(opt) => self.repeat_alpha.restore([log_alpha_repeat], opt),
+            // a checkpoint from before SAC-Krep's temperature had an optimiser: this
+            // run's fresh one stays
+            None => self.repeat_alpha.log = [log_alpha_repeat],
+        }
         Ok(())
     }
 
