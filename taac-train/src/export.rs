@@ -96,6 +96,53 @@ pub(crate) fn model(
     })
 }
 
+/// The format's TAAC-shaped actor (`[s, proj(a_prev)] -> (mu, log-std)`, `O + O`
+/// inputs) for an actor on `[s]` (SAC), or on `[s, a_prev]` with `carry_prev` (SAC-Hybrid),
+/// whose first `2A` outputs are `(mu, raw log-std)`: its first layer's rows padded with
+/// zeros to `O + O` inputs, and a projection that gives `a_prev` no weight (its outputs
+/// are then exactly the actor's on `[s]`) or, with `carry_prev`, copies it into the
+/// first `A` of its `O` outputs, which meet the first layer's `a_prev` columns.
+/// With `carry_prev`, `A <= O` ([`fits_projection`]).
+pub(crate) fn flat_actor(
+    net: &Mlp,
+    c: &Common,
+    carry_prev: bool,
+) -> Result<InferActor<Vec<f32>>, Error> {
+    let (o, a) = (c.obs_dim, c.act_dim);
+    let inputs = if carry_prev { o + a } else { o };
+    let heads = net
+        .layers
+        .last()
+        .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
+    let mut trunk = trunk(net);
+    if let Some(first) = trunk.first_mut() {
+        first.weight = first
+            .weight
+            .chunks(inputs)
+            .flat_map(|row| {
+                row.iter()
+                    .copied()
+                    .chain(std::iter::repeat_n(0.0, 2 * o - inputs))
+            })
+            .collect();
+    }
+    let mut weight = vec![0.0; o * a];
+    if carry_prev {
+        for k in 0..a {
+            weight[k * a + k] = 1.0;
+        }
+    }
+    Ok(InferActor {
+        prev_projection: Dense {
+            weight,
+            bias: vec![0.0; o],
+        },
+        trunk,
+        mean: dense(heads, 0..a),
+        log_std: dense(heads, a..2 * a),
+    })
+}
+
 /// More hidden layers than the format holds.
 fn fits_depth(c: &Common) -> Result<(), Error> {
     if c.hidden.len() > MAX_HIDDEN_LAYERS {

@@ -10,7 +10,8 @@
 //!   with [`learner::repeat`] SAC-Nrep and SAC-Krep), [`learner::hybrid`] (SAC-Hybrid);
 //!   [`learner::ez`] is SAC-EZ's exploration; [`learner`] itself holds what they share
 //!   (the trait, the two-worker pool, actor sampling), [`learner::critics`] the twin
-//!   critics every learner holds, and [`learner::temperature`] its temperatures;
+//!   critics every learner holds, [`learner::temperature`] its temperatures, and
+//!   [`learner::state`] the core of both and every learner's checkpoint type;
 //! - their parts: [`nn`] (layers, MLPs, the squashed Gaussian, Adam, the matrix-product
 //!   backends), [`entropy`] (target entropies), [`normalizer`] (rewards), [`replay`]
 //!   (segment replay), [`act`] (the single-row work space acting runs in);

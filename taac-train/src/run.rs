@@ -816,7 +816,12 @@ impl Trainer {
             ck::read_binary(path, 2 * small + self.replay.max_bytes() + (1 << 20))?
         } else {
             // JSON: a learned float takes at most ~16 characters
-            ck::read_json(path, 16 * (small + self.replay.max_bytes()) + (1 << 20))?
+            let max = 16 * (small + self.replay.max_bytes()) + (1 << 20);
+            let mut json: serde_json::Value = ck::read_json(path, max)?;
+            if let Some(learner) = json.get_mut("learner") {
+                crate::learner::state::nest_flat_json(learner);
+            }
+            serde_json::from_value(json).map_err(|e| ck::not_this_runs(path, e))?
         };
         let shape = state.replay.shape();
         let replay = std::mem::replace(&mut state.replay, shape);

@@ -24,19 +24,23 @@ fn setup() -> (Hybrid, SegmentBatch) {
     // output layers of order 1, the replicas apart head by head (no near-ties for a min
     // to flip at), the switch logits away from a coin toss
     for net in hybrid
+        .core
         .critics
         .online
         .iter_mut()
-        .chain(hybrid.critics.targets.iter_mut())
+        .chain(hybrid.core.critics.targets.iter_mut())
     {
         scale_output(net, 300.0);
     }
-    let out = hybrid.critics.online[1].layers.last_mut().expect("layers");
+    let out = hybrid.core.critics.online[1]
+        .layers
+        .last_mut()
+        .expect("layers");
     out.b[0] -= 0.3;
     out.b[1] += 0.3;
     let head = hybrid.actor.layers.last_mut().expect("layers");
     head.b[4] = 0.4;
-    hybrid.alpha.log = [-0.7, -1.1];
+    hybrid.core.alpha.log = [-0.7, -1.1];
     let mut g = rng(2);
     let mut replay = Replay::new(1, 64, 3, 2);
     for t in 0..20 {
@@ -121,7 +125,7 @@ fn actor_gradient_matches_finite_differences_in_both_heads() {
 fn critic_gradient_matches_finite_differences_in_both_heads() {
     let (hybrid, batch) = setup();
     let loss = |s: &mut Hybrid| s.gradients(&batch, &mut rng(9)).critic_loss;
-    check_critic_gradient(&hybrid, |s| &mut s.critics.online, loss, "");
+    check_critic_gradient(&hybrid, |s| &mut s.core.critics.online, loss, "");
 }
 
 /// Sets a network's outputs `cols` to the constants `values` for every input.
@@ -143,10 +147,10 @@ fn targets_and_losses_by_hand() {
     let (mut hybrid, batch) = setup();
     constant(&mut hybrid.actor, 4..6, &[0.0, 3f32.ln()]);
     for r in 0..2 {
-        constant(&mut hybrid.critics.online[r], 0..2, &[1.0, -1.0]);
-        constant(&mut hybrid.critics.targets[r], 0..2, &[2.0, 0.0]);
+        constant(&mut hybrid.core.critics.online[r], 0..2, &[1.0, -1.0]);
+        constant(&mut hybrid.core.critics.targets[r], 0..2, &[2.0, 0.0]);
     }
-    hybrid.alpha.log = [-40.0, 0.0];
+    hybrid.core.alpha.log = [-40.0, 0.0];
     let stats = hybrid.gradients(&batch, &mut rng(9));
     let (p, log_p) = switch_distribution(0.0, 3f32.ln());
     assert!((p[0] - 0.25).abs() < 1e-6 && (p[1] - 0.75).abs() < 1e-6);
@@ -180,9 +184,16 @@ fn targets_and_losses_by_hand() {
 #[test]
 fn temperatures_move_against_their_entropy_excess() {
     let (mut hybrid, batch) = setup();
-    let before = hybrid.alpha.log;
+    let before = hybrid.core.alpha.log;
     let stats = hybrid.update(&batch, &mut rng(3));
-    for ((after, before), grad) in hybrid.alpha.log.iter().zip(before).zip(stats.alpha_grads) {
+    for ((after, before), grad) in hybrid
+        .core
+        .alpha
+        .log
+        .iter()
+        .zip(before)
+        .zip(stats.alpha_grads)
+    {
         assert_eq!(*after < before, grad > 0.0);
     }
 }

@@ -26,17 +26,18 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     let mut g = rng(1);
     let mut sac = Sac::new(config, &mut g);
     // make the two replicas and targets differ, so that the min picks both
-    sac.critics.targets[1].layers[0]
+    sac.core.critics.targets[1].layers[0]
         .b
         .iter_mut()
         .for_each(|b| *b += 0.3);
     // output layers of order 1 (initialised at +-0.003, their action gradients would
     // vanish beside the entropy term's)
     for net in sac
+        .core
         .critics
         .online
         .iter_mut()
-        .chain(sac.critics.targets.iter_mut())
+        .chain(sac.core.critics.targets.iter_mut())
     {
         let out = net.layers.last_mut().expect("layers");
         for j in 0..out.w.ncols() {
@@ -47,11 +48,14 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
     }
     // and the online replicas too, head by head (no near-ties for the min to flip at in
     // a finite difference): replica 1 is the lower for the first head only
-    let out = sac.critics.online[1].layers.last_mut().expect("layers");
+    let out = sac.core.critics.online[1]
+        .layers
+        .last_mut()
+        .expect("layers");
     for (k, b) in out.b.iter_mut().enumerate() {
         *b += if k == 0 { -0.3 } else { 0.3 };
     }
-    sac.alpha.log[0] = -0.7;
+    sac.core.alpha.log[0] = -0.7;
     sac.repeat_alpha.log[0] = -1.2;
     // the rows come from their own generator: the same batch for every mode
     let mut g = rng(2);
@@ -139,7 +143,7 @@ fn critic_gradient(repeat: Repeat) {
     // the first weight, and the last (the last head's, in the output layer)
     check_critic_gradient(
         &sac,
-        |s| &mut s.critics.online,
+        |s| &mut s.core.critics.online,
         loss,
         &format!("{repeat:?}: "),
     );
@@ -164,10 +168,10 @@ fn macro_transition_targets_by_hand() {
     // alpha' = 1: ln(1 + 2 + 1) = ln 4. The regression fits head f.
     let (mut sac, batch) = setup(Repeat::Learned(3));
     for r in 0..2 {
-        constant(&mut sac.critics.online[r], &[1.0, 2.0, 0.0]);
-        constant(&mut sac.critics.targets[r], &[0.0, 2f32.ln(), 0.0]);
+        constant(&mut sac.core.critics.online[r], &[1.0, 2.0, 0.0]);
+        constant(&mut sac.core.critics.targets[r], &[0.0, 2f32.ln(), 0.0]);
     }
-    sac.alpha.log[0] = -40.0;
+    sac.core.alpha.log[0] = -40.0;
     sac.repeat_alpha.log[0] = 0.0;
     let stats = sac.gradients(&batch, &mut rng(9));
     let mut want = 0.0;
@@ -198,10 +202,10 @@ fn macro_transition_targets_by_hand() {
     // SAC (one head) on the same rows: V = Qbar, one frame, the regression on head 0
     let (mut sac, batch) = setup(Repeat::Never);
     for r in 0..2 {
-        constant(&mut sac.critics.online[r], &[1.5]);
-        constant(&mut sac.critics.targets[r], &[-0.5]);
+        constant(&mut sac.core.critics.online[r], &[1.5]);
+        constant(&mut sac.core.critics.targets[r], &[-0.5]);
     }
-    sac.alpha.log[0] = -40.0;
+    sac.core.alpha.log[0] = -40.0;
     let stats = sac.gradients(&batch, &mut rng(9));
     let want: f32 = (0..batch.reward.len())
         .map(|i| {
@@ -219,10 +223,10 @@ fn temperature_gradient_is_entropy_minus_target_and_an_update_moves_alpha_toward
     let (mut sac, batch) = setup(Repeat::Never);
     let stats = sac.gradients(&batch, &mut rng(3));
     assert!((stats.alpha_grad - (stats.entropy + 2.0)).abs() < 1e-6);
-    let before = sac.alpha.log[0];
+    let before = sac.core.alpha.log[0];
     let stats = sac.update(&batch, &mut rng(3));
     // entropy above target: alpha goes down, and vice versa
-    assert_eq!(sac.alpha.log[0] < before, stats.alpha_grad > 0.0);
+    assert_eq!(sac.core.alpha.log[0] < before, stats.alpha_grad > 0.0);
 }
 
 #[test]

@@ -26,11 +26,11 @@ fn setup() -> (Taac, SegmentBatch) {
     };
     let mut g = rng(1);
     let mut taac = Taac::new(config, &mut g);
-    taac.critics.targets[1].layers[0]
+    taac.core.critics.targets[1].layers[0]
         .b
         .iter_mut()
         .for_each(|b| *b += 0.3);
-    taac.alpha.log = [-0.7, 20.0];
+    taac.core.alpha.log = [-0.7, 20.0];
     let mut replay = Replay::new(1, 64, 3, 2);
     let mut prev = vec![0.0f32, 0.0];
     for t in 0..30 {
@@ -74,7 +74,7 @@ const PINNED: [(f32, &str); 2] = [(20.0, "beta* = 0.5"), (-16.1, "beta* in {0, 1
 fn actor_loss_gradient_reaches_trunk_heads_and_projection() {
     for (log_alpha_beta, label) in PINNED {
         let (mut taac, batch) = setup();
-        taac.alpha.log[1] = log_alpha_beta;
+        taac.core.alpha.log[1] = log_alpha_beta;
         actor_gradient_matches(&taac, &batch, label);
     }
 }
@@ -125,14 +125,15 @@ fn actor_gradient_matches(taac: &Taac, batch: &SegmentBatch, label: &str) {
 fn critic_loss_gradient_matches_finite_differences() {
     for (log_alpha_beta, label) in PINNED {
         let (mut taac, batch) = setup();
-        taac.alpha.log[1] = log_alpha_beta;
+        taac.core.alpha.log[1] = log_alpha_beta;
         // the critics also decide beta*: with their initial +-0.003 outputs, advantages
         // of 1e-3 would flip under the perturbations; values of order 1 do not
         for net in taac
+            .core
             .critics
             .online
             .iter_mut()
-            .chain(taac.critics.targets.iter_mut())
+            .chain(taac.core.critics.targets.iter_mut())
         {
             let out = net.layers.last_mut().unwrap();
             for j in 0..out.w.ncols() {
@@ -144,7 +145,7 @@ fn critic_loss_gradient_matches_finite_differences() {
         let loss = |t: &mut Taac| t.gradients(&batch, &mut rng(9)).critic_loss;
         check_critic_gradient(
             &taac,
-            |t| &mut t.critics.online,
+            |t| &mut t.core.critics.online,
             loss,
             &format!("{label}: "),
         );
@@ -154,14 +155,17 @@ fn critic_loss_gradient_matches_finite_differences() {
 #[test]
 fn temperatures_follow_their_entropies() {
     let (mut taac, batch) = setup();
-    taac.alpha.log = [0.0, 0.0];
+    taac.core.alpha.log = [0.0, 0.0];
     let stats = taac.gradients(&batch, &mut rng(3));
     assert!((stats.alpha_grads[0] - (stats.entropy + 2.0)).abs() < 1e-6);
     assert!((stats.alpha_grads[1] - (stats.beta_entropy - 0.19852)).abs() < 1e-6);
     assert!(stats.beta_entropy > 0.0 && stats.beta_entropy <= std::f32::consts::LN_2 + 1e-6);
-    let before = taac.alpha.log;
+    let before = taac.core.alpha.log;
     let stats = taac.update(&batch, &mut rng(3));
-    assert_eq!(taac.alpha.log[1] < before[1], stats.alpha_grads[1] > 0.0);
+    assert_eq!(
+        taac.core.alpha.log[1] < before[1],
+        stats.alpha_grads[1] > 0.0
+    );
 }
 
 #[test]
@@ -208,10 +212,11 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
     taac.config.common.log_std_range = (-20.0, 2.0);
     let o = taac.config.common.obs_dim;
     for net in taac
+        .core
         .critics
         .online
         .iter_mut()
-        .chain(taac.critics.targets.iter_mut())
+        .chain(taac.core.critics.targets.iter_mut())
     {
         linear_in_a0(net, 2.0, -0.5, o);
     }
@@ -230,7 +235,7 @@ fn known(mu0: f32, log_alpha_beta: f32) -> (Taac, SegmentBatch) {
         heads.b[d] = mu0;
         heads.b[a + d] = -100.0;
     }
-    taac.alpha.log = [-40.0, log_alpha_beta];
+    taac.core.alpha.log = [-40.0, log_alpha_beta];
     (taac, batch)
 }
 
@@ -444,11 +449,11 @@ fn each_temperature_falls_while_its_entropy_is_above_target_and_rises_below() {
     // update after update
     for (target_entropy, target_beta_entropy) in [(-50.0f32, 1e-6f32), (2.0, 0.7)] {
         let (mut taac, batch) = setup();
-        taac.alpha.log = [0.0, 0.0];
+        taac.core.alpha.log = [0.0, 0.0];
         taac.config.common.target_entropy = target_entropy;
         taac.config.target_beta_entropy = target_beta_entropy;
         let mut g = rng(31);
-        let mut before = taac.alpha.log;
+        let mut before = taac.core.alpha.log;
         for step in 0..30 {
             let stats = taac.update(&batch, &mut g);
             let above = [
@@ -456,14 +461,14 @@ fn each_temperature_falls_while_its_entropy_is_above_target_and_rises_below() {
                 stats.beta_entropy > target_beta_entropy,
             ];
             for (which, name) in [(0, "alpha''"), (1, "alpha'")] {
-                let fell = taac.alpha.log[which] < before[which];
+                let fell = taac.core.alpha.log[which] < before[which];
                 assert_eq!(
                     fell, above[which],
                     "update {step}: {name} {} -> {} with entropies {} / {}",
-                    before[which], taac.alpha.log[which], stats.entropy, stats.beta_entropy
+                    before[which], taac.core.alpha.log[which], stats.entropy, stats.beta_entropy
                 );
             }
-            before = taac.alpha.log;
+            before = taac.core.alpha.log;
         }
     }
 }

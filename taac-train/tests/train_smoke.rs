@@ -268,7 +268,7 @@ fn the_hybrid_switch_starts_near_a_coin_toss_and_exports_as_a_gate() {
     assert!(parity.passed(), "{parity:?}");
     let policy = taac_infer::Policy::from_bytes(&bytes).unwrap();
     assert!(matches!(policy.model().switching, Switching::Gate(_)));
-    assert_eq!(policy.model().switch_alpha, hybrid.alpha.alphas()[1]);
+    assert_eq!(policy.model().switch_alpha, hybrid.core.alpha.alphas()[1]);
     // an action longer than the observation cannot ride in the projection
     let mut config = hybrid.config.clone();
     (config.common.obs_dim, config.common.act_dim) = (1, 2);
@@ -401,4 +401,43 @@ fn the_parity_check_fails_on_any_difference_between_file_and_networks() {
     taac.actor.layers[0].b[0] += 1e-3;
     let parity = check(&changed, &files[0]);
     assert!(!parity.passed(), "a moved bias: {parity:?}");
+}
+
+/// Builds before the binary checkpoint wrote a learner's state as flat JSON: SAC's
+/// `log_alpha` a number and its count temperature as `log_alpha_repeat` and
+/// `repeat_alpha_opt` beside it, SAC-Hybrid's without an `extra` (TAAC's two actor
+/// networks are flattened in the end-to-end resume test). Such a checkpoint resumes to
+/// the same run as the binary checkpoint saved with it.
+#[test]
+fn a_flat_json_checkpoint_of_an_older_build_resumes_for_the_sac_family() {
+    let dir = std::env::temp_dir().join(format!("taac-flat-json-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (method, variant) in [(Method::SacKrep, "Sac"), (Method::SacHybrid, "Hybrid")] {
+        let mut t = Trainer::new("Pendulum-v1", method, tiny(), 5).unwrap();
+        while t.frames < 300 {
+            t.step().unwrap();
+        }
+        let mut json = serde_json::to_value(t.state()).unwrap();
+        let state = json["learner"][variant].as_object_mut().unwrap();
+        let extra = state.remove("extra").unwrap();
+        if variant == "Sac" {
+            let log_alpha = state["log_alpha"][0].clone();
+            state.insert("log_alpha".into(), log_alpha);
+            state.insert("log_alpha_repeat".into(), extra["log_alpha"][0].clone());
+            state.insert("repeat_alpha_opt".into(), extra["opt"].clone());
+        }
+        let (binary, flat) = (dir.join("checkpoint.bin"), dir.join("checkpoint.json"));
+        t.save_checkpoint(&binary).unwrap();
+        taac_train::checkpoint::save(&flat, &json).unwrap();
+        // resumed from either file, the run's next checkpoint is the same bytes
+        let next = [&binary, &flat].map(|file| {
+            let mut resumed = Trainer::new("Pendulum-v1", method, tiny(), 5).unwrap();
+            resumed.restore_file(file).unwrap();
+            let again = file.with_extension("again");
+            resumed.save_checkpoint(&again).unwrap();
+            std::fs::read(&again).unwrap()
+        });
+        assert!(next[0] == next[1], "{variant}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

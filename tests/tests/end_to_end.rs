@@ -275,9 +275,16 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
         resumed.evaluate_from(9, 2).unwrap(),
         t.evaluate_from(9, 2).unwrap()
     );
-    // an older build's JSON checkpoint, whose replay columns held every slot (zeros
-    // included) and, older still, no frames column, resumes to the same run
+    // an older build's JSON checkpoint, whose learner's fields were flat, whose replay
+    // columns held every slot (zeros included) and, older still, no frames column,
+    // resumes to the same run
     let mut legacy = serde_json::to_value(t.state()).unwrap();
+    let learner = legacy["learner"]["Taac"].as_object_mut().unwrap();
+    let actor = learner.remove("actor").unwrap();
+    learner.remove("extra");
+    for net in ["projection", "trunk"] {
+        learner.insert(net.into(), actor[net].clone());
+    }
     let capacity = legacy["replay"]["capacity"].as_u64().unwrap() as usize;
     for stream in legacy["replay"]["streams"].as_array_mut().unwrap() {
         for (column, width) in [

@@ -21,19 +21,18 @@ use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
-use crate::learner::critics::OTHER_SHAPES;
-use crate::learner::temperature::Temperatures;
+use crate::learner::state::{Core, Learned};
 use crate::learner::{
     Common, CriticInputs, Replica, TwinCritics, critic_backward, critic_forward, draw_normal,
     gaussian_head_grads, row_log_prob, sample_rows, to_min,
 };
-use crate::nn::{Adam, Cache, Grads, Mlp, SquashedGaussian};
+use crate::nn::{Cache, Grads, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
 use faer::{Accum, Mat, MatRef};
 use rand::RngExt as _;
-use taac_infer::format::{Actor as InferActor, Dense, Model, Switching};
+use taac_infer::format::{Model, Switching};
 
 /// SAC-Hybrid's hyperparameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,19 +64,8 @@ pub struct HybridStats {
     pub switch: f32,
 }
 
-/// What of a [`Hybrid`] learner a checkpoint keeps (its fields' order is the binary
-/// checkpoint's layout).
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct HybridState {
-    actor: Mlp,
-    critics: [Mlp; 2],
-    targets: [Mlp; 2],
-    log_alpha: [f32; 2],
-    normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
-}
+/// What of a [`Hybrid`] learner a checkpoint keeps: its actor and core.
+pub type HybridState = Learned<Mlp, [f32; 2], ()>;
 
 /// The SAC-Hybrid learner.
 #[derive(Clone)]
@@ -87,13 +75,9 @@ pub struct Hybrid {
     /// Actor: `[s, a_prev] -> (mu, raw log-std, switch logits)`.
     pub actor: Mlp,
     /// The two critic replicas `Q_i(s, a_prev, a_hat) -> (Q[b = 0], Q[b = 1])` and their
-    /// targets.
-    pub critics: TwinCritics,
-    /// `(ln alpha'', ln alpha')`: the action policy's and the switch's temperatures.
-    pub alpha: Temperatures<2>,
-    /// The reward normaliser.
-    pub normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
+    /// targets; `(ln alpha'', ln alpha')`, the action policy's and the switch's
+    /// temperatures; the normaliser and the actor's optimiser.
+    pub core: Core<2>,
     buf: Buffers,
     replica: [Replica; 2],
 }
@@ -149,30 +133,17 @@ impl Hybrid {
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
-            alpha: Temperatures::new(config.common.lr, &[2]),
-            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             replica: Replica::pair(&critics, b),
+            core: Core::new(&config.common, critics, &[2], [&actor]),
             config,
             actor,
-            critics,
             buf,
         }
     }
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> HybridState {
-        let (critics, targets, critic_opt) = self.critics.parts();
-        HybridState {
-            actor: self.actor.clone(),
-            critics,
-            targets,
-            log_alpha: self.alpha.log,
-            normalizer: self.normalizer.clone(),
-            actor_opt: self.actor_opt.clone(),
-            critic_opt,
-            alpha_opt: self.alpha.opt().clone(),
-        }
+        Learned::new(self.actor.clone(), &self.core, ())
     }
 
     /// Restores a checkpoint's state.
@@ -180,32 +151,16 @@ impl Hybrid {
     /// # Errors
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: HybridState) -> Result<(), Error> {
-        // every field by name: one added to the state must be restored, or this fails to build
-        let HybridState {
-            actor,
-            critics,
-            targets,
-            log_alpha,
-            normalizer,
-            actor_opt,
-            critic_opt,
-            alpha_opt,
-        } = s;
-        if !actor.same_shape(&self.actor) {
-            return Err(Error::BadFile(OTHER_SHAPES.into()));
-        }
-        self.critics.restore(critics, targets, critic_opt)?;
-        (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
-        self.alpha.restore(log_alpha, alpha_opt);
+        let fits = |actor: &Mlp| actor.same_shape(&self.actor);
+        (self.actor, ()) = s.restore(fits, &mut self.core)?;
         Ok(())
     }
 
     /// One gradient step on `batch` (segments of length 1).
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> HybridStats {
         let stats = self.gradients(batch, rng);
-        self.critics.step(self.config.common.tau);
-        self.actor_opt.step_mlps([&mut self.actor]);
-        self.alpha.step(stats.alpha_grads);
+        self.core
+            .step(self.config.common.tau, [&mut self.actor], stats.alpha_grads);
         stats
     }
 
@@ -218,10 +173,10 @@ impl Hybrid {
         let n = batch.rows(self.config.batch);
         let c = &self.config.common;
         let (o, a, gamma, range) = (c.obs_dim, c.act_dim, c.gamma, c.log_std_range);
-        let [alpha, alpha_b] = self.alpha.alphas();
+        let [alpha, alpha_b] = self.core.alpha.alphas();
         let b = &mut self.buf;
 
-        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
+        RewardNormalizer::apply(self.core.normalizer.as_mut(), &batch.reward, &mut b.rewards);
 
         // actor inputs: [s, a_prev] and [s', a] with a the executed action
         for i in 0..n {
@@ -269,7 +224,7 @@ impl Hybrid {
             &b.next_samples,
             &b.samples,
         );
-        critic_forward(&mut self.critics, &mut self.replica, &b.x);
+        critic_forward(&mut self.core.critics, &mut self.replica, &b.x);
 
         let [r0, r1] = &mut self.replica;
         let (mut actor_loss, mut entropy, mut switch_entropy) = (0.0, 0.0, 0.0);
@@ -313,9 +268,10 @@ impl Hybrid {
 
         // the regression fits the head of the stored switch
         let switched = &batch.switched;
-        let critic_loss = critic_backward(&mut self.critics, &mut self.replica, &b.x, &b.y, |i| {
-            usize::from(switched[i])
-        });
+        let critic_loss =
+            critic_backward(&mut self.core.critics, &mut self.replica, &b.x, &b.y, |i| {
+                usize::from(switched[i])
+            });
 
         // the action head through the squashed Gaussian (a~ is the probe's last columns)
         gaussian_head_grads(
@@ -358,13 +314,7 @@ fn switch_rows(out: MatRef<'_, f32>, a: usize, probs: &mut [f32]) {
 }
 
 impl Learn for Hybrid {
-    fn common(&self) -> &Common {
-        &self.config.common
-    }
-
-    fn workspace(&self) -> Workspace {
-        Workspace::from_nets(None, &self.actor, &self.critics.online[0])
-    }
+    crate::learner::learn_from_fields!(Hybrid);
 
     /// SAC-Hybrid's decision: `a_hat` and the switch from the actor's two heads, the
     /// switch sampled in rollout (and before training: the method collects with its own
@@ -411,16 +361,14 @@ impl Learn for Hybrid {
         UpdateStats {
             critic_loss: s.critic_loss,
             actor_loss: s.actor_loss,
-            alpha: self.alpha.alphas()[0],
-            switch_alpha: self.alpha.alphas()[1],
+            alpha: self.core.alpha.alphas()[0],
+            switch_alpha: self.core.alpha.alphas()[1],
             entropy: s.entropy,
             switch_entropy: s.switch_entropy,
             q: s.q,
             switch: s.switch,
         }
     }
-
-    crate::learner::checkpoints_as!(Hybrid);
 
     /// Under [`Switching::Gate`]: its actor reads `[s, a_prev]` directly, which the
     /// format's `[s, proj(a_prev)]` carries exactly with a projection that copies
@@ -430,39 +378,17 @@ impl Learn for Hybrid {
     /// the format's critics (telemetry).
     fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config.common;
-        let (o, a) = (c.obs_dim, c.act_dim);
         export::fits_projection(c)?;
+        let actor = export::flat_actor(&self.actor, c, true)?;
         let heads = self
             .actor
             .layers
             .last()
             .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
-        let mut trunk = export::trunk(&self.actor);
-        if let Some(first) = trunk.first_mut() {
-            // each row [w_s, w_a] becomes [w_s, w_a, 0...0]: O + O inputs
-            first.weight = first
-                .weight
-                .chunks(o + a)
-                .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o - a)))
-                .collect();
-        }
-        let mut copy = vec![0.0; o * a];
-        for k in 0..a {
-            copy[k * a + k] = 1.0;
-        }
-        let actor = InferActor {
-            prev_projection: Dense {
-                weight: copy,
-                bias: vec![0.0; o],
-            },
-            trunk,
-            mean: export::dense(heads, 0..a),
-            log_std: export::dense(heads, a..2 * a),
-        };
         Ok(Model {
-            switching: Switching::Gate(export::dense(heads, 2 * a..2 * a + 2)),
-            switch_alpha: self.alpha.alphas()[1],
-            ..export::model(c, spec, actor, &self.critics.online)?
+            switching: Switching::Gate(export::dense(heads, 2 * c.act_dim..2 * c.act_dim + 2)),
+            switch_alpha: self.core.alpha.alphas()[1],
+            ..export::model(c, spec, actor, &self.core.critics.online)?
         })
     }
 

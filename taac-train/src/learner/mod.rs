@@ -1,6 +1,7 @@
 //! The learners, one module per method, and what every one of them shares: the
 //! [`Learn`] trait the trainer drives them through, the twin critics ([`critics`]), the
-//! temperatures ([`temperature`]), running the two critic replicas on the two cores,
+//! temperatures ([`temperature`]), the core every learner has and its checkpoint
+//! ([`state`]), running the two critic replicas on the two cores,
 //! sampling the actor's squashed Gaussian for a batch, and building the critic's
 //! `[s, a]` input.
 
@@ -9,6 +10,7 @@ pub mod ez;
 pub mod hybrid;
 pub mod repeat;
 pub mod sac;
+pub mod state;
 pub mod taac;
 pub mod temperature;
 
@@ -22,10 +24,23 @@ use faer::{Mat, MatRef};
 use rand_distr::{Distribution, StandardNormal};
 use taac_infer::format::Model;
 
-/// The two [`Learn`] methods that move a learner's state in and out of
-/// [`LearnerState`]'s `$variant` (its inherent `state` and `restore`).
-macro_rules! checkpoints_as {
-    ($variant:ident) => {
+/// The [`Learn`] methods every learner writes alike from its fields (`config.common`,
+/// `actor`, `core`, and TAAC's `projection` where named): its configuration's common
+/// part, its acting work space, and moving its state in and out of [`LearnerState`]'s
+/// `$variant` (its inherent `state` and `restore`).
+macro_rules! learn_from_fields {
+    ($variant:ident $(, $projection:ident)?) => {
+        fn common(&self) -> &$crate::learner::Common {
+            &self.config.common
+        }
+
+        fn workspace(&self) -> $crate::act::Workspace {
+            // TAAC's projection where named, else none
+            let projection: &[&$crate::nn::Mlp] = &[$(&self.$projection)?];
+            let critic = &self.core.critics.online[0];
+            $crate::act::Workspace::from_nets(projection.first().copied(), &self.actor, critic)
+        }
+
         fn checkpoint(&self) -> $crate::run::LearnerState {
             $crate::run::LearnerState::$variant(Box::new(self.state()))
         }
@@ -43,7 +58,7 @@ macro_rules! checkpoints_as {
         }
     };
 }
-pub(crate) use checkpoints_as;
+pub(crate) use learn_from_fields;
 
 /// What each method's learner does for the trainer, implemented in its own module
 /// ([`taac`]: TAAC and its two target variants; [`sac`]: SAC, SAC-EZ, SAC-Nrep and

@@ -20,8 +20,8 @@ use crate::act::{Choice, Mode, Situation, Workspace};
 use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
-use crate::learner::critics::OTHER_SHAPES;
 use crate::learner::repeat::{Repeat, boltzmann, choose_count};
+use crate::learner::state::{Core, Learned};
 use crate::learner::temperature::Temperatures;
 use crate::learner::{
     Common, CriticInputs, Replica, TwinCritics, actor_net, critic_backward, critic_forward,
@@ -32,7 +32,7 @@ use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
 use faer::{Accum, Mat};
-use taac_infer::format::{Actor as InferActor, Dense, Model};
+use taac_infer::format::Model;
 
 /// SAC's hyperparameters (docs/algorithm.md section 12, SimpleControl defaults).
 #[derive(Clone, Debug, PartialEq)]
@@ -71,23 +71,15 @@ pub struct SacStats {
     pub q: f32,
 }
 
-/// What of a [`Sac`] learner a checkpoint keeps (its fields' order is the binary
-/// checkpoint's layout).
+/// What of a [`Sac`] learner a checkpoint keeps: its actor, core and count temperature.
+pub type SacState = Learned<Mlp, [f32; 1], CountTemperature>;
+
+/// SAC-Krep's count temperature in a checkpoint (SAC's and SAC-Nrep's too, unused).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct SacState {
-    actor: Mlp,
-    critics: [Mlp; 2],
-    targets: [Mlp; 2],
-    log_alpha: f32,
-    normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
-    /// SAC-Krep's count temperature (absent from older checkpoints).
-    #[serde(default)]
-    log_alpha_repeat: f32,
-    #[serde(default)]
-    repeat_alpha_opt: Option<Adam>,
+pub struct CountTemperature {
+    log_alpha: [f32; 1],
+    /// Its optimiser: none in a JSON checkpoint of a build before it had one.
+    opt: Option<Adam>,
 }
 
 /// The SAC learner: networks, optimisers and every buffer an update needs.
@@ -97,15 +89,11 @@ pub struct Sac {
     pub config: SacConfig,
     /// Actor: `s -> (mu, raw log-std)` in the first and second `act_dim` columns.
     pub actor: Mlp,
-    /// The two critic replicas `Q_i(s, a)` and their targets.
-    pub critics: TwinCritics,
-    /// `alpha`, the action policy's temperature.
-    pub alpha: Temperatures<1>,
+    /// The two critic replicas `Q_i(s, a)` and their targets, `alpha` (the action
+    /// policy's temperature), the normaliser and the actor's optimiser.
+    pub core: Core<1>,
     /// `alpha'` of SAC-Krep's count policy (stepped only with more than one count).
     pub repeat_alpha: Temperatures<1>,
-    /// The reward normaliser.
-    pub normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
     buf: Buffers,
     replica: [Replica; 2],
 }
@@ -155,33 +143,22 @@ impl Sac {
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.common.lr, [&actor]),
-            alpha: Temperatures::new(config.common.lr, &[1]),
             repeat_alpha: Temperatures::new(config.common.lr, &[1]),
-            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             replica: Replica::pair(&critics, b),
+            core: Core::new(&config.common, critics, &[1], [&actor]),
             config,
             actor,
-            critics,
             buf,
         }
     }
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> SacState {
-        let (critics, targets, critic_opt) = self.critics.parts();
-        SacState {
-            actor: self.actor.clone(),
-            critics,
-            targets,
-            log_alpha: self.alpha.log[0],
-            normalizer: self.normalizer.clone(),
-            actor_opt: self.actor_opt.clone(),
-            critic_opt,
-            alpha_opt: self.alpha.opt().clone(),
-            log_alpha_repeat: self.repeat_alpha.log[0],
-            repeat_alpha_opt: Some(self.repeat_alpha.opt().clone()),
-        }
+        let count = CountTemperature {
+            log_alpha: self.repeat_alpha.log,
+            opt: Some(self.repeat_alpha.opt().clone()),
+        };
+        Learned::new(self.actor.clone(), &self.core, count)
     }
 
     /// Restores a checkpoint's state.
@@ -189,30 +166,14 @@ impl Sac {
     /// # Errors
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: SacState) -> Result<(), Error> {
-        // every field by name: one added to the state must be restored, or this fails to build
-        let SacState {
-            actor,
-            critics,
-            targets,
-            log_alpha,
-            normalizer,
-            actor_opt,
-            critic_opt,
-            alpha_opt,
-            log_alpha_repeat,
-            repeat_alpha_opt,
-        } = s;
-        if !actor.same_shape(&self.actor) {
-            return Err(Error::BadFile(OTHER_SHAPES.into()));
-        }
-        self.critics.restore(critics, targets, critic_opt)?;
-        (self.actor, self.actor_opt, self.normalizer) = (actor, actor_opt, normalizer);
-        self.alpha.restore([log_alpha], alpha_opt);
-        match repeat_alpha_opt {
-            Some(opt) => self.repeat_alpha.restore([log_alpha_repeat], opt),
+        let fits = |actor: &Mlp| actor.same_shape(&self.actor);
+        let count;
+        (self.actor, count) = s.restore(fits, &mut self.core)?;
+        match count.opt {
+            Some(opt) => self.repeat_alpha.restore(count.log_alpha, opt),
             // a checkpoint from before SAC-Krep's temperature had an optimiser: this
             // run's fresh one stays
-            None => self.repeat_alpha.log = [log_alpha_repeat],
+            None => self.repeat_alpha.log = count.log_alpha,
         }
         Ok(())
     }
@@ -227,9 +188,11 @@ impl Sac {
     /// If the batch's shape differs from the configuration.
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> SacStats {
         let stats = self.gradients(batch, rng);
-        self.critics.step(self.config.common.tau);
-        self.actor_opt.step_mlps([&mut self.actor]);
-        self.alpha.step([stats.alpha_grad]);
+        self.core.step(
+            self.config.common.tau,
+            [&mut self.actor],
+            [stats.alpha_grad],
+        );
         if self.config.repeat.heads() > 1 {
             self.repeat_alpha.step([stats.repeat_alpha_grad]);
         }
@@ -243,11 +206,11 @@ impl Sac {
         let c = &self.config.common;
         let (o, a, gamma, range) = (c.obs_dim, c.act_dim, c.gamma, c.log_std_range);
         let heads = self.config.repeat.heads();
-        let ([alpha], [alpha_k]) = (self.alpha.alphas(), self.repeat_alpha.alphas());
+        let ([alpha], [alpha_k]) = (self.core.alpha.alphas(), self.repeat_alpha.alphas());
         let b = &mut self.buf;
 
         // rewards, normalised from the sampled batch (App. I.1)
-        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut b.rewards);
+        RewardNormalizer::apply(self.core.normalizer.as_mut(), &batch.reward, &mut b.rewards);
 
         // the actor on s' (for the soft target) and on s (for its own loss)
         draw_normal(b.noise.iter_mut().flatten(), rng);
@@ -283,7 +246,7 @@ impl Sac {
             &b.next_samples,
             &b.samples,
         );
-        critic_forward(&mut self.critics, &mut self.replica, &b.x);
+        critic_forward(&mut self.core.critics, &mut self.replica, &b.x);
 
         // soft target y = r + gamma^f (1 - term) (V(s', a') - alpha log pi(a'|s')), V the
         // soft value over counts of min_i Qbar_i (SAC: min_i Qbar_i(s', a') itself), and the
@@ -323,9 +286,10 @@ impl Sac {
         // stored count (a hold cut short by the episode's end had the outcome of the
         // shorter count), probe backward (input)
         let frames = &batch.frames;
-        let critic_loss = critic_backward(&mut self.critics, &mut self.replica, &b.x, &b.y, |i| {
-            usize::from(frames[i]).clamp(1, heads) - 1
-        });
+        let critic_loss =
+            critic_backward(&mut self.core.critics, &mut self.replica, &b.x, &b.y, |i| {
+                usize::from(frames[i]).clamp(1, heads) - 1
+            });
 
         // the actor through the squashed Gaussian
         gaussian_head_grads(
@@ -368,7 +332,7 @@ impl Sac {
         let fwd = |m: &Mlp| m.forward_macs(n) as f64;
         let bwd_params = |m: &Mlp| m.backward_macs(n) as f64;
         let bwd_input = |m: &Mlp| fwd(m);
-        let critic = &self.critics.online[0];
+        let critic = &self.core.critics.online[0];
         let macs = fwd(&self.actor) * 2.0 // next-state and current-state samples
             + fwd(critic) * 2.0 * 3.0 // targets, regression, actor probe; two replicas
             + bwd_params(critic) * 2.0
@@ -379,13 +343,7 @@ impl Sac {
 }
 
 impl Learn for Sac {
-    fn common(&self) -> &Common {
-        &self.config.common
-    }
-
-    fn workspace(&self) -> Workspace {
-        Workspace::from_nets(None, &self.actor, &self.critics.online[0])
-    }
+    crate::learner::learn_from_fields!(Sac);
 
     /// SAC's action and how long to hold it (SAC collects with its own stochastic actor
     /// from the start).
@@ -411,7 +369,7 @@ impl Learn for Sac {
             Repeat::Never => 1,
             Repeat::Fixed(n) => n,
             Repeat::Learned(_) => {
-                actor.values(&self.critics.online, obs, &action);
+                actor.values(&self.core.critics.online, obs, &action);
                 let greedy = mode == Mode::Greedy;
                 let [alpha] = self.repeat_alpha.alphas();
                 choose_count(&actor.q, &mut actor.probs, alpha, greedy, rng)
@@ -443,8 +401,6 @@ impl Learn for Sac {
         }
     }
 
-    crate::learner::checkpoints_as!(Sac);
-
     /// Its actor `pi(a | s)` becomes a TAAC-shaped actor whose previous-action
     /// projection and weights are zero, under `Switching::Always` (SAC, SAC-EZ),
     /// `Switching::Hold` (SAC-Nrep: one decision per N ticks) or `Switching::Count`
@@ -452,34 +408,11 @@ impl Learn for Sac {
     fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config;
         let (switching, switch_alpha) = export::sac_rule(self)?;
-        let (o, a) = (c.common.obs_dim, c.common.act_dim);
-        let heads = self
-            .actor
-            .layers
-            .last()
-            .ok_or_else(|| Error::Internal("an actor without layers".into()))?;
-        let mut trunk = export::trunk(&self.actor);
-        if let Some(first) = trunk.first_mut() {
-            // each row [w_s] becomes [w_s, 0...0]: the projection's O inputs count for nothing
-            first.weight = first
-                .weight
-                .chunks(o)
-                .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, o)))
-                .collect();
-        }
-        let actor = InferActor {
-            prev_projection: Dense {
-                weight: vec![0.0; o * a],
-                bias: vec![0.0; o],
-            },
-            trunk,
-            mean: export::dense(heads, 0..a),
-            log_std: export::dense(heads, a..2 * a),
-        };
+        let actor = export::flat_actor(&self.actor, &c.common, false)?;
         Ok(Model {
             switching,
             switch_alpha,
-            ..export::model(&c.common, spec, actor, &self.critics.online)?
+            ..export::model(&c.common, spec, actor, &self.core.critics.online)?
         })
     }
 

@@ -16,13 +16,12 @@ use crate::entropy;
 use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
-use crate::learner::critics::OTHER_SHAPES;
-use crate::learner::temperature::Temperatures;
+use crate::learner::state::{Core, Learned};
 use crate::learner::{
     Actions, Common, Fit, TwinCritics, actor_net, concat, draw_normal, gather, gaussian_head_grads,
     row_log_prob, sample_actor, to_min,
 };
-use crate::nn::{Adam, Cache, Grads, Init, Mlp, SquashedGaussian};
+use crate::nn::{Cache, Grads, Init, Mlp, SquashedGaussian};
 use crate::normalizer::RewardNormalizer;
 use crate::replay::SegmentBatch;
 use crate::run::UpdateStats;
@@ -174,20 +173,15 @@ struct EvalReplica {
     fit: Fit,
 }
 
-/// What of a [`Taac`] learner a checkpoint keeps: everything learned, no work space
-/// (its fields' order is the binary checkpoint's layout).
+/// What of a [`Taac`] learner a checkpoint keeps: everything learned, no work space.
+pub type TaacState = Learned<TaacActor, [f32; 2], ()>;
+
+/// TAAC's actor in a checkpoint: its two networks ([`Taac::projection`] and
+/// [`Taac::actor`], which checkpoints name the trunk).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct TaacState {
+pub struct TaacActor {
     projection: Mlp,
-    /// The actor (`Taac::actor`; its checkpoints name it trunk).
     trunk: Mlp,
-    critics: [Mlp; 2],
-    targets: [Mlp; 2],
-    log_alpha: [f32; 2],
-    normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
-    critic_opt: Adam,
-    alpha_opt: Adam,
 }
 
 /// The networks one evaluation of both options reads: the actor's two parts, and the
@@ -205,7 +199,7 @@ macro_rules! nets {
         Nets {
             projection: &$taac.projection,
             actor: &$taac.actor,
-            critics: &mut $taac.critics,
+            critics: &mut $taac.core.critics,
         }
     };
 }
@@ -237,13 +231,9 @@ pub struct Taac {
     pub projection: Mlp,
     /// The actor after the projection: `[s, proj(a_prev)] -> (mu, raw log-std)`.
     pub actor: Mlp,
-    /// Critic replicas `Q_i(s, a)` and their targets.
-    pub critics: TwinCritics,
-    /// `alpha''` (policy) and `alpha'` (switch).
-    pub alpha: Temperatures<2>,
-    /// Reward normaliser.
-    pub normalizer: Option<RewardNormalizer>,
-    actor_opt: Adam,
+    /// Critic replicas `Q_i(s, a)` and their targets, `alpha''` (policy) and `alpha'`
+    /// (switch), the reward normaliser and the actor's optimiser (over both networks).
+    pub core: Core<2>,
     batch_eval: Eval,
     final_eval: Eval,
     rewards: Vec<f32>,
@@ -306,9 +296,6 @@ impl Taac {
             vbar: vec![0.0; rows],
         };
         Self {
-            actor_opt: Adam::for_mlps(config.common.lr, [&projection, &actor]),
-            alpha: Temperatures::new(config.common.lr, &[1, 1]),
-            normalizer: config.common.reward_clip.map(RewardNormalizer::new),
             batch_eval: eval(),
             final_eval: eval(),
             rewards: vec![0.0; rows],
@@ -327,10 +314,10 @@ impl Taac {
             dx_actor: Mat::zeros(rows, 2 * o),
             d_proj: Mat::zeros(rows, o),
             seg_rows: Vec::with_capacity(config.length),
+            core: Core::new(&config.common, critics, &[1, 1], [&projection, &actor]),
             config,
             projection,
             actor,
-            critics,
         }
     }
 
@@ -413,18 +400,11 @@ impl Taac {
 
     /// The learned state, for a checkpoint.
     pub fn state(&self) -> TaacState {
-        let (critics, targets, critic_opt) = self.critics.parts();
-        TaacState {
+        let actor = TaacActor {
             projection: self.projection.clone(),
             trunk: self.actor.clone(),
-            critics,
-            targets,
-            log_alpha: self.alpha.log,
-            normalizer: self.normalizer.clone(),
-            actor_opt: self.actor_opt.clone(),
-            critic_opt,
-            alpha_opt: self.alpha.opt().clone(),
-        }
+        };
+        Learned::new(actor, &self.core, ())
     }
 
     /// Restores a checkpoint's state.
@@ -432,35 +412,20 @@ impl Taac {
     /// # Errors
     /// Networks of other shapes than this learner's (a checkpoint of another run).
     pub fn restore(&mut self, s: TaacState) -> Result<(), Error> {
-        // every field by name: one added to the state must be restored, or this fails to build
-        let TaacState {
-            projection,
-            trunk,
-            critics,
-            targets,
-            log_alpha,
-            normalizer,
-            actor_opt,
-            critic_opt,
-            alpha_opt,
-        } = s;
-        if !(projection.same_shape(&self.projection) && trunk.same_shape(&self.actor)) {
-            return Err(Error::BadFile(OTHER_SHAPES.into()));
-        }
-        self.critics.restore(critics, targets, critic_opt)?;
-        (self.projection, self.actor, self.actor_opt) = (projection, trunk, actor_opt);
-        self.alpha.restore(log_alpha, alpha_opt);
-        self.normalizer = normalizer;
+        let fits = |a: &TaacActor| {
+            a.projection.same_shape(&self.projection) && a.trunk.same_shape(&self.actor)
+        };
+        let (TaacActor { projection, trunk }, ()) = s.restore(fits, &mut self.core)?;
+        (self.projection, self.actor) = (projection, trunk);
         Ok(())
     }
 
     /// One gradient step: [`Taac::gradients`], then the optimisers and the targets.
     pub fn update(&mut self, batch: &SegmentBatch, rng: &mut impl rand::Rng) -> TaacStats {
         let stats = self.gradients(batch, rng);
-        self.critics.step(self.config.common.tau);
-        self.actor_opt
-            .step_mlps([&mut self.projection, &mut self.actor]);
-        self.alpha.step(stats.alpha_grads);
+        let actor = [&mut self.projection, &mut self.actor];
+        self.core
+            .step(self.config.common.tau, actor, stats.alpha_grads);
         stats
     }
 
@@ -475,8 +440,12 @@ impl Taac {
             (c.segments, c.length),
             "batch shape"
         );
-        let [alpha_pi, alpha_beta] = self.alpha.alphas();
-        RewardNormalizer::apply(self.normalizer.as_mut(), &batch.reward, &mut self.rewards);
+        let [alpha_pi, alpha_beta] = self.core.alpha.alphas();
+        RewardNormalizer::apply(
+            self.core.normalizer.as_mut(),
+            &batch.reward,
+            &mut self.rewards,
+        );
         self.value_options(batch, alpha_beta, rng);
         self.value_truncations(batch, alpha_beta, rng);
         self.critic_targets(batch);
@@ -626,7 +595,7 @@ impl Taac {
         let (roots, g) = (&self.roots, &self.targets_g);
         let xq_root = self.xq_root.as_ref().subrows(0, roots.len());
         let xq_hat = e.xq_hat.as_ref();
-        self.critics.both(&mut e.replica, |critic, _, r| {
+        self.core.critics.both(&mut e.replica, |critic, _, r| {
             let targets = roots.iter().map(|&i| (0, g[i]));
             r.fit.regress(critic, xq_root, targets, scale, xq_hat);
         });
@@ -677,7 +646,7 @@ impl Taac {
         let rows = self.config.segments * self.config.length;
         let fwd = |m: &Mlp| m.forward_macs(rows) as f64;
         let bwd_params = |m: &Mlp| m.backward_macs(rows) as f64;
-        let critic = &self.critics.online[0];
+        let critic = &self.core.critics.online[0];
         // the targets read only `later` rows, the regression only `roots`
         let part = |n: usize| n as f64 / rows as f64;
         let (targets, regression) = (part(self.later.len()), part(self.roots.len()));
@@ -693,13 +662,7 @@ impl Taac {
 }
 
 impl Learn for Taac {
-    fn common(&self) -> &Common {
-        &self.config.common
-    }
-
-    fn workspace(&self) -> Workspace {
-        Workspace::from_nets(Some(&self.projection), &self.actor, &self.critics.online[0])
-    }
+    crate::learner::learn_from_fields!(Taac, projection);
 
     /// TAAC's two-stage decision.
     fn choose(&self, actor: &mut Workspace, at: Situation<'_>, rng: &mut impl rand::Rng) -> Choice {
@@ -736,13 +699,17 @@ impl Learn for Taac {
             mode,
             rng,
         );
-        let q0 = actor.value(&self.critics.online, obs, prev);
-        let q1 = actor.value(&self.critics.online, obs, &a_hat);
+        let q0 = actor.value(&self.core.critics.online, obs, prev);
+        let q1 = actor.value(&self.core.critics.online, obs, &a_hat);
         let switched = match mode {
             Mode::Greedy => q1 > q0,
             _ => {
-                let beta1 =
-                    switch_probability(q0, q1, self.alpha.alphas()[1], self.config.advantage_clip);
+                let beta1 = switch_probability(
+                    q0,
+                    q1,
+                    self.core.alpha.alphas()[1],
+                    self.config.advantage_clip,
+                );
                 rng.random::<f32>() < beta1
             }
         };
@@ -770,8 +737,6 @@ impl Learn for Taac {
         }
     }
 
-    crate::learner::checkpoints_as!(Taac);
-
     /// The actor as the file's, the critics as its critics, under [`Switching::Critic`].
     fn export_model(&self, spec: &firmware_sim::Spec) -> Result<Model<Vec<f32>>, Error> {
         let c = &self.config;
@@ -788,10 +753,10 @@ impl Learn for Taac {
             log_std: export::dense(heads, a..2 * a),
         };
         Ok(Model {
-            switch_alpha: self.alpha.alphas()[1],
+            switch_alpha: self.core.alpha.alphas()[1],
             advantage_clip: c.advantage_clip,
             switching: Switching::Critic,
-            ..export::model(&c.common, spec, actor, &self.critics.online)?
+            ..export::model(&c.common, spec, actor, &self.core.critics.online)?
         })
     }
 
