@@ -605,7 +605,10 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
             .iter()
             .flat_map(|t| {
                 t.lines.iter().map(move |l| {
+                    let running: Vec<u64> = l.seeds.iter().zip(&l.running)
+                        .filter_map(|(seed, r)| r.map(|_| *seed)).collect();
                     serde_json::json!({"plant": t.plant, "method": l.method, "seeds": l.seeds,
+                        "running_seeds": running,
                         "mean_return": l.mean, "std_return": l.std, "n_score": l.n_score,
                         "repeat_ratio": l.repeat_ratio, "first_frames": l.first_frames,
                         "frames_per_second": l.frames_per_second.is_finite().then_some(l.frames_per_second)})
@@ -619,8 +622,14 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
     } else {
         for t in &tasks {
             for l in &t.lines {
+                let running = l.running.iter().flatten().count();
+                let running = if running > 0 {
+                    format!(" ({running} running)")
+                } else {
+                    String::new()
+                };
                 firmware_sim::say!(
-                    "{:28} {:10} {} seeds  final {:9.2} ± {:7.2}  n-score {:5.2}  repeat {:.2}",
+                    "{:28} {:10} {} seeds{running}  final {:9.2} ± {:7.2}  n-score {:5.2}  repeat {:.2}",
                     t.plant,
                     l.method,
                     l.seeds.len(),

@@ -300,6 +300,9 @@ pub struct Line {
     pub method: String,
     /// Seeds found.
     pub seeds: Vec<u64>,
+    /// Per seed, `None` once finished, else the frames trained so far: a run still
+    /// going (or stopped short) counts with its last evaluation, marked as such.
+    pub running: Vec<Option<u64>>,
     /// Frames trained by the least advanced seed (below the budget while runs go on).
     pub frames: u64,
     /// Mean final score over seeds.
@@ -413,6 +416,10 @@ pub fn build(
                 Line {
                     method: method.to_string(),
                     seeds: runs.iter().map(|r| r.args.seed).collect(),
+                    running: runs
+                        .iter()
+                        .map(|r| r.summary.is_none().then(|| r.frames()))
+                        .collect(),
                     frames: runs.iter().map(|r| r.frames()).min().unwrap_or(0),
                     mean: mean(&finals),
                     std: std_dev(&finals),
@@ -606,7 +613,8 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error
          standard deviation over seeds. n-score: (score - random) / (best - random), with \
          random the mean return of a uniform random policy over 10 episodes and best the \
          best mean final score of any method here. Repeat ratio: share of greedy steps \
-         (first step of each episode excluded) that repeated the previous action.\n\n",
+         (first step of each episode excluded) that repeated the previous action. A seed \
+         marked running has not finished: it counts with its last evaluation so far.\n\n",
     );
     md.push_str(
         "| task | method | seeds | frames | final score | n-score | repeat ratio | first frame >= threshold, per seed | frames/s |\n",
@@ -614,7 +622,15 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error
     md.push_str("|---|---|---|---|---|---|---|---|---|\n");
     for task in tasks {
         for line in &task.lines {
-            let seeds: Vec<String> = line.seeds.iter().map(u64::to_string).collect();
+            let seeds: Vec<String> = line
+                .seeds
+                .iter()
+                .zip(&line.running)
+                .map(|(seed, running)| match running {
+                    None => seed.to_string(),
+                    Some(frames) => format!("{seed} (running, at {frames})"),
+                })
+                .collect();
             let first: Vec<String> = line
                 .first_frames
                 .iter()
@@ -909,7 +925,9 @@ mod tests {
         let path = write(&tasks, "taac-train report x", &out).unwrap();
         let md = std::fs::read_to_string(path).unwrap();
         assert!(
-            md.contains("| A | taac | 0, 1 | 100 | 15.0 ± 7.1 | 1.00 | 0.50 | -, 100 | - |"),
+            md.contains(
+                "| A | taac | 0 (running, at 100), 1 (running, at 100) | 100 | 15.0 ± 7.1 | 1.00 | 0.50 | -, 100 | - |"
+            ),
             "{md}"
         );
         assert!(md.contains("| taac | 0.81 | 1 | 0.96 | 1 |"), "{md}");
@@ -960,6 +978,9 @@ mod tests {
             [Some((10, 2)), Some((10, 0)), Some((11, 3))]
         );
         assert_eq!(tasks[0].lines[1].warmups, [None]);
+        // the finished seeds are not marked, the unfinished one is, with its frames
+        assert_eq!(tasks[0].lines[0].running, [None, None, None]);
+        assert_eq!(tasks[0].lines[1].running, [Some(100)]);
         let mut md = String::new();
         warmups(&mut md, &tasks);
         assert!(
