@@ -167,13 +167,13 @@ impl Sac {
     /// Networks of other shapes than this learner's.
     pub fn restore(&mut self, s: SacState) -> Result<(), Error> {
         let fits = |actor: &Mlp| actor.same_shape(&self.actor);
-        let count;
-        (self.actor, count) = s.restore(fits, &mut self.core)?;
-        match count.opt {
-            Some(opt) => self.repeat_alpha.restore(count.log_alpha, opt),
+        let (actor, CountTemperature { log_alpha, opt }) = s.restore(fits, &mut self.core)?;
+        self.actor = actor;
+        match opt {
+            Some(opt) => self.repeat_alpha.restore(log_alpha, opt),
             // a checkpoint from before SAC-Krep's temperature had an optimiser: this
             // run's fresh one stays
-            None => self.repeat_alpha.log = count.log_alpha,
+            None => self.repeat_alpha.log = log_alpha,
         }
         Ok(())
     }
