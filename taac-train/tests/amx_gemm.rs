@@ -352,3 +352,67 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
             .contains("f32, bf16, auto")
     );
 }
+
+/// The f32 products' epilogue pass at AVX-512 width gives the SSE pass's values bit for
+/// bit: every epilogue, ragged lengths (not a multiple of 16), a gate that is a strided
+/// view, and values where a wider max or select could differ (signed zeros, NaN,
+/// infinities, a gate of exactly zero).
+#[test]
+fn the_avx512_epilogue_pass_is_the_plain_pass_bit_for_bit() {
+    let Some(wide) = taac_train::nn::amx::Avx512::get() else {
+        skip::skip(
+            "the AVX-512 epilogue pass: no AVX-512 F on this machine",
+            "TAAC_REQUIRE_BF16",
+        );
+        return;
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(31);
+    let special = [0.0, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-40];
+    for (rows, cols) in [(1, 1), (37, 19), (256, 64), (1024, 3)] {
+        let mut value = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+            if rng.random_range(0..8) == 0 {
+                special[rng.random_range(0..special.len())]
+            } else {
+                rng.random_range(-2.0..2.0)
+            }
+        };
+        let c = Mat::from_fn(rows, cols, |_, _| value(&mut rng));
+        let bias: Vec<f32> = (0..cols).map(|_| value(&mut rng)).collect();
+        let gate = Mat::from_fn(rows, cols, |_, _| value(&mut rng));
+        let gate_t = Mat::from_fn(cols, rows, |i, j| gate[(j, i)]);
+        let epilogues = [
+            (
+                "bias and ReLU",
+                Epilogue::Bias {
+                    bias: &bias,
+                    relu: true,
+                },
+            ),
+            (
+                "bias",
+                Epilogue::Bias {
+                    bias: &bias,
+                    relu: false,
+                },
+            ),
+            ("gate", Epilogue::Gate(gate.as_ref())),
+            ("strided gate", Epilogue::Gate(gate_t.as_ref().transpose())),
+        ];
+        for (what, epilogue) in epilogues {
+            let (mut plain, mut vector) = (c.clone(), c.clone());
+            gemm::epilogue_pass(plain.as_mut(), &epilogue);
+            wide.epilogue_pass(vector.as_mut(), &epilogue);
+            for j in 0..cols {
+                for i in 0..rows {
+                    assert_eq!(
+                        plain[(i, j)].to_bits(),
+                        vector[(i, j)].to_bits(),
+                        "{what}, {rows}x{cols} at ({i}, {j}): {} from {}",
+                        vector[(i, j)],
+                        c[(i, j)]
+                    );
+                }
+            }
+        }
+    }
+}

@@ -10,7 +10,7 @@
 //! [`exact_f32`], so a run's greedy evaluation uses the f32 forward pass that its
 //! exported file will run on the target, whatever the training backend.
 
-use super::amx::{Amx, BLOCK, Bf16Vector, Unit};
+use super::amx::{Amx, Avx512, BLOCK, Bf16Vector, Unit};
 use super::pack;
 use crate::error::Error;
 use faer::linalg::matmul::matmul;
@@ -210,8 +210,9 @@ impl<'a> Epilogue<'a> {
         }
     }
 
-    /// Applies `self` to `values`, rows `row0..` of column `col` of `c`, in place.
-    #[inline]
+    /// Applies `self` to `values`, rows `row0..` of column `col` of `c`, in place
+    /// (always inlined, so that it vectorises at the width of the function it is in).
+    #[inline(always)]
     pub fn apply(&self, values: &mut [f32], row0: usize, col: usize) {
         match *self {
             Epilogue::None => {}
@@ -240,6 +241,19 @@ impl<'a> Epilogue<'a> {
                 }
             }
         }
+    }
+}
+
+/// `epilogue` applied to every column of `c` (column-major), after an f32 product.
+/// Inlined into [`Avx512::epilogue_pass`] too: both give the same values bit for bit
+/// (each value gets one add, max or select, whatever the vector width).
+///
+/// # Panics
+/// If `c`'s columns are not contiguous.
+#[inline(always)]
+pub fn epilogue_pass(mut c: MatMut<'_, f32>, epilogue: &Epilogue<'_>) {
+    for j in 0..c.ncols() {
+        epilogue.apply(super::linear::column_mut(c.rb_mut(), j), 0, j);
     }
 }
 
@@ -272,8 +286,11 @@ pub fn product_with(
         None => {
             matmul(c.rb_mut(), accum, a, b, 1.0, Par::Seq);
             if !matches!(epilogue, Epilogue::None) {
-                for j in 0..c.ncols() {
-                    epilogue.apply(super::linear::column_mut(c.rb_mut(), j), 0, j);
+                // at AVX-512 width where the CPU has it (this crate is compiled for
+                // SSE, and the pass was a tenth of an f32 TAAC update)
+                match Avx512::get() {
+                    Some(wide) => wide.epilogue_pass(c, &epilogue),
+                    None => epilogue_pass(c, &epilogue),
                 }
             }
         }
