@@ -369,7 +369,7 @@ fn the_avx512_epilogue_pass_is_the_plain_pass_bit_for_bit() {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(31);
     let special = [0.0, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-40];
     for (rows, cols) in [(1, 1), (37, 19), (256, 64), (1024, 3)] {
-        let mut value = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+        let value = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
             if rng.random_range(0..8) == 0 {
                 special[rng.random_range(0..special.len())]
             } else {
