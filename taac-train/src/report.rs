@@ -479,6 +479,22 @@ pub fn n_scores(tasks: &[&Task]) -> Vec<(String, f64)> {
     common_means(tasks, methods, score)
 }
 
+/// The rank of `score` among `scores`, both as the report prints them (two decimals):
+/// one more than the number of higher scores, so that methods the table cannot tell
+/// apart share a rank, marked `=` (`1=, 1=, 3`).
+fn shared_rank(scores: &[f64], score: f64) -> String {
+    let printed = |s: f64| (s * 100.0).round();
+    let higher = scores
+        .iter()
+        .filter(|&&s| printed(s) > printed(score))
+        .count();
+    let same = scores
+        .iter()
+        .filter(|&&s| printed(s) == printed(score))
+        .count();
+    format!("{}{}", higher + 1, if same > 1 { "=" } else { "" })
+}
+
 /// The report's comparison with the paper: each method's mean n-score over all tasks
 /// here and its rank, beside the paper's over its 14 tasks; TAAC's repeat ratio per task
 /// beside the paper's.
@@ -487,9 +503,7 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
     if ours.is_empty() {
         return;
     }
-    let mut ranked: Vec<&(String, f64)> = ours.iter().collect();
-    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let rank = |m: &str| ranked.iter().position(|(n, _)| n == m).map_or(0, |p| p + 1);
+    let rank = |score: f64| shared_rank(&ours.iter().map(|(_, s)| *s).collect::<Vec<_>>(), score);
     let paper_rank = |m: &str| {
         crate::paper::N_SCORES
             .iter()
@@ -507,7 +521,7 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
         let _ = writeln!(
             md,
             "| {method} | {score:.2} | {} | {} | {} |",
-            rank(method),
+            rank(*score),
             paper.map_or_else(|| "-".into(), |s| format!("{s:.2}")),
             paper_rank(method).unwrap_or_else(|| "-".into())
         );
@@ -941,6 +955,14 @@ mod tests {
             "no run has finished: {md}"
         );
         std::fs::remove_dir_all(out).unwrap();
+    }
+
+    #[test]
+    fn methods_the_table_cannot_tell_apart_share_a_rank() {
+        let scores = [0.997, 1.0, 0.35, 0.351, 0.349, 0.2];
+        let ranks: Vec<String> = scores.iter().map(|&s| shared_rank(&scores, s)).collect();
+        assert_eq!(ranks, ["1=", "1=", "3=", "3=", "3=", "6"]);
+        assert_eq!(shared_rank(&[0.5], 0.5), "1");
     }
 
     #[test]
