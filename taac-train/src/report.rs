@@ -503,7 +503,8 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
     if ours.is_empty() {
         return;
     }
-    let rank = |score: f64| shared_rank(&ours.iter().map(|(_, s)| *s).collect::<Vec<_>>(), score);
+    let scores: Vec<f64> = ours.iter().map(|(_, s)| *s).collect();
+    let rank = |score: f64| shared_rank(&scores, score);
     let paper_rank = |m: &str| {
         crate::paper::N_SCORES
             .iter()
