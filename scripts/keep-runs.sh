@@ -2,7 +2,9 @@
 # Copies every finished run's record (config.json, metrics.csv, summary.json: a few KB)
 # from one tree of runs to another, keeping the PLANT/METHOD-sSEED layout, and skips runs
 # the destination already holds finished. Checkpoints (megabytes each) and policy files
-# stay behind.
+# stay behind. The sweep's plan file (sweep.json: what the sweep was asked to run, which
+# `report` counts its progress against) goes along; where both trees have one, the
+# destination's gets the plans it lacks.
 #
 # Why: run directories live in the ignored runs/ and die with the machine; the records
 # are all `taac-train report` reads, and a sweep skips a run whose summary.json covers
@@ -28,4 +30,27 @@ while IFS= read -r summary; do
   echo "kept $rel"
   kept=$((kept + 1))
 done < <(find "$from" -name summary.json -not -path '*/logs/*' | sort)
+if [ -f "$from/sweep.json" ]; then
+  mkdir -p "$to"
+  if [ ! -f "$to/sweep.json" ]; then
+    cp "$from/sweep.json" "$to/sweep.json"
+    echo "kept sweep.json"
+  elif ! cmp -s "$from/sweep.json" "$to/sweep.json"; then
+    python3 - "$from/sweep.json" "$to/sweep.json" <<'PY'
+import json, os, sys
+src, dst = (json.load(open(p)) for p in sys.argv[1:3])
+for path, f in zip(sys.argv[1:3], (src, dst)):
+    if f.get("schema") != "taac.sweep/1":
+        sys.exit(f"keep-runs.sh: {path} is not a sweep plan file of schema taac.sweep/1")
+new = [p for p in src["plans"] if p not in dst["plans"]]
+if new:
+    dst["plans"] += new
+    tmp = sys.argv[2] + ".tmp"
+    with open(tmp, "w") as out:
+        out.write(json.dumps(dst, indent=2) + "\n")
+    os.replace(tmp, sys.argv[2])
+    print(f"added {len(new)} plan(s) to {sys.argv[2]}")
+PY
+  fi
+fi
 echo "$kept finished run(s) copied from $from to $to"

@@ -68,10 +68,13 @@ echo "the task killed mid-run resumed at frame $frame from its checkpoint and fi
 "$T" sweep --methods taac --seeds 5 --frames 4000 "${small[@]}" \
   --out "$work/local-runs" --parallel 1 >/dev/null
 strip='import json, sys
-rows = json.load(sys.stdin)["lines"]
+report = json.load(sys.stdin)
+rows = report["lines"]
 for r in rows:
     r.pop("frames_per_second", None)
-print(json.dumps(rows, sort_keys=True))'
+# and the plan files of both directories count the same runs, all finished
+sweeps = [(s["runs"], s["finished"]) for s in report["sweeps"]]
+print(json.dumps([rows, sweeps], sort_keys=True))'
 a=$("$T" report "$work/slurm-runs" --out "$work/report-slurm" --json | python3 -c "$strip")
 b=$("$T" report "$work/local-runs" --out "$work/report-local" --json | python3 -c "$strip")
 if [ "$a" != "$b" ]; then

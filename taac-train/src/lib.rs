@@ -38,6 +38,7 @@ pub mod metrics;
 pub mod nn;
 pub mod normalizer;
 pub mod paper;
+pub mod progress;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -512,6 +512,9 @@ fn slurm_script(
     if let Err(e) = std::fs::create_dir_all(&logs) {
         return bad_input(format!("cannot create {}: {e}", logs.display()));
     }
+    if let Err(e) = taac_train::progress::record_plan(&slurm.root, plan) {
+        return bad_input(e);
+    }
     let path = dir.join("sweep.sbatch");
     if let Err(e) = rundir::write_atomically(&path, script.as_bytes()) {
         return bad_input(e);
@@ -578,6 +581,15 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
         Ok(r) => r,
         Err(e) => return bad_input(e),
     };
+    // each sweep's plan file, read before anything is said of the runs
+    let mut progress = Vec::new();
+    for root in runs {
+        match taac_train::progress::progress(root) {
+            Ok(Some(p)) => progress.push((root.clone(), p)),
+            Ok(None) => {}
+            Err(e) => return bad_input(e),
+        }
+    }
     let (records, notes) = report::count_once(records);
     let (records, apart) = report::set_apart(records);
     for note in notes.iter().chain(&apart) {
@@ -596,7 +608,7 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
         dirs.join(" "),
         out.display()
     );
-    let path = match report::write(&tasks, &command, out) {
+    let path = match report::write(&tasks, &progress, &command, out) {
         Ok(p) => p,
         Err(e) => return bad_input(e),
     };
@@ -615,11 +627,16 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
                 })
             })
             .collect();
+        let sweeps: Vec<_> = progress.iter().map(|(root, p)| p.json(root)).collect();
         firmware_sim::say!(
             "{}",
-            serde_json::json!({"schema": "taac.report/1", "report": path.display().to_string(), "lines": rows})
+            serde_json::json!({"schema": "taac.report/1", "report": path.display().to_string(),
+                "lines": rows, "sweeps": sweeps})
         );
     } else {
+        for (root, p) in &progress {
+            firmware_sim::say!("sweep {}: {}", root.display(), p.line());
+        }
         for t in &tasks {
             for l in &t.lines {
                 let running = l.running.iter().flatten().count();

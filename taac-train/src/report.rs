@@ -9,7 +9,9 @@
 
 use crate::error::Error;
 use crate::metrics::{Row, first_frame_at_least, mean, over_seeds, read, std_dev};
+use crate::progress::{PLAN_FILE, Progress, by_plant};
 use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
+use crate::sweep::Job;
 use firmware_sim::plot::{Panel, Series, line_panels};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
@@ -613,12 +615,62 @@ fn file_name(plant: &str) -> String {
     format!("{}.png", plant.replace(':', "_"))
 }
 
+/// The report's account of each sweep's plan: complete, or what is still to come.
+fn progress_section(md: &mut String, progress: &[(PathBuf, Progress)]) {
+    for (root, p) in progress {
+        let file = root.join(PLAN_FILE);
+        if p.complete() {
+            let _ = writeln!(
+                md,
+                "All {} runs of the sweep in `{}` (its plan: `{}`) have finished.\n",
+                p.total(),
+                root.display(),
+                file.display()
+            );
+            continue;
+        }
+        let _ = writeln!(
+            md,
+            "**A partial report.** The sweep in `{}` (its plan: `{}`): {}. Scores, \
+             n-scores and ranks below are of the runs so far.\n",
+            root.display(),
+            file.display(),
+            p.line()
+        );
+        let unfinished: Vec<&Job> = p.unfinished.iter().map(|(job, _)| job).collect();
+        for (what, jobs) in [
+            ("unfinished", unfinished),
+            ("not started", p.not_started.iter().collect()),
+            (
+                "of other settings in their directory",
+                p.other.iter().collect(),
+            ),
+        ] {
+            if jobs.is_empty() {
+                continue;
+            }
+            let _ = writeln!(md, "| runs {what}: task | methods |\n|---|---|");
+            for (plant, methods) in by_plant(jobs) {
+                let _ = writeln!(md, "| {plant} | {methods} |");
+            }
+            md.push('\n');
+        }
+    }
+}
+
 /// Writes `out/report.md`, a learning-curve plot per task and `out/n-score.png` (the
 /// mean n-score curve of each method over the tasks, at the frames all tasks share).
+/// `progress` holds each sweep directory reported on that has a plan file: a report
+/// of a sweep not yet complete says so at its top, with the runs it still lacks.
 ///
 /// # Errors
 /// The directory or a file cannot be written.
-pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error> {
+pub fn write(
+    tasks: &[Task],
+    progress: &[(PathBuf, Progress)],
+    command: &str,
+    out: &Path,
+) -> Result<PathBuf, Error> {
     std::fs::create_dir_all(out)
         .map_err(|e| Error::io(format!("cannot create {}", out.display()), e))?;
     let mut md = String::from("# Learning results\n\n");
@@ -631,6 +683,7 @@ pub fn write(tasks: &[Task], command: &str, out: &Path) -> Result<PathBuf, Error
          (first step of each episode excluded) that repeated the previous action. A seed \
          marked running has not finished: it counts with its last evaluation so far.\n\n",
     );
+    progress_section(&mut md, progress);
     md.push_str(
         "| task | method | seeds | frames | final score | n-score | repeat ratio | first frame >= threshold, per seed | frames/s |\n",
     );
@@ -937,7 +990,7 @@ mod tests {
         assert!((scores[0].1 - (1.0 + 0.625) / 2.0).abs() < 1e-12);
 
         let out = std::env::temp_dir().join(format!("taac-report-{}", std::process::id()));
-        let path = write(&tasks, "taac-train report x", &out).unwrap();
+        let path = write(&tasks, &[], "taac-train report x", &out).unwrap();
         let md = std::fs::read_to_string(path).unwrap();
         assert!(
             md.contains(

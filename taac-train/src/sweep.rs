@@ -12,13 +12,14 @@
 
 use crate::error::Error;
 use crate::rundir::{self, RunArgs};
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
 
-/// What a sweep runs.
-#[derive(Clone, Debug, PartialEq)]
+/// What a sweep runs (recorded in its directory by [`crate::progress::record_plan`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plan {
     /// Methods, by name.
     pub methods: Vec<String>,
@@ -264,6 +265,7 @@ pub fn run(
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs)
         .map_err(|e| Error::io(format!("cannot create {}", logs.display()), e))?;
+    crate::progress::record_plan(root, plan)?;
     let queue = Mutex::new(
         jobs.into_iter()
             .enumerate()

@@ -476,10 +476,9 @@ fn a_run_whose_bridged_plant_dies_stops_cleanly_and_resumes() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
-#[test]
-fn a_sweep_runs_resumes_and_reports() {
-    let dir = scratch("sweep");
-    let root = dir.join("sweep");
+/// `sweep` of TAAC and SAC on Pendulum-v1 for 300 frames of the toy settings, over
+/// `seeds`, into `root`.
+fn toy_sweep<'a>(root: &'a Path, seeds: &'a str) -> Vec<&'a str> {
     let mut args = vec![
         "sweep",
         "--methods",
@@ -487,15 +486,22 @@ fn a_sweep_runs_resumes_and_reports() {
         "--plants",
         "Pendulum-v1",
         "--seeds",
-        "0,1",
+        seeds,
         "--frames",
         "300",
-        "--parallel",
-        "2",
         "--out",
+        root.to_str().unwrap(),
     ];
-    args.push(root.to_str().unwrap());
     args.extend_from_slice(&TOY);
+    args
+}
+
+#[test]
+fn a_sweep_runs_resumes_and_reports() {
+    let dir = scratch("sweep");
+    let root = dir.join("sweep");
+    let mut args = toy_sweep(&root, "0,1");
+    args.extend(["--parallel", "2"]);
     let text = ok(&taac_train(&args));
     assert!(
         text.contains("4 runs, 0 finished before, 0 failed"),
@@ -531,8 +537,12 @@ fn a_sweep_runs_resumes_and_reports() {
         assert!(out.status.success(), "{out:?}");
         String::from_utf8(out.stdout).unwrap()
     };
-    assert!(keep(&root, &records).contains("4 finished run(s) copied"));
-    assert!(keep(&root, &records).contains("0 finished run(s) copied"));
+    let kept = keep(&root, &records);
+    assert!(kept.contains("4 finished run(s) copied"), "{kept}");
+    assert!(kept.contains("kept sweep.json"), "{kept}");
+    let kept = keep(&root, &records);
+    assert!(kept.contains("0 finished run(s) copied"), "{kept}");
+    assert!(!kept.contains("sweep.json"), "{kept}");
     assert!(!records.join("Pendulum-v1/taac-s0/checkpoint.bin").exists());
     let fresh = dir.join("fresh");
     keep(&records, &fresh);
@@ -551,6 +561,27 @@ fn a_sweep_runs_resumes_and_reports() {
         dir.join("records-report").to_str().unwrap(),
     ]));
     assert!(text.contains("taac") && text.contains("sac"), "{text}");
+    assert!(text.contains("4 of 4 runs finished"), "{text}");
+    // a wider plan swept into the runs' tree (seed 2 as well: recorded, nothing run)
+    // joins the kept plan file, and the records' report counts the runs it adds
+    let mut wider = args.clone();
+    let at = wider.iter().position(|a| *a == "0,1").unwrap();
+    wider[at] = "0,1,2";
+    let scripts = dir.join("slurm");
+    wider.extend(["--slurm", scripts.to_str().unwrap()]);
+    ok(&taac_train(&wider));
+    let kept = keep(&root, &records);
+    assert!(kept.contains("added 1 plan(s)"), "{kept}");
+    let text = ok(&taac_train(&[
+        "report",
+        records.to_str().unwrap(),
+        "--out",
+        dir.join("records-report").to_str().unwrap(),
+    ]));
+    assert!(
+        text.contains("4 of 6 runs finished, 2 not started"),
+        "{text}"
+    );
 
     let out = dir.join("report");
     let json = ok(&taac_train(&[
@@ -727,6 +758,66 @@ fn every_set_key_refuses_nan_and_overflow_before_any_work() {
             assert!(!out.exists(), "{set}: nothing is written");
         }
     }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_report_of_a_sweep_in_progress_names_the_runs_to_come() {
+    let dir = scratch("sweep-progress");
+    let root = dir.join("sweep");
+    let args = toy_sweep(&root, "0");
+    // the plan is recorded before anything runs (here by --slurm, which runs nothing)
+    let mut slurm = args.clone();
+    let scripts = dir.join("slurm");
+    slurm.extend(["--slurm", scripts.to_str().unwrap()]);
+    ok(&taac_train(&slurm));
+    assert!(root.join("sweep.json").is_file());
+    let mut first = args.clone();
+    first.extend(["--task", "0"]);
+    ok(&taac_train(&first));
+    let out = dir.join("report");
+    let report = |extra: &[&str]| {
+        let mut a = vec![
+            "report",
+            root.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        ok(&taac_train(&a))
+    };
+    let text = report(&[]);
+    assert!(
+        text.contains("1 of 2 runs finished, 1 not started"),
+        "{text}"
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("**A partial report.**"), "{md}");
+    assert!(md.contains("| Pendulum-v1 | sac (seeds 0) |"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(report(&["--json"]).lines().next().unwrap()).unwrap();
+    let sweep = &json["sweeps"][0];
+    assert_eq!((&sweep["runs"], &sweep["finished"]), (&2.into(), &1.into()));
+    assert_eq!(
+        sweep["not_started"],
+        serde_json::json!([{"plant": "Pendulum-v1", "method": "sac", "seed": 0}])
+    );
+    // the rest, and the report is whole
+    ok(&taac_train(&args));
+    assert!(report(&[]).contains("2 of 2 runs finished"));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("All 2 runs of the sweep"), "{md}");
+    // a damaged plan file is named, and the report refuses rather than guess
+    std::fs::write(root.join("sweep.json"), "{\"schema\": ").unwrap();
+    assert_bad_input(
+        &taac_train(&[
+            "report",
+            root.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "sweep.json is not a sweep plan file",
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
