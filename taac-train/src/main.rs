@@ -584,9 +584,8 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
     // each sweep's plan file, read before anything is said of the runs
     let mut progress = Vec::new();
     for root in runs {
-        match taac_train::progress::progress(root) {
-            Ok(Some(p)) => progress.push((root.clone(), p)),
-            Ok(None) => {}
+        match taac_train::progress::sweeps_under(root) {
+            Ok(sweeps) => progress.extend(sweeps),
             Err(e) => return bad_input(e),
         }
     }

@@ -186,6 +186,21 @@ pub fn progress(root: &Path) -> Result<Option<Progress>, Error> {
 /// Methods, each with its seeds, in the order first met.
 type MethodSeeds = Vec<(String, Vec<u64>)>;
 
+/// Each sweep at or under `root` (a directory holding a plan file) with its progress:
+/// `report runs/` over several sweeps' directories accounts for each.
+///
+/// # Errors
+/// As [`recorded_plans`], for the first plan file that fails.
+pub fn sweeps_under(root: &Path) -> Result<Vec<(std::path::PathBuf, Progress)>, Error> {
+    let mut sweeps = Vec::new();
+    for dir in rundir::find_dirs_with(root, PLAN_FILE) {
+        if let Some(p) = progress(&dir)? {
+            sweeps.push((dir, p));
+        }
+    }
+    Ok(sweeps)
+}
+
 /// `jobs` as one `(plant, "method (seeds 0, 2), method (seeds 1)")` pair per plant, in
 /// the order first met: the runs a partial report lacks, short enough to read.
 pub fn by_plant<'a>(jobs: impl IntoIterator<Item = &'a Job>) -> Vec<(String, String)> {
@@ -257,6 +272,20 @@ mod tests {
         );
         // the union: seed 1 of both plans is one run each for taac and sac
         let p = progress(&dir).unwrap().unwrap();
+        // found from a parent directory too, beside another sweep's
+        let outer = scratch("outer");
+        let inner = outer.join("a").join("b");
+        std::fs::create_dir_all(&inner).unwrap();
+        record_plan(&outer.join("a"), &plan(&[7])).unwrap();
+        record_plan(&inner, &plan(&[0, 1])).unwrap();
+        let found = sweeps_under(&outer).unwrap();
+        assert_eq!(found.len(), 2);
+        assert_eq!(
+            found[1],
+            (inner, progress(&outer.join("a/b")).unwrap().unwrap())
+        );
+        assert_eq!(found[0].1.total(), 2);
+        std::fs::remove_dir_all(outer).unwrap();
         assert_eq!(p.total(), 6);
         assert_eq!(p.not_started.len(), 6);
         assert_eq!(p.line(), "0 of 6 runs finished, 6 not started");

@@ -370,11 +370,19 @@ pub fn read_summary(dir: &Path) -> Option<Summary> {
 
 /// Every run directory (one holding `config.json`) at or under `root`, sorted.
 pub fn find_runs(root: &Path) -> Vec<PathBuf> {
+    find_dirs_with(root, CONFIG)
+}
+
+/// Every directory at or under `root` that holds a file `name`, sorted, without looking
+/// inside run directories (a run holds nothing else of interest).
+pub fn find_dirs_with(root: &Path, name: &str) -> Vec<PathBuf> {
     let mut found = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
+        if dir.join(name).is_file() {
+            found.push(dir.clone());
+        }
         if dir.join(CONFIG).is_file() {
-            found.push(dir);
             continue;
         }
         if let Ok(entries) = std::fs::read_dir(&dir) {
