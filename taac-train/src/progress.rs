@@ -104,16 +104,28 @@ impl Progress {
         self.finished.len() == self.total()
     }
 
+    /// The runs not finished, grouped as the report names them: unfinished, not started,
+    /// of other settings in their directory (groups may be empty).
+    pub fn not_finished(&self) -> [(&'static str, Vec<&Job>); 3] {
+        [
+            (
+                "unfinished",
+                self.unfinished.iter().map(|(j, _)| j).collect(),
+            ),
+            ("not started", self.not_started.iter().collect()),
+            (
+                "of other settings in their directory",
+                self.other.iter().collect(),
+            ),
+        ]
+    }
+
     /// One line: `26 of 72 runs finished, 2 unfinished, 44 not started`.
     pub fn line(&self) -> String {
         let mut line = format!("{} of {} runs finished", self.finished.len(), self.total());
-        for (count, what) in [
-            (self.unfinished.len(), "unfinished"),
-            (self.not_started.len(), "not started"),
-            (self.other.len(), "of other settings in their directory"),
-        ] {
-            if count > 0 {
-                line.push_str(&format!(", {count} {what}"));
+        for (what, jobs) in self.not_finished() {
+            if !jobs.is_empty() {
+                line.push_str(&format!(", {} {what}", jobs.len()));
             }
         }
         line
@@ -183,9 +195,6 @@ pub fn progress(root: &Path) -> Result<Option<Progress>, Error> {
     Ok(Some(progress))
 }
 
-/// Methods, each with its seeds, in the order first met.
-type MethodSeeds = Vec<(String, Vec<u64>)>;
-
 /// Each sweep at or under `root` (a directory holding a plan file) with its progress:
 /// `report runs/` over several sweeps' directories accounts for each.
 ///
@@ -200,6 +209,9 @@ pub fn sweeps_under(root: &Path) -> Result<Vec<(std::path::PathBuf, Progress)>, 
     }
     Ok(sweeps)
 }
+
+/// Methods, each with its seeds, in the order first met.
+type MethodSeeds = Vec<(String, Vec<u64>)>;
 
 /// `jobs` as one `(plant, "method (seeds 0, 2), method (seeds 1)")` pair per plant, in
 /// the order first met: the runs a partial report lacks, short enough to read.
@@ -238,6 +250,7 @@ pub fn by_plant<'a>(jobs: impl IntoIterator<Item = &'a Job>) -> Vec<(String, Str
 #[cfg(test)]
 mod tests {
     use super::*;
+    use taac_test_support::cli::scratch;
 
     fn plan(seeds: &[u64]) -> Plan {
         Plan {
@@ -250,16 +263,9 @@ mod tests {
         }
     }
 
-    fn scratch(name: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("taac-progress-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
     #[test]
     fn a_plan_is_recorded_once_and_a_second_plan_beside_it() {
-        let dir = scratch("record");
+        let dir = scratch("progress-record");
         assert_eq!(recorded_plans(&dir).unwrap(), None);
         record_plan(&dir, &plan(&[0, 1])).unwrap();
         let first = std::fs::read(dir.join(PLAN_FILE)).unwrap();
@@ -272,8 +278,15 @@ mod tests {
         );
         // the union: seed 1 of both plans is one run each for taac and sac
         let p = progress(&dir).unwrap().unwrap();
-        // found from a parent directory too, beside another sweep's
-        let outer = scratch("outer");
+        assert_eq!(p.total(), 6);
+        assert_eq!(p.not_started.len(), 6);
+        assert_eq!(p.line(), "0 of 6 runs finished, 6 not started");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn sweeps_are_found_under_a_parent_directory_beside_each_other() {
+        let outer = scratch("progress-outer");
         let inner = outer.join("a").join("b");
         std::fs::create_dir_all(&inner).unwrap();
         record_plan(&outer.join("a"), &plan(&[7])).unwrap();
@@ -286,15 +299,11 @@ mod tests {
         );
         assert_eq!(found[0].1.total(), 2);
         std::fs::remove_dir_all(outer).unwrap();
-        assert_eq!(p.total(), 6);
-        assert_eq!(p.not_started.len(), 6);
-        assert_eq!(p.line(), "0 of 6 runs finished, 6 not started");
-        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
     fn a_corrupt_plan_file_is_named_and_left_as_it_was() {
-        let dir = scratch("corrupt");
+        let dir = scratch("progress-corrupt");
         for bad in [
             "{\"schema\": \"taac.sweep/1\", \"pla",
             "{\"schema\": \"taac.sweep/9\", \"plans\": []}",

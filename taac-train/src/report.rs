@@ -11,7 +11,6 @@ use crate::error::Error;
 use crate::metrics::{Row, first_frame_at_least, mean, over_seeds, read, std_dev};
 use crate::progress::{PLAN_FILE, Progress, by_plant};
 use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
-use crate::sweep::Job;
 use firmware_sim::plot::{Panel, Series, line_panels};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
@@ -637,15 +636,7 @@ fn progress_section(md: &mut String, progress: &[(PathBuf, Progress)]) {
             file.display(),
             p.line()
         );
-        let unfinished: Vec<&Job> = p.unfinished.iter().map(|(job, _)| job).collect();
-        for (what, jobs) in [
-            ("unfinished", unfinished),
-            ("not started", p.not_started.iter().collect()),
-            (
-                "of other settings in their directory",
-                p.other.iter().collect(),
-            ),
-        ] {
+        for (what, jobs) in p.not_finished() {
             if jobs.is_empty() {
                 continue;
             }
