@@ -621,7 +621,9 @@ fn report(runs: &[std::path::PathBuf], out: &std::path::Path, json: bool) -> Exi
                     serde_json::json!({"plant": t.plant, "method": l.method, "seeds": l.seeds,
                         "running_seeds": running,
                         "mean_return": l.mean, "std_return": l.std, "n_score": l.n_score,
-                        "repeat_ratio": l.repeat_ratio, "first_frames": l.first_frames,
+                        "repeat_ratio": l.repeat_ratio,
+                        "late_repeat_ratio": l.late_repeat_ratio.is_finite().then_some(l.late_repeat_ratio),
+                        "first_frames": l.first_frames,
                         "frames_per_second": l.frames_per_second.is_finite().then_some(l.frames_per_second)})
                 })
             })

@@ -50,6 +50,24 @@ impl Record {
         )
     }
 
+    /// Mean greedy repeat ratio of the evaluations in the second half of the frame
+    /// budget (`NaN` before any): one evaluation's ratio swings between evaluations
+    /// (InvertedDoublePendulum's TAAC runs: 0.01 to 0.40), so the paper's figure is held
+    /// against this as well as against the final one.
+    pub fn late_repeat_ratio(&self) -> f64 {
+        let late: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|r| 2 * r.frame > self.args.frames && r.eval_repeat_ratio.is_finite())
+            .map(|r| r.eval_repeat_ratio)
+            .collect();
+        if late.is_empty() {
+            f64::NAN
+        } else {
+            mean(&late)
+        }
+    }
+
     /// Frames per wall-clock second: the summary's, else the last evaluation's frame
     /// over its time stamp (which restarts when a run is resumed).
     pub fn frames_per_second(&self) -> Option<f64> {
@@ -312,6 +330,8 @@ pub struct Line {
     pub std: f64,
     /// Mean repeat ratio over seeds.
     pub repeat_ratio: f64,
+    /// Mean over seeds of [`Record::late_repeat_ratio`].
+    pub late_repeat_ratio: f64,
     /// n-score of the mean final score.
     pub n_score: f64,
     /// Mean frames per second over seeds (`NaN` when unknown).
@@ -425,6 +445,12 @@ pub fn build(
                     mean: mean(&finals),
                     std: std_dev(&finals),
                     repeat_ratio: mean(&runs.iter().map(|r| r.repeat_ratio()).collect::<Vec<_>>()),
+                    late_repeat_ratio: mean(
+                        &runs
+                            .iter()
+                            .map(|r| r.late_repeat_ratio())
+                            .collect::<Vec<_>>(),
+                    ),
                     n_score: f64::NAN,
                     frames_per_second: if speeds.is_empty() {
                         f64::NAN
@@ -535,13 +561,15 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
             let paper = crate::paper::repeat_ratio(&t.plant)
                 .map_or_else(|| "-".into(), |r| format!("{r:.2}"));
             Some(format!(
-                "| {} | {:.2} | {paper} |",
-                t.plant, line.repeat_ratio
+                "| {} | {:.2} | {:.2} | {paper} |",
+                t.plant, line.repeat_ratio, line.late_repeat_ratio
             ))
         })
         .collect();
     if !repeats.is_empty() {
-        md.push_str("\n| task | TAAC repeat ratio here | paper's |\n|---|---|---|\n");
+        md.push_str(
+            "\n| task | TAAC repeat ratio here, final evaluation | mean of the evaluations in the second half | paper's |\n|---|---|---|---|\n",
+        );
         for r in repeats {
             let _ = writeln!(md, "{r}");
         }
@@ -850,6 +878,22 @@ mod tests {
     }
 
     #[test]
+    fn the_late_repeat_ratio_is_the_mean_over_the_second_half_of_the_budget() {
+        let mut r = record("A", "taac", 0, &[0.0; 5]);
+        for (row, ratio) in r.rows.iter_mut().zip([0.9, 0.8, 0.2, f64::NAN, 0.4]) {
+            row.eval_repeat_ratio = ratio;
+        }
+        r.args.frames = 200; // rows at 50, 100, 150, 200, 250: the half is 100
+        assert!(
+            (r.late_repeat_ratio() - 0.3).abs() < 1e-12,
+            "0.2 and 0.4, not NaN"
+        );
+        assert_eq!(r.repeat_ratio(), 0.4, "the last row's before a summary");
+        r.rows.truncate(2);
+        assert!(r.late_repeat_ratio().is_nan(), "nothing past the half yet");
+    }
+
+    #[test]
     fn a_run_found_twice_counts_once_and_the_finished_copy_wins() {
         let mut copy = record("Pendulum-v1", "sac", 0, &[-900.0, -300.0]);
         copy.dir = PathBuf::from("/elsewhere/sac-0");
@@ -991,7 +1035,7 @@ mod tests {
         );
         assert!(md.contains("| taac | 0.81 | 1 | 0.96 | 1 |"), "{md}");
         assert!(md.contains("| sac | 0.67 | 2 | 0.67 | 7 |"), "{md}");
-        assert!(md.contains("| A | 0.50 | - |"), "{md}");
+        assert!(md.contains("| A | 0.50 | 0.50 | - |"), "{md}");
         assert_eq!(a.lines[0].first_frames, [None, Some(100)]);
         assert_eq!(tasks[1].lines[0].first_frames, [None]);
         assert!(out.join("A.png").is_file() && out.join("n-score.png").is_file());
