@@ -20,6 +20,11 @@ use std::path::{Path, PathBuf};
 /// Episodes of the random policy behind each task's n-score floor.
 pub const RANDOM_EPISODES: usize = 10;
 
+/// The mean of `v`, `NaN` (unknown, not 0) when it is empty.
+fn mean_or_nan(v: &[f64]) -> f64 {
+    if v.is_empty() { f64::NAN } else { mean(v) }
+}
+
 /// One run as found on disk.
 #[derive(Clone, Debug)]
 pub struct Record {
@@ -61,11 +66,7 @@ impl Record {
             .filter(|r| 2 * r.frame > self.args.frames && r.eval_repeat_ratio.is_finite())
             .map(|r| r.eval_repeat_ratio)
             .collect();
-        if late.is_empty() {
-            f64::NAN
-        } else {
-            mean(&late)
-        }
+        mean_or_nan(&late)
     }
 
     /// Frames per wall-clock second: the summary's, else the last evaluation's frame
@@ -432,6 +433,8 @@ pub fn build(
                 runs.sort_by_key(|r| r.args.seed);
                 let finals: Vec<f64> = runs.iter().map(|r| r.final_return()).collect();
                 let speeds: Vec<f64> = runs.iter().filter_map(|r| r.frames_per_second()).collect();
+                let over_runs =
+                    |of: fn(&Record) -> f64| mean(&runs.iter().map(|r| of(r)).collect::<Vec<_>>());
                 let curves: Vec<&[Row]> = runs.iter().map(|r| r.rows.as_slice()).collect();
                 let seeds = over_seeds(&curves, |r| r.eval_return);
                 Line {
@@ -444,19 +447,10 @@ pub fn build(
                     frames: runs.iter().map(|r| r.frames()).min().unwrap_or(0),
                     mean: mean(&finals),
                     std: std_dev(&finals),
-                    repeat_ratio: mean(&runs.iter().map(|r| r.repeat_ratio()).collect::<Vec<_>>()),
-                    late_repeat_ratio: mean(
-                        &runs
-                            .iter()
-                            .map(|r| r.late_repeat_ratio())
-                            .collect::<Vec<_>>(),
-                    ),
+                    repeat_ratio: over_runs(Record::repeat_ratio),
+                    late_repeat_ratio: over_runs(Record::late_repeat_ratio),
                     n_score: f64::NAN,
-                    frames_per_second: if speeds.is_empty() {
-                        f64::NAN
-                    } else {
-                        mean(&speeds)
-                    },
+                    frames_per_second: mean_or_nan(&speeds),
                     curve: seeds.mean,
                     band: seeds.band,
                     first_frames: runs
