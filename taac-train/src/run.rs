@@ -513,7 +513,7 @@ impl Trainer {
     /// action when one runs or starts (a continued option counts as a repeat).
     ///
     /// Epsilon's schedule starts where the policy starts acting, at the end of the
-    /// initial collection: the collection is uniform exploration already, and a schedule
+    /// initial collection: the collection explores already, and a schedule
     /// counted from frame 0 would be at its floor by then whenever the collection is as
     /// long as the annealing (as in simple-control: 1e4 frames each).
     fn explore(&mut self, e: usize, choice: &mut Choice) {

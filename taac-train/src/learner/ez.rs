@@ -4,8 +4,8 @@
 //! action box, held for `n ~ zeta(2)` steps (`P(n) = 6 / (pi^2 n^2)`), capped at the
 //! episode's time limit. Otherwise it acts with the SAC policy. Epsilon falls linearly
 //! from 1 to 0.01 over a tenth of the run's frames counted from the end of the initial
-//! collection (where the policy starts acting; the collection itself is uniform), then
-//! stays at 0.01.
+//! collection (where the policy starts acting; the collection samples SAC's initial
+//! actor afresh every frame, as SAC's does), then stays at 0.01.
 //! Training itself is SAC's.
 
 use rand::RngExt;
