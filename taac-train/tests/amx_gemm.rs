@@ -353,19 +353,20 @@ fn f32_is_faer_exactly_when_chosen_or_when_acting() {
     );
 }
 
-/// The f32 products' epilogue pass at AVX-512 width gives the SSE pass's values bit for
-/// bit: every epilogue, ragged lengths (not a multiple of 16), a gate that is a strided
-/// view, and values where a wider max or select could differ (signed zeros, NaN,
-/// infinities, a gate of exactly zero).
+/// The f32 products' epilogue pass at each wider width this CPU has (AVX-512 F, AVX2)
+/// gives the SSE pass's values bit for bit: every epilogue, ragged lengths (not a
+/// multiple of 8 or 16), a gate that is a strided view, and values where a wider max or
+/// select could differ (signed zeros, NaN, infinities, a gate of exactly zero).
 #[test]
-fn the_avx512_epilogue_pass_is_the_plain_pass_bit_for_bit() {
-    let Some(wide) = taac_train::nn::amx::Avx512::get() else {
+fn the_wide_epilogue_passes_are_the_plain_pass_bit_for_bit() {
+    let widths = taac_train::nn::amx::WideEpilogue::all();
+    if widths.is_empty() {
         skip::skip(
-            "the AVX-512 epilogue pass: no AVX-512 F on this machine",
+            "the wide epilogue passes: neither AVX-512 F nor AVX2 on this machine",
             "TAAC_REQUIRE_BF16",
         );
         return;
-    };
+    }
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(31);
     let special = [0.0, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-40];
     for (rows, cols) in [(1, 1), (37, 19), (256, 64), (1024, 3)] {
@@ -399,18 +400,40 @@ fn the_avx512_epilogue_pass_is_the_plain_pass_bit_for_bit() {
             ("strided gate", Epilogue::Gate(gate_t.as_ref().transpose())),
         ];
         for (what, epilogue) in epilogues {
-            let (mut plain, mut vector) = (c.clone(), c.clone());
+            let mut plain = c.clone();
             gemm::epilogue_pass(plain.as_mut(), &epilogue);
-            wide.epilogue_pass(vector.as_mut(), &epilogue);
+            // the plain pass itself against each epilogue's definition, element by element
             for j in 0..cols {
                 for i in 0..rows {
+                    let want = match what {
+                        "bias and ReLU" => (c[(i, j)] + bias[j]).max(0.0),
+                        "bias" => c[(i, j)] + bias[j],
+                        _ if gate[(i, j)] <= 0.0 => 0.0,
+                        _ => c[(i, j)],
+                    };
                     assert_eq!(
                         plain[(i, j)].to_bits(),
-                        vector[(i, j)].to_bits(),
-                        "{what}, {rows}x{cols} at ({i}, {j}): {} from {}",
-                        vector[(i, j)],
+                        want.to_bits(),
+                        "{what}, {rows}x{cols} at ({i}, {j}): {} from {}, not {want}",
+                        plain[(i, j)],
                         c[(i, j)]
                     );
+                }
+            }
+            for &wide in &widths {
+                let mut vector = c.clone();
+                wide.epilogue_pass(vector.as_mut(), &epilogue);
+                for j in 0..cols {
+                    for i in 0..rows {
+                        assert_eq!(
+                            plain[(i, j)].to_bits(),
+                            vector[(i, j)].to_bits(),
+                            "{what} at {}, {rows}x{cols} at ({i}, {j}): {} from {}",
+                            wide.name(),
+                            vector[(i, j)],
+                            c[(i, j)]
+                        );
+                    }
                 }
             }
         }

@@ -29,9 +29,9 @@
 //! 32 block at a time, in sixteen accumulator registers. Measured here (AMD EPYC), the
 //! instruction does twice the multiply-adds of an f32 `vfmadd` per cycle.
 //!
-//! [`Avx512`] runs the f32 products' epilogue pass (bias, ReLU, ReLU gradient) at
-//! AVX-512 width: the crate is compiled for the x86-64 baseline (SSE), and that pass is
-//! a tenth of an f32 update.
+//! [`WideEpilogue`] runs the f32 products' epilogue pass (bias, ReLU, ReLU gradient) at
+//! AVX-512 or AVX2 width: the crate is compiled for the x86-64 baseline (SSE), and that
+//! pass is a tenth of an f32 update.
 
 #![allow(unsafe_code)]
 
@@ -49,31 +49,77 @@ use std::sync::OnceLock;
 /// bf16 values in one packed block: 16 rows of 64 bytes.
 pub const BLOCK: usize = 512;
 
-/// Proof that this process may run AVX-512 F instructions, for the pass of an f32
-/// product's epilogue at that width ([`Avx512::epilogue_pass`]).
-#[derive(Clone, Copy, Debug)]
-pub struct Avx512(());
+/// Proof that this process may run the f32 products' epilogue pass wider than the
+/// x86-64 baseline's SSE, and at which width ([`WideEpilogue::epilogue_pass`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WideEpilogue(Width);
 
-impl Avx512 {
-    /// The token, if this CPU has AVX-512 F (checked once per process).
-    pub fn get() -> Option<Avx512> {
-        static AVAILABLE: OnceLock<bool> = OnceLock::new();
-        AVAILABLE
-            .get_or_init(|| std::arch::is_x86_feature_detected!("avx512f"))
-            .then_some(Avx512(()))
+/// The vector extension a [`WideEpilogue`] runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Width {
+    /// AVX-512 F: 16 floats a vector.
+    Avx512,
+    /// AVX2: 8 floats a vector (every x86-64 desktop of the last decade).
+    Avx2,
+}
+
+impl WideEpilogue {
+    /// The widest pass this CPU runs (checked once per process): AVX-512 F, else AVX2;
+    /// `None` on a CPU with neither, where the pass stays at SSE width.
+    pub fn get() -> Option<WideEpilogue> {
+        static WIDEST: OnceLock<Option<WideEpilogue>> = OnceLock::new();
+        *WIDEST.get_or_init(|| WideEpilogue::all().first().copied())
     }
 
-    /// [`super::gemm::epilogue_pass`] compiled for AVX-512 (16 values a vector against
-    /// SSE's 4): the same values, measured 1.5-3.8x faster on a 256-column layer.
+    /// Every width this CPU runs, widest first: what the tests hold to the plain pass.
+    pub fn all() -> Vec<WideEpilogue> {
+        let mut widths = Vec::new();
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            widths.push(WideEpilogue(Width::Avx512));
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            widths.push(WideEpilogue(Width::Avx2));
+        }
+        widths
+    }
+
+    /// The extension's name, for test messages and benches: `avx512f` or `avx2`.
+    pub fn name(self) -> &'static str {
+        match self.0 {
+            Width::Avx512 => "avx512f",
+            Width::Avx2 => "avx2",
+        }
+    }
+
+    /// [`super::gemm::epilogue_pass`] compiled for this width (16 or 8 values a vector
+    /// against SSE's 4): the same values bit for bit. Measured on a 256 x 256 output,
+    /// AVX-512 1.5-3.8x faster than SSE, AVX2 1.7-2.2x on the bias epilogues.
+    ///
+    /// At AVX2 width the ReLU-gradient gate stays on the SSE pass: LLVM compiles its
+    /// select (`v = 0 where g <= 0`) into masked stores of zero (`vpmaskmovd`), which
+    /// are microcoded on AMD Zen; that pass measured 3.5x slower than SSE's there.
+    /// (AVX-512's masked stores are ordinary stores with a mask register.)
     pub fn epilogue_pass(self, c: MatMut<'_, f32>, epilogue: &Epilogue<'_>) {
-        // SAFETY: this token exists only where AVX-512 F was detected.
-        unsafe { epilogue_avx512(c, epilogue) }
+        match (self.0, epilogue) {
+            // SAFETY: a token of this width exists only where AVX-512 F was detected
+            // (`all`, the one place that makes them).
+            (Width::Avx512, _) => unsafe { epilogue_avx512(c, epilogue) },
+            (Width::Avx2, Epilogue::Gate(_)) => super::gemm::epilogue_pass(c, epilogue),
+            // SAFETY: a token of this width exists only where AVX2 was detected (`all`).
+            (Width::Avx2, _) => unsafe { epilogue_avx2(c, epilogue) },
+        }
     }
 }
 
 /// [`super::gemm::epilogue_pass`], inlined here with AVX-512 enabled.
 #[target_feature(enable = "avx512f")]
 fn epilogue_avx512(c: MatMut<'_, f32>, epilogue: &Epilogue<'_>) {
+    super::gemm::epilogue_pass(c, epilogue);
+}
+
+/// [`super::gemm::epilogue_pass`], inlined here with AVX2 enabled.
+#[target_feature(enable = "avx2")]
+fn epilogue_avx2(c: MatMut<'_, f32>, epilogue: &Epilogue<'_>) {
     super::gemm::epilogue_pass(c, epilogue);
 }
 

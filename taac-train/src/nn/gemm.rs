@@ -10,7 +10,7 @@
 //! [`exact_f32`], so a run's greedy evaluation uses the f32 forward pass that its
 //! exported file will run on the target, whatever the training backend.
 
-use super::amx::{Amx, Avx512, BLOCK, Bf16Vector, Unit};
+use super::amx::{Amx, BLOCK, Bf16Vector, Unit, WideEpilogue};
 use super::pack;
 use crate::error::Error;
 use faer::linalg::matmul::matmul;
@@ -245,7 +245,7 @@ impl<'a> Epilogue<'a> {
 }
 
 /// `epilogue` applied to every column of `c` (column-major), after an f32 product.
-/// Inlined into [`Avx512::epilogue_pass`] too: both give the same values bit for bit
+/// Inlined into [`WideEpilogue::epilogue_pass`] too: both give the same values bit for bit
 /// (each value gets one add, max or select, whatever the vector width).
 ///
 /// # Panics
@@ -286,9 +286,9 @@ pub fn product_with(
         None => {
             matmul(c.rb_mut(), accum, a, b, 1.0, Par::Seq);
             if !matches!(epilogue, Epilogue::None) {
-                // at AVX-512 width where the CPU has it (this crate is compiled for
-                // SSE, and the pass was a tenth of an f32 TAAC update)
-                match Avx512::get() {
+                // at AVX-512 or AVX2 width where the CPU has it (this crate is
+                // compiled for SSE, and the pass was a tenth of an f32 TAAC update)
+                match WideEpilogue::get() {
                     Some(wide) => wide.epilogue_pass(c, &epilogue),
                     None => epilogue_pass(c, &epilogue),
                 }
