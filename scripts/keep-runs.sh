@@ -4,7 +4,8 @@
 # the destination already holds finished. Checkpoints (megabytes each) and policy files
 # stay behind. The sweep's plan file (sweep.json: what the sweep was asked to run, which
 # `report` counts its progress against) goes along; where both trees have one, the
-# destination's gets the plans it lacks.
+# destination's gets the plans it lacks (a plan of the same runs listed in another order
+# is not lacking).
 #
 # Why: run directories live in the ignored runs/ and die with the machine; the records
 # are all `taac-train report` reads, and a sweep skips a run whose summary.json covers
@@ -42,7 +43,17 @@ src, dst = (json.load(open(p)) for p in sys.argv[1:3])
 for path, f in zip(sys.argv[1:3], (src, dst)):
     if f.get("schema") != "taac.sweep/1":
         sys.exit(f"keep-runs.sh: {path} is not a sweep plan file of schema taac.sweep/1")
-new = [p for p in src["plans"] if p not in dst["plans"]]
+# plans that name the same runs are the same plan (taac-train's Plan::names_same_runs):
+# methods, plants and seeds in any order; budget, preset and overrides (in order) equal
+def runs(p):
+    return (frozenset(p["methods"]), frozenset(p["plants"]), frozenset(p["seeds"]),
+            p["frames"], p["preset"], tuple(p["overrides"]))
+have = {runs(p) for p in dst["plans"]}
+new = []
+for p in src["plans"]:
+    if runs(p) not in have:
+        have.add(runs(p))
+        new.append(p)
 if new:
     dst["plans"] += new
     tmp = sys.argv[2] + ".tmp"

@@ -56,16 +56,18 @@ pub fn recorded_plans(root: &Path) -> Result<Option<Vec<Plan>>, Error> {
     Ok(Some(file.plans))
 }
 
-/// Adds `plan` to `root`'s plan file (creating it) unless it is there already: the
-/// file is rewritten atomically, and not at all when nothing changes, so the many
-/// array tasks of one Slurm sweep, each recording the same plan, leave it alone.
+/// Adds `plan` to `root`'s plan file (creating it) unless a plan there names the same
+/// runs ([`Plan::names_same_runs`]: a sweep continued with its methods listed in
+/// another order is the same sweep). The file is rewritten atomically, and not at all
+/// when nothing changes, so the many array tasks of one Slurm sweep, each recording
+/// the same plan, leave it alone.
 ///
 /// # Errors
 /// The existing file is unreadable or not a plan file (it is left as it was), or the
 /// new one cannot be written.
 pub fn record_plan(root: &Path, plan: &Plan) -> Result<(), Error> {
     let mut plans = recorded_plans(root)?.unwrap_or_default();
-    if plans.contains(plan) {
+    if plans.iter().any(|p| p.names_same_runs(plan)) {
         return Ok(());
     }
     plans.push(plan.clone());
@@ -270,6 +272,11 @@ mod tests {
         record_plan(&dir, &plan(&[0, 1])).unwrap();
         let first = std::fs::read(dir.join(PLAN_FILE)).unwrap();
         record_plan(&dir, &plan(&[0, 1])).unwrap();
+        assert_eq!(std::fs::read(dir.join(PLAN_FILE)).unwrap(), first);
+        // the same runs listed in another order: the same plan
+        let mut reordered = plan(&[1, 0]);
+        reordered.methods.reverse();
+        record_plan(&dir, &reordered).unwrap();
         assert_eq!(std::fs::read(dir.join(PLAN_FILE)).unwrap(), first);
         record_plan(&dir, &plan(&[1, 2])).unwrap();
         assert_eq!(

@@ -81,6 +81,21 @@ impl Plan {
         Ok(())
     }
 
+    /// Whether `other` names the same runs: the same methods, plants and seeds in any
+    /// order (which only orders the jobs, and so their `--task` numbers), the same
+    /// budget, preset and overrides (in order, since a later override of a key wins).
+    pub fn names_same_runs(&self, other: &Plan) -> bool {
+        fn set<T: Ord + Clone>(v: &[T]) -> std::collections::BTreeSet<T> {
+            v.iter().cloned().collect()
+        }
+        set(&self.methods) == set(&other.methods)
+            && set(&self.plants) == set(&other.plants)
+            && set(&self.seeds) == set(&other.seeds)
+            && self.frames == other.frames
+            && self.preset == other.preset
+            && self.overrides == other.overrides
+    }
+
     /// The runs, plant by plant, then method, then seed.
     pub fn jobs(&self, root: &Path) -> Vec<Job> {
         let mut jobs = Vec::new();
@@ -500,6 +515,34 @@ mod tests {
             preset: "simple-control".into(),
             overrides: vec!["lr=1e-3".into()],
         }
+    }
+
+    #[test]
+    fn plans_of_the_same_runs_in_another_order_are_the_same_and_others_are_not() {
+        let p = plan();
+        let mut q = plan();
+        q.methods.reverse();
+        q.plants.reverse();
+        q.seeds = vec![1, 0, 1];
+        assert!(p.names_same_runs(&q) && q.names_same_runs(&p));
+        let changed: [fn(&mut Plan); 6] = [
+            |q| q.methods.push("sac-ez".into()),
+            |q| q.plants.truncate(1),
+            |q| q.seeds.push(2),
+            |q| q.frames += 1,
+            |q| q.preset = "locomotion".into(),
+            |q| q.overrides.push("lr=3e-4".into()),
+        ];
+        for change in changed {
+            let mut q = plan();
+            change(&mut q);
+            assert!(!p.names_same_runs(&q), "{q:?}");
+        }
+        // overrides apply in order (a later one of a key wins), so their order counts
+        let (mut a, mut b) = (plan(), plan());
+        a.overrides = vec!["lr=1e-3".into(), "lr=3e-4".into()];
+        b.overrides = vec!["lr=3e-4".into(), "lr=1e-3".into()];
+        assert!(!a.names_same_runs(&b));
     }
 
     #[test]

@@ -554,6 +554,25 @@ fn a_sweep_runs_resumes_and_reports() {
         text.contains("4 runs, 4 finished before, 0 failed"),
         "{text}"
     );
+    // the same sweep with its methods and seeds listed in another order is the same
+    // plan: the plan file is left as it was, and keeping it back adds no plan
+    let plans = std::fs::read(fresh.join("sweep.json")).unwrap();
+    let mut reordered = again.clone();
+    for (list, other) in [("taac,sac", "sac,taac"), ("0,1", "1,0")] {
+        let at = reordered.iter().position(|a| *a == list).unwrap();
+        reordered[at] = other;
+    }
+    let text = ok(&taac_train(&reordered));
+    assert!(
+        text.contains("4 runs, 4 finished before, 0 failed"),
+        "{text}"
+    );
+    assert_eq!(std::fs::read(fresh.join("sweep.json")).unwrap(), plans);
+    let mut by_hand: serde_json::Value = serde_json::from_slice(&plans).unwrap();
+    by_hand["plans"][0]["methods"] = serde_json::json!(["sac", "taac"]);
+    std::fs::write(fresh.join("sweep.json"), by_hand.to_string()).unwrap();
+    let kept = keep(&fresh, &records);
+    assert!(!kept.contains("added"), "{kept}");
     let text = ok(&taac_train(&[
         "report",
         records.to_str().unwrap(),
