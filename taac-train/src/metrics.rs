@@ -31,7 +31,8 @@ pub struct Row {
     pub frame: u64,
     /// Gradient updates so far.
     pub updates: u64,
-    /// Wall-clock seconds since the run (or its resumption) started.
+    /// Wall-clock seconds of training up to this row, summed over the sessions of a
+    /// resumed run (in records made before the sum, since the last resumption).
     pub seconds: f64,
     /// Mean return of the last training episodes.
     pub train_return: f64,

@@ -70,7 +70,8 @@ impl Record {
     }
 
     /// Frames per wall-clock second: the summary's, else the last evaluation's frame
-    /// over its time stamp (which restarts when a run is resumed).
+    /// over its time stamp (summed over sessions; in records made before the sum, a
+    /// resumed run's stamp counts its last session alone, so its rate reads high).
     pub fn frames_per_second(&self) -> Option<f64> {
         match (&self.summary, self.rows.last()) {
             (Some(s), _) => Some(s.frames_per_second),

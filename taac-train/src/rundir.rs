@@ -341,9 +341,11 @@ pub struct Summary {
     pub final_returns: Vec<f64>,
     /// Its repeat ratio.
     pub repeat_ratio: f64,
-    /// Wall-clock seconds of training (of the last session, when resumed).
+    /// Wall-clock seconds of training, summed over the sessions of a resumed run (work
+    /// lost past a checkpoint to an interruption is not counted; records made before
+    /// the sum count the last session alone).
     pub seconds: f64,
-    /// Environment frames per wall-clock second, updates included.
+    /// Environment frames per wall-clock second, updates included: `frames / seconds`.
     pub frames_per_second: f64,
     /// Episodes finished during the initial collection, and how many of them met the
     /// plant's success criterion (absent in runs of before).

@@ -181,9 +181,12 @@ pub fn train(
             .map_err(Failure::Input)?;
     }
     rows.truncate(kept);
+    // time stamps run on from the last kept row, so a run's seconds are those of every
+    // session that made it (less the work past its last checkpoint, which is done again)
+    let seconds_before = rows.last().map_or(0.0, |r| r.seconds);
     let frames = args.frames;
     let start = std::time::Instant::now();
-    let frames_at_start = trainer.frames;
+    let seconds = || seconds_before + start.elapsed().as_secs_f64();
     // the rate since the last evaluation, not since the start: the initial collection
     // runs at tens of thousands of frames per second, training at tens to hundreds
     let mut last = (start, trainer.frames);
@@ -216,7 +219,7 @@ pub fn train(
             let row = Row {
                 frame: trainer.frames,
                 updates: trainer.updates,
-                seconds: start.elapsed().as_secs_f64(),
+                seconds: seconds(),
                 train_return: recent,
                 eval_return: eval.mean(),
                 eval_repeat_ratio: eval.repeat_ratio,
@@ -237,14 +240,14 @@ pub fn train(
         }
     }
     let eval = evaluate(&mut trainer, hyper.eval_episodes)?;
-    let seconds = start.elapsed().as_secs_f64();
+    let seconds = seconds();
     let summary = Summary {
         frames: trainer.frames,
         final_return: eval.mean(),
         final_returns: eval.returns.clone(),
         repeat_ratio: eval.repeat_ratio,
         seconds,
-        frames_per_second: (trainer.frames - frames_at_start) as f64 / seconds.max(1e-9),
+        frames_per_second: trainer.frames as f64 / seconds.max(1e-9),
         warmup: trainer.warmup(),
         backend: Some(trainer.backend.name().into()),
     };

@@ -89,7 +89,27 @@ fn finish(dir: &Path) {
 
 fn assert_complete(dir: &Path, want: &[(u64, u64)], case: &str) {
     assert_eq!(rows(dir), want, "{case}: the rows of an uninterrupted run");
-    assert!(dir.join("summary.json").is_file(), "{case}: summary");
+    let summary: taac_train::rundir::Summary =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap())
+            .unwrap_or_else(|e| panic!("{case}: summary: {e}"));
+    // a resumed run's time stamps run on across its sessions, never back (but for the
+    // rounding of metrics.csv, which writes them to 0.1 s)
+    let stamps: Vec<f64> = taac_train::metrics::read(dir)
+        .unwrap()
+        .iter()
+        .map(|r| r.seconds)
+        .chain([summary.seconds])
+        .collect();
+    assert!(
+        stamps.windows(2).all(|w| w[0] <= w[1] + 0.05),
+        "{case}: seconds go back: {stamps:?}"
+    );
+    let rate = summary.frames as f64 / summary.seconds;
+    assert!(
+        (summary.frames_per_second - rate).abs() <= 1e-9 * rate,
+        "{case}: frames per second {} against {rate}",
+        summary.frames_per_second
+    );
     let policy = std::fs::read(dir.join("policy.taac")).unwrap();
     assert!(
         taac_infer::Policy::from_bytes(&policy).is_ok(),
@@ -172,6 +192,52 @@ fn a_run_killed_at_any_moment_resumes_to_the_rows_of_an_uninterrupted_run() {
         finish(&dir);
         assert_complete(&dir, &want, &format!("kills after {delays:?} ms"));
     }
+    std::fs::remove_dir_all(root).unwrap();
+}
+
+#[test]
+fn a_resumed_run_counts_the_seconds_of_its_earlier_sessions() {
+    let root = cli::scratch("seconds");
+    let dir = root.join("run");
+    // killed just after its second checkpoint: two rows kept
+    let out = train(&dir, &[("TAAC_CRASH_AT", "6:renamed")]);
+    assert_eq!(out.status.code(), None, "killed by the abort");
+    assert_eq!(rows(&dir).len(), 2);
+    // as if those two evaluations had taken 1000 s more (a real session's length)
+    let metrics = dir.join("metrics.csv");
+    let text = std::fs::read_to_string(&metrics).unwrap();
+    let shifted: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+            if i > 0 {
+                let s: f64 = cells[2].parse().unwrap();
+                cells[2] = format!("{:.1}", s + 1000.0);
+            }
+            cells.join(",")
+        })
+        .collect();
+    std::fs::write(&metrics, shifted.join("\n") + "\n").unwrap();
+    finish(&dir);
+    let seconds: Vec<f64> = taac_train::metrics::read(&dir)
+        .unwrap()
+        .iter()
+        .map(|r| r.seconds)
+        .collect();
+    assert_eq!(seconds.len(), 4);
+    assert!(
+        seconds[2] >= seconds[1] && seconds[3] >= seconds[2],
+        "the resumed session's stamps run on from 1000 s: {seconds:?}"
+    );
+    let summary: taac_train::rundir::Summary =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary.seconds >= 1000.0, "summary: {} s", summary.seconds);
+    assert!(
+        summary.frames_per_second <= 1.0,
+        "its 1000 frames over 1000 s and more: {} frames/s",
+        summary.frames_per_second
+    );
     std::fs::remove_dir_all(root).unwrap();
 }
 
