@@ -73,6 +73,20 @@ fn rows(dir: &Path) -> Vec<(u64, u64)> {
 
 /// Brings a killed run to its end as a user would: `--resume`, or, when the kill came
 /// before its configuration was written (the directory holds no run), the same `train`.
+/// The run's `summary.json`, which it must have.
+fn summary(dir: &Path) -> taac_train::rundir::Summary {
+    taac_train::rundir::read_summary(dir).expect("a readable summary.json")
+}
+
+/// The `seconds` of every row of the run's metrics.
+fn stamps(dir: &Path) -> Vec<f64> {
+    taac_train::metrics::read(dir)
+        .unwrap()
+        .iter()
+        .map(|r| r.seconds)
+        .collect()
+}
+
 fn finish(dir: &Path) {
     let out = if dir.join("config.json").exists() {
         resume(dir)
@@ -89,17 +103,11 @@ fn finish(dir: &Path) {
 
 fn assert_complete(dir: &Path, want: &[(u64, u64)], case: &str) {
     assert_eq!(rows(dir), want, "{case}: the rows of an uninterrupted run");
-    let summary: taac_train::rundir::Summary =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap())
-            .unwrap_or_else(|e| panic!("{case}: summary: {e}"));
+    let summary = summary(dir);
     // a resumed run's time stamps run on across its sessions, never back (but for the
     // rounding of metrics.csv, which writes them to 0.1 s)
-    let stamps: Vec<f64> = taac_train::metrics::read(dir)
-        .unwrap()
-        .iter()
-        .map(|r| r.seconds)
-        .chain([summary.seconds])
-        .collect();
+    let mut stamps = stamps(dir);
+    stamps.push(summary.seconds);
     assert!(
         stamps.windows(2).all(|w| w[0] <= w[1] + 0.05),
         "{case}: seconds go back: {stamps:?}"
@@ -204,34 +212,20 @@ fn a_resumed_run_counts_the_seconds_of_its_earlier_sessions() {
     assert_eq!(out.status.code(), None, "killed by the abort");
     assert_eq!(rows(&dir).len(), 2);
     // as if those two evaluations had taken 1000 s more (a real session's length)
-    let metrics = dir.join("metrics.csv");
-    let text = std::fs::read_to_string(&metrics).unwrap();
-    let shifted: Vec<String> = text
-        .lines()
-        .enumerate()
-        .map(|(i, line)| {
-            let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-            if i > 0 {
-                let s: f64 = cells[2].parse().unwrap();
-                cells[2] = format!("{:.1}", s + 1000.0);
-            }
-            cells.join(",")
-        })
-        .collect();
-    std::fs::write(&metrics, shifted.join("\n") + "\n").unwrap();
+    let mut text = format!("{}\n", taac_train::metrics::HEADER);
+    for mut row in taac_train::metrics::read(&dir).unwrap() {
+        row.seconds += 1000.0;
+        text.push_str(&row.to_line());
+    }
+    std::fs::write(dir.join("metrics.csv"), text).unwrap();
     finish(&dir);
-    let seconds: Vec<f64> = taac_train::metrics::read(&dir)
-        .unwrap()
-        .iter()
-        .map(|r| r.seconds)
-        .collect();
+    let seconds = stamps(&dir);
     assert_eq!(seconds.len(), 4);
     assert!(
         seconds[2] >= seconds[1] && seconds[3] >= seconds[2],
         "the resumed session's stamps run on from 1000 s: {seconds:?}"
     );
-    let summary: taac_train::rundir::Summary =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = summary(&dir);
     assert!(summary.seconds >= 1000.0, "summary: {} s", summary.seconds);
     assert!(
         summary.frames_per_second <= 1.0,
