@@ -304,12 +304,19 @@ pub fn run(
                         job.args.method,
                         job.args.seed
                     );
-                    let skipped = state(&job) == State::Finished;
+                    let state = state(&job);
+                    let skipped = state == State::Finished;
                     let error = if skipped {
                         report(&format!("{name}: finished before, skipped"));
                         None
                     } else {
-                        report(&format!("{name}: started"));
+                        // said here, not only in the run's log, so that a user watching a
+                        // requeued sweep sees that its work was kept
+                        let how = match rundir::checkpoint_in(&job.dir) {
+                            Some(_) if state == State::Partial => "resumed from its checkpoint",
+                            _ => "started",
+                        };
+                        report(&format!("{name}: {how}"));
                         let result = run_one(exe, &job).err().map(|e| e.to_string());
                         match &result {
                             None => report(&format!("{name}: finished")),

@@ -845,7 +845,8 @@ fn a_sweep_reports_a_failing_run_and_finishes_the_others() {
     let dir = scratch("sweep-fail");
     let root = dir.join("sweep");
     let r = root.to_str().unwrap();
-    let crash = cli::misbehaving_python("crash", 50);
+    // the child dies after 200 requests (past the checkpoint at frame 150)
+    let crash = cli::misbehaving_python("crash", 200);
     let sweep = |python: &Path| {
         let mut args = vec![
             "sweep",
@@ -877,6 +878,10 @@ fn a_sweep_reports_a_failing_run_and_finishes_the_others() {
         "{stdout}"
     );
     assert!(
+        stdout.contains("[2/2] gym:Fake-v0 sac seed 0: started"),
+        "{stdout}"
+    );
+    assert!(
         stdout.contains("[2/2] gym:Fake-v0 sac seed 0: FAILED")
             && stdout.contains("segmentation fault"),
         "{stdout}"
@@ -891,6 +896,10 @@ fn a_sweep_reports_a_failing_run_and_finishes_the_others() {
     assert!(out.status.success(), "{stdout}");
     assert!(
         stdout.contains("Pendulum-v1 sac seed 0: finished before, skipped"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("gym:Fake-v0 sac seed 0: resumed from its checkpoint"),
         "{stdout}"
     );
     assert!(
