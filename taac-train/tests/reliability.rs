@@ -71,8 +71,6 @@ fn rows(dir: &Path) -> Vec<(u64, u64)> {
         .collect()
 }
 
-/// Brings a killed run to its end as a user would: `--resume`, or, when the kill came
-/// before its configuration was written (the directory holds no run), the same `train`.
 /// The run's `summary.json`, which it must have.
 fn summary(dir: &Path) -> taac_train::rundir::Summary {
     taac_train::rundir::read_summary(dir).expect("a readable summary.json")
@@ -87,6 +85,8 @@ fn stamps(dir: &Path) -> Vec<f64> {
         .collect()
 }
 
+/// Brings a killed run to its end as a user would: `--resume`, or, when the kill came
+/// before its configuration was written (the directory holds no run), the same `train`.
 fn finish(dir: &Path) {
     let out = if dir.join("config.json").exists() {
         resume(dir)
