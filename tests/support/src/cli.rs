@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Runs the program `bin` with `args`.
 pub fn run(bin: &str, args: &[&str]) -> Output {
@@ -37,9 +38,14 @@ pub fn assert_bad_input(out: &Output, needle: &str) {
 }
 
 /// A stand-in bridge interpreter that runs `firmware-sim/tests/bridge/misbehave.py` in
-/// `mode` from step `after` on (see that file); written into a scratch directory.
+/// `mode` from step `after` on (see that file); written into a scratch directory of its
+/// own. The directory is numbered per call: two tests of one process that ask for the
+/// same stand-in at once must not share it, or one test's `scratch` removes and rewrites
+/// the file while the other is starting it (CI saw "Permission denied" from exactly that).
 pub fn misbehaving_python(mode: &str, after: u32) -> PathBuf {
-    let dir = scratch(&format!("misbehave-{mode}-{after}"));
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let dir = scratch(&format!("misbehave-{mode}-{after}-{call}"));
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../firmware-sim/tests/bridge/misbehave.py");
     let path = dir.join("python.sh");
