@@ -97,3 +97,24 @@ pub fn run_with_closed_stdout(bin: &str, args: &[&str]) -> Output {
     drop(child.stdout.take());
     child.wait_with_output().expect("the binary ends")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two tests running at once that ask for the same stand-in get two files, so that
+    /// neither rewrites the other's while it starts.
+    #[test]
+    fn the_same_stand_in_asked_twice_is_two_files() {
+        let first = misbehaving_python("none", 0);
+        let second = misbehaving_python("none", 0);
+        assert_ne!(first.parent(), second.parent());
+        for path in [&first, &second] {
+            let mode = std::os::unix::fs::PermissionsExt::mode(
+                &std::fs::metadata(path).unwrap().permissions(),
+            );
+            assert_eq!(mode & 0o111, 0o111, "{} is executable", path.display());
+            std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+        }
+    }
+}
