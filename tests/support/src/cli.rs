@@ -12,9 +12,15 @@ pub fn run(bin: &str, args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
-/// A fresh scratch directory for test `name` of this process.
+/// A fresh scratch directory for test `name` of this process, numbered per call. Tests
+/// of one binary run as threads of one process, so two that ask for the same name at
+/// once (through a helper such as [`misbehaving_python`]) must still get two
+/// directories, or one removes and rewrites the other's files while it uses them (CI
+/// once saw "Permission denied" from exactly that).
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("taac-cli-{name}-{}", std::process::id()));
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("taac-cli-{name}-{}-{call}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -39,13 +45,9 @@ pub fn assert_bad_input(out: &Output, needle: &str) {
 
 /// A stand-in bridge interpreter that runs `firmware-sim/tests/bridge/misbehave.py` in
 /// `mode` from step `after` on (see that file); written into a scratch directory of its
-/// own. The directory is numbered per call: two tests of one process that ask for the
-/// same stand-in at once must not share it, or one test's `scratch` removes and rewrites
-/// the file while the other is starting it (CI saw "Permission denied" from exactly that).
+/// own.
 pub fn misbehaving_python(mode: &str, after: u32) -> PathBuf {
-    static CALLS: AtomicUsize = AtomicUsize::new(0);
-    let call = CALLS.fetch_add(1, Ordering::Relaxed);
-    let dir = scratch(&format!("misbehave-{mode}-{after}-{call}"));
+    let dir = scratch(&format!("misbehave-{mode}-{after}"));
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../firmware-sim/tests/bridge/misbehave.py");
     let path = dir.join("python.sh");
