@@ -25,6 +25,16 @@ fn mean_or_nan(v: &[f64]) -> f64 {
     if v.is_empty() { f64::NAN } else { mean(v) }
 }
 
+/// `x` to `digits` decimals, or "-" where it is unknown (`NaN`): a table cell says
+/// "not yet measured", not `NaN`.
+fn or_dash(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "-".into()
+    }
+}
+
 /// One run as found on disk.
 #[derive(Clone, Debug)]
 pub struct Record {
@@ -556,8 +566,10 @@ fn beside_the_paper(md: &mut String, tasks: &[Task], all: &[&Task]) {
             let paper = crate::paper::repeat_ratio(&t.plant)
                 .map_or_else(|| "-".into(), |r| format!("{r:.2}"));
             Some(format!(
-                "| {} | {:.2} | {:.2} | {paper} |",
-                t.plant, line.repeat_ratio, line.late_repeat_ratio
+                "| {} | {} | {} | {paper} |",
+                t.plant,
+                or_dash(line.repeat_ratio, 2),
+                or_dash(line.late_repeat_ratio, 2)
             ))
         })
         .collect();
@@ -730,11 +742,7 @@ pub fn write(
                 line.n_score,
                 line.repeat_ratio,
                 first.join(", "),
-                if line.frames_per_second.is_finite() {
-                    format!("{:.0}", line.frames_per_second)
-                } else {
-                    "-".into()
-                }
+                or_dash(line.frames_per_second, 0)
             );
         }
     }
@@ -886,6 +894,24 @@ mod tests {
         assert_eq!(r.repeat_ratio(), 0.4, "the last row's before a summary");
         r.rows.truncate(2);
         assert!(r.late_repeat_ratio().is_nan(), "nothing past the half yet");
+    }
+
+    #[test]
+    fn a_run_not_yet_past_half_its_budget_shows_a_dash_not_nan() {
+        let mut r = record("A", "taac", 0, &[0.0, 10.0]);
+        r.args.frames = 200; // rows at 50 and 100: none past the half
+        let info = |_: &str| {
+            Ok(PlantInfo {
+                random: 0.0,
+                threshold: None,
+            })
+        };
+        let tasks = build(&[r], &info).unwrap();
+        let all: Vec<&Task> = tasks.iter().collect();
+        let mut md = String::new();
+        beside_the_paper(&mut md, &tasks, &all);
+        assert!(md.contains("| A | 0.50 | - | - |"), "{md}");
+        assert!(!md.contains("NaN"), "{md}");
     }
 
     #[test]
