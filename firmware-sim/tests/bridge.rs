@@ -267,9 +267,8 @@ const STAND_IN_DEADLINE: Duration = Duration::from_secs(30);
 
 #[test]
 fn failing_children_are_reported_not_waited_for() {
-    let deadline = STAND_IN_DEADLINE;
     // no interpreter
-    let err = GymBridge::spawn_with("/no/such/python", deadline, "Pendulum-v1", 1)
+    let err = GymBridge::spawn_with("/no/such/python", STAND_IN_DEADLINE, "Pendulum-v1", 1)
         .err()
         .unwrap();
     assert!(matches!(err, BridgeError::Spawn { .. }), "{err}");
@@ -279,7 +278,7 @@ fn failing_children_are_reported_not_waited_for() {
     // and every later call fails the same way at once
     let crash = cli::misbehaving_python("crash", 0);
     let (bridge, spec) =
-        GymBridge::spawn_with(crash.to_str().unwrap(), deadline, "Fake-v0", 1).unwrap();
+        GymBridge::spawn_with(crash.to_str().unwrap(), STAND_IN_DEADLINE, "Fake-v0", 1).unwrap();
     let mut env = GymEnv::handles(bridge, &spec).pop().unwrap();
     let mut obs = [0.0f32];
     let err = env.reset(0, &mut obs).unwrap_err();
@@ -306,7 +305,7 @@ fn failing_children_are_reported_not_waited_for() {
 
     // Python without Gymnasium, or an id Gymnasium does not know
     if let Some(python) = gym_python() {
-        let err = GymBridge::spawn_with(&python, deadline, "NoSuchEnv-v0", 1)
+        let err = GymBridge::spawn_with(&python, STAND_IN_DEADLINE, "NoSuchEnv-v0", 1)
             .err()
             .unwrap();
         assert!(
@@ -319,7 +318,7 @@ fn failing_children_are_reported_not_waited_for() {
         .output()
         .is_ok_and(|o| !o.status.success());
     if bare {
-        let err = GymBridge::spawn_with("python3", deadline, "Pendulum-v1", 1)
+        let err = GymBridge::spawn_with("python3", STAND_IN_DEADLINE, "Pendulum-v1", 1)
             .err()
             .unwrap();
         let text = err.to_string();
@@ -332,14 +331,13 @@ fn failing_children_are_reported_not_waited_for() {
 
 #[test]
 fn handshakes_that_describe_no_sane_environment_are_refused() {
-    let deadline = STAND_IN_DEADLINE;
     for (mode, needle) in [
         ("huge-handshake", "4294967295 bytes announced"),
         ("bad-bounds", "low < high"),
         ("bad-dt", "dt (0) must be positive"),
     ] {
         let python = cli::misbehaving_python(mode, 0);
-        let err = GymBridge::spawn_with(python.to_str().unwrap(), deadline, "Fake-v0", 1)
+        let err = GymBridge::spawn_with(python.to_str().unwrap(), STAND_IN_DEADLINE, "Fake-v0", 1)
             .err()
             .unwrap();
         assert!(
@@ -349,7 +347,7 @@ fn handshakes_that_describe_no_sane_environment_are_refused() {
     }
     let python = cli::misbehaving_python("none", 0);
     let (_, spec) =
-        GymBridge::spawn_with(python.to_str().unwrap(), deadline, "Fake-v0", 1).unwrap();
+        GymBridge::spawn_with(python.to_str().unwrap(), STAND_IN_DEADLINE, "Fake-v0", 1).unwrap();
     assert_eq!((spec.obs_dim, spec.max_steps), (1, 10));
 }
 
