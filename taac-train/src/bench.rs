@@ -4,6 +4,7 @@
 //! loop for AMX bf16), on one core and on both at once; the rows' bound is the two-core
 //! one, since an update uses both cores.
 
+use crate::config::HoldRewards;
 use crate::learner::Common;
 use crate::learner::repeat::Repeat;
 use crate::learner::sac::{Sac, SacConfig};
@@ -220,6 +221,7 @@ pub fn sac_update(peak: f64, updates: usize) -> Row {
         batch: 256,
         repeat: Repeat::Never,
         target_repeat_entropy: 0.0,
+        hold_rewards: HoldRewards::Whole,
     };
     let mut sac = Sac::new(config, &mut rng);
     let replay = pendulum_like_replay(&mut rng);

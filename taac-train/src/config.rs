@@ -123,6 +123,57 @@ pub struct Hyper {
     /// Precision of the updates' matrix products ([`crate::nn::gemm`]): `auto` in every
     /// preset (bf16 on AMX where the machine has it, f32 elsewhere).
     pub precision: Precision,
+    /// How the reward normaliser takes the reward of a held action (SAC-Nrep's and
+    /// SAC-Krep's rows of several frames); `whole` in every preset. Absent from the
+    /// `config.json` of runs made before it existed, which normalised `whole`.
+    #[serde(default)]
+    pub hold_rewards: HoldRewards,
+}
+
+/// How the reward normaliser takes a held action's reward, the discounted sum of the
+/// frames it was held (`--set hold_rewards=...`; docs/algorithm.md section 10).
+///
+/// Why there is a choice: the normaliser subtracts its running mean `m1` from each
+/// reward it normalises. Taken `whole`, a hold's sum loses `m1` once, whatever its
+/// length, so the normalised return of a run loses `m1 / sd` per decision: a cost per
+/// decision where rewards are mostly positive, a bonus where they are mostly negative.
+/// SAC-Krep, which chooses how long to hold, follows that term instead of the task
+/// (docs/comparison/README.md, "SAC-Krep's repeat ratio and the reward normaliser").
+/// `per-frame` subtracts it from every frame, as the one-frame methods do.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HoldRewards {
+    /// A hold's discounted sum normalised as one reward: the comparison's records.
+    #[default]
+    Whole,
+    /// Each frame of a hold normalised as a one-frame reward (taken at the hold's
+    /// discount-weighted mean), then summed back with the discount: ALF's
+    /// `DynamicActionRepeatAgent` form. The same as `whole` for rows of one frame.
+    PerFrame,
+}
+
+impl HoldRewards {
+    /// Every choice, as named on the command line.
+    pub const ALL: [(&'static str, HoldRewards); 2] = [
+        ("whole", HoldRewards::Whole),
+        ("per-frame", HoldRewards::PerFrame),
+    ];
+
+    /// The choice called `name`.
+    ///
+    /// # Errors
+    /// A message listing the known names.
+    pub fn parse(name: &str) -> Result<Self, Error> {
+        Self::ALL
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, h)| *h)
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "unknown hold_rewards '{name}' (known: whole, per-frame)"
+                ))
+            })
+    }
 }
 
 /// The task categories of Table 6.
@@ -156,6 +207,7 @@ impl Hyper {
             unroll_length: 1,
             num_updates_per_train_iter: 1,
             precision: Precision::Auto,
+            hold_rewards: HoldRewards::Whole,
         };
         match preset {
             "simple-control" => Ok(simple),
@@ -205,8 +257,8 @@ impl Hyper {
     }
 
     /// Every key [`Hyper::set`] takes (`hidden` takes widths, `hidden=256,256`;
-    /// `precision` one of f32, bf16, auto).
-    pub const KEYS: [&'static str; 21] = [
+    /// `precision` one of f32, bf16, auto; `hold_rewards` whole or per-frame).
+    pub const KEYS: [&'static str; 22] = [
         "lr",
         "gamma",
         "num_envs",
@@ -227,6 +279,7 @@ impl Hyper {
         "unroll_length",
         "num_updates_per_train_iter",
         "precision",
+        "hold_rewards",
         "hidden",
     ];
 
@@ -287,6 +340,7 @@ impl Hyper {
                 self.num_updates_per_train_iter = positive(key, num(key, value)?)?;
             }
             "precision" => self.precision = Precision::parse(value.trim())?,
+            "hold_rewards" => self.hold_rewards = HoldRewards::parse(value.trim())?,
             "hidden" => {
                 let widths: Result<Vec<usize>, Error> = value
                     .split(',')
@@ -463,7 +517,7 @@ mod tests {
     use super::*;
 
     /// Values each key refuses, for every key: a key added without its line here fails.
-    const INVALID: [(&str, &[&str]); 21] = [
+    const INVALID: [(&str, &[&str]); 22] = [
         ("lr", &["-1e-3", "0", "nan", "inf", "x"]),
         ("gamma", &["0", "1.5", "nan", "-1"]),
         ("num_envs", &["0", "100000", "-1"]),
@@ -484,6 +538,7 @@ mod tests {
         ("unroll_length", &["0", "10000000"]),
         ("num_updates_per_train_iter", &["0", "1000000"]),
         ("precision", &["f16", ""]),
+        ("hold_rewards", &["per_frame", "macro", ""]),
         ("hidden", &["", "0", "64,0", "100000", "8,8,8,8,8", "a,b"]),
     ];
 
@@ -509,6 +564,21 @@ mod tests {
     }
 
     #[test]
+    fn hold_rewards_is_whole_unless_set_and_in_configs_from_before_it() {
+        let mut h = Hyper::preset("simple-control").unwrap();
+        assert_eq!(h.hold_rewards, HoldRewards::Whole);
+        h.set("hold_rewards=per-frame").unwrap();
+        assert_eq!(h.hold_rewards, HoldRewards::PerFrame);
+        let json = serde_json::to_value(&h).unwrap();
+        assert_eq!(json["hold_rewards"], "per-frame");
+        // a config.json written before the key existed
+        let mut old = serde_json::to_value(Hyper::preset("simple-control").unwrap()).unwrap();
+        old.as_object_mut().unwrap().remove("hold_rewards");
+        let read: Hyper = serde_json::from_value(old).unwrap();
+        assert_eq!(read, Hyper::preset("simple-control").unwrap());
+    }
+
+    #[test]
     fn presets_and_overrides() {
         let mut h = Hyper::preset("simple-control").unwrap();
         assert_eq!(
@@ -523,7 +593,10 @@ mod tests {
             unknown.starts_with("unknown key 'nope' for --set; the keys: lr, gamma, num_envs,"),
             "{unknown}"
         );
-        assert!(unknown.ends_with("precision, hidden"), "{unknown}");
+        assert!(
+            unknown.ends_with("precision, hold_rewards, hidden"),
+            "{unknown}"
+        );
         assert_eq!(
             h.set("gamma=x").unwrap_err().to_string(),
             "bad value 'x' for gamma: expected a number (0.005, 5e-3)"

@@ -139,6 +139,7 @@ impl Method {
                     batch: hyper.mini_batch_size,
                     repeat,
                     target_repeat_entropy,
+                    hold_rewards: hyper.hold_rewards,
                 },
                 rng,
             ))),

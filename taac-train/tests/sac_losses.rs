@@ -10,8 +10,10 @@ mod common;
 
 use common::{check_critic_gradient, close, rng};
 use rand::RngExt as _;
+use taac_train::config::HoldRewards;
 use taac_train::learner::repeat::Repeat;
 use taac_train::learner::sac::{Sac, SacConfig};
+use taac_train::normalizer::RewardNormalizer;
 use taac_train::replay::{Replay, SegmentBatch, Transition};
 
 const MODES: [Repeat; 3] = [Repeat::Never, Repeat::Fixed(3), Repeat::Learned(3)];
@@ -22,6 +24,7 @@ fn setup(repeat: Repeat) -> (Sac, SegmentBatch) {
         batch: 6,
         repeat,
         target_repeat_entropy: 0.5,
+        hold_rewards: HoldRewards::Whole,
     };
     let mut g = rng(1);
     let mut sac = Sac::new(config, &mut g);
@@ -216,6 +219,65 @@ fn macro_transition_targets_by_hand() {
         .sum();
     assert!((stats.critic_loss - want).abs() < 1e-5);
     assert_eq!((stats.repeat_entropy, stats.repeat_alpha_grad), (0.0, 0.0));
+}
+
+#[test]
+fn held_rewards_normalised_whole_and_per_frame_by_hand() {
+    // The critics as in macro_transition_targets_by_hand, now with the normaliser on:
+    // the first batch sets its moments (rate 1) to those of the rows' values v_i, and
+    // a row's target is y = w_i clip((v_i - m1) / sd, -5, 5) + gamma^f (1 - term) ln 4.
+    // whole: v_i = r_i and w_i = 1; per-frame: v_i = r_i / w_i, w_i = sum_{j<f} 0.9^j.
+    for hold in [HoldRewards::Whole, HoldRewards::PerFrame] {
+        let (mut sac, batch) = setup(Repeat::Learned(3));
+        sac.config.hold_rewards = hold;
+        sac.core.normalizer = Some(RewardNormalizer::new(5.0));
+        for r in 0..2 {
+            constant(&mut sac.core.critics.online[r], &[1.0, 2.0, 0.0]);
+            constant(&mut sac.core.critics.targets[r], &[0.0, 2f32.ln(), 0.0]);
+        }
+        sac.core.alpha.log[0] = -40.0;
+        sac.repeat_alpha.log[0] = 0.0;
+        let stats = sac.gradients(&batch, &mut rng(9));
+        let n = batch.reward.len();
+        let weight = |f: u16| match hold {
+            HoldRewards::Whole => 1.0,
+            HoldRewards::PerFrame => (0..f).map(|j| 0.9f64.powi(i32::from(j))).sum(),
+        };
+        let values: Vec<f64> = (0..n)
+            .map(|i| f64::from(batch.reward[i]) / weight(batch.frames[i]))
+            .collect();
+        let m1 = values.iter().sum::<f64>() / n as f64;
+        let m2 = values.iter().map(|v| v * v).sum::<f64>() / n as f64;
+        let sd = (m2 - m1 * m1 + 1e-10).sqrt();
+        let mut want = 0.0;
+        for (i, v) in values.iter().enumerate() {
+            let f = batch.frames[i];
+            let live = if batch.terminated[i] { 0.0 } else { 1.0 };
+            let r = weight(f) * ((v - m1) / sd).clamp(-5.0, 5.0);
+            let y = r + 0.9f64.powi(i32::from(f)) * live * 4f64.ln();
+            let q = [1.0, 2.0, 0.0][usize::from(f) - 1];
+            want += 2.0 * (q - y) * (q - y) / n as f64;
+        }
+        assert!(
+            (f64::from(stats.critic_loss) - want).abs() < 1e-4,
+            "{hold:?}: {} vs {want}",
+            stats.critic_loss
+        );
+    }
+}
+
+/// Rows of one frame (SAC's) are normalised alike either way, to the bit.
+#[test]
+fn per_frame_hold_rewards_leave_one_frame_rows_alone() {
+    let mut losses = Vec::new();
+    for hold in [HoldRewards::Whole, HoldRewards::PerFrame] {
+        let (mut sac, batch) = setup(Repeat::Never);
+        sac.config.hold_rewards = hold;
+        sac.core.normalizer = Some(RewardNormalizer::new(5.0));
+        let stats = sac.gradients(&batch, &mut rng(9));
+        losses.push((stats.critic_loss.to_bits(), stats.actor_loss.to_bits()));
+    }
+    assert_eq!(losses[0], losses[1]);
 }
 
 #[test]

@@ -17,6 +17,7 @@
 //! ALF's single combined loss does. All buffers are allocated in [`Sac::new`].
 
 use crate::act::{Choice, Mode, Situation, Workspace};
+use crate::config::HoldRewards;
 use crate::error::Error;
 use crate::export;
 use crate::learner::Learn;
@@ -45,6 +46,8 @@ pub struct SacConfig {
     pub repeat: Repeat,
     /// SAC-Krep: target entropy of the repeat-count policy (Eq. 15 with `K = N`).
     pub target_repeat_entropy: f32,
+    /// How the reward normaliser takes a held action's reward (rows of several frames).
+    pub hold_rewards: HoldRewards,
 }
 
 /// What one update measured.
@@ -111,6 +114,8 @@ struct Buffers {
     next_samples: Vec<SquashedGaussian>,
     samples: Vec<SquashedGaussian>,
     rewards: Vec<f32>,
+    /// Per row, the discounts of its frames summed (`hold_rewards=per-frame`).
+    hold_weights: Vec<f32>,
     /// The count policy at `(s, a~)`, `B x heads`.
     probs: Vec<f32>,
     /// Standard normal draws for the two actor samples.
@@ -139,6 +144,7 @@ impl Sac {
             next_samples: vec![unset; b * a],
             samples: vec![unset; b * a],
             rewards: vec![0.0; b],
+            hold_weights: vec![0.0; b],
             probs: vec![0.0; b * k],
             noise: [vec![0.0; b * a], vec![0.0; b * a]],
         };
@@ -209,8 +215,23 @@ impl Sac {
         let ([alpha], [alpha_k]) = (self.core.alpha.alphas(), self.repeat_alpha.alphas());
         let b = &mut self.buf;
 
-        // rewards, normalised from the sampled batch (App. I.1)
-        RewardNormalizer::apply(self.core.normalizer.as_mut(), &batch.reward, &mut b.rewards);
+        // rewards, normalised from the sampled batch (App. I.1), a hold's as one reward or
+        // frame by frame
+        let norm = self.core.normalizer.as_mut();
+        match self.config.hold_rewards {
+            HoldRewards::Whole => RewardNormalizer::apply(norm, &batch.reward, &mut b.rewards),
+            HoldRewards::PerFrame => {
+                for (w, &f) in b.hold_weights.iter_mut().zip(&batch.frames) {
+                    *w = (0..f).map(|j| gamma.powi(i32::from(j))).sum();
+                }
+                RewardNormalizer::apply_per_frame(
+                    norm,
+                    &batch.reward,
+                    &b.hold_weights,
+                    &mut b.rewards,
+                );
+            }
+        }
 
         // the actor on s' (for the soft target) and on s (for its own loss)
         draw_normal(b.noise.iter_mut().flatten(), rng);
