@@ -124,9 +124,13 @@ pub struct Hyper {
     /// preset (bf16 on AMX where the machine has it, f32 elsewhere).
     pub precision: Precision,
     /// How the reward normaliser takes the reward of a held action (SAC-Nrep's and
-    /// SAC-Krep's rows of several frames); `whole` in every preset. Absent from the
-    /// `config.json` of runs made before it existed, which normalised `whole`.
-    #[serde(default)]
+    /// SAC-Krep's rows of several frames); `whole` in every preset.
+    ///
+    /// Not serialised: a checkpoint carries the run's `Hyper` in the binary layout of
+    /// checkpoint format 1 (`tests/golden/checkpoint-v1`), which one more field would
+    /// break. A run that sets it has it in `config.json`'s overrides
+    /// (`hold_rewards=per-frame`), which a resume resolves again; without it, `whole`.
+    #[serde(skip)]
     pub hold_rewards: HoldRewards,
 }
 
@@ -564,18 +568,22 @@ mod tests {
     }
 
     #[test]
-    fn hold_rewards_is_whole_unless_set_and_in_configs_from_before_it() {
+    fn hold_rewards_is_whole_unless_set_and_stays_out_of_the_serialised_settings() {
         let mut h = Hyper::preset("simple-control").unwrap();
         assert_eq!(h.hold_rewards, HoldRewards::Whole);
         h.set("hold_rewards=per-frame").unwrap();
         assert_eq!(h.hold_rewards, HoldRewards::PerFrame);
+        // the serialised form (config.json's resolved list, a checkpoint's settings) is
+        // the one from before the key, whatever it is set to
         let json = serde_json::to_value(&h).unwrap();
-        assert_eq!(json["hold_rewards"], "per-frame");
-        // a config.json written before the key existed
-        let mut old = serde_json::to_value(Hyper::preset("simple-control").unwrap()).unwrap();
-        old.as_object_mut().unwrap().remove("hold_rewards");
-        let read: Hyper = serde_json::from_value(old).unwrap();
-        assert_eq!(read, Hyper::preset("simple-control").unwrap());
+        assert!(json.get("hold_rewards").is_none(), "{json}");
+        let whole = Hyper::preset("simple-control").unwrap();
+        assert_eq!(json, serde_json::to_value(&whole).unwrap());
+        // and a config.json that lists it (written by a build that serialised it) reads
+        let mut listed = json;
+        listed["hold_rewards"] = "per-frame".into();
+        let read: Hyper = serde_json::from_value(listed).unwrap();
+        assert_eq!(read, whole);
     }
 
     #[test]
