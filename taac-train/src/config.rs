@@ -151,8 +151,8 @@ pub enum HoldRewards {
     #[default]
     Whole,
     /// Each frame of a hold normalised as a one-frame reward (taken at the hold's
-    /// discount-weighted mean), then summed back with the discount: ALF's
-    /// `DynamicActionRepeatAgent` form. The same as `whole` for rows of one frame.
+    /// discount-weighted mean), then summed back with the discount: the centring of
+    /// ALF's `DynamicActionRepeatAgent`. The same as `whole` for rows of one frame.
     PerFrame,
 }
 
