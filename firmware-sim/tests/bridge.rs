@@ -201,6 +201,33 @@ fn several_environments_share_a_process_and_a_message() {
     assert_eq!(obs[..3], first[..3]);
 }
 
+/// The environment `module:id` from a Python module in `dir` (relative to the repository),
+/// served by a bridge whose interpreter has `dir` on its PYTHONPATH.
+fn module_env(dir: &str, id: &str, scratch: &str) -> (GymEnv, firmware_sim::Spec) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(dir);
+    // the module must be importable by the bridge's Python: PYTHONPATH names its folder
+    // (set by a wrapper for the child alone, as the tests of this binary share the process
+    // environment)
+    let path = match std::env::var_os("PYTHONPATH") {
+        Some(p) => format!("{}:{}", dir.display(), p.to_string_lossy()),
+        None => dir.display().to_string(),
+    };
+    let python = firmware_sim::bridge::python();
+    let wrapper = cli::scratch(scratch).join("python");
+    std::fs::write(
+        &wrapper,
+        format!("#!/bin/sh\nPYTHONPATH='{path}' exec '{python}' \"$@\"\n"),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let (bridge, spec) =
+        GymBridge::spawn_with(wrapper.to_str().unwrap(), Duration::from_secs(60), id, 1).unwrap();
+    (GymEnv::handles(bridge, &spec).pop().unwrap(), spec)
+}
+
 /// A plant written in Python by the user, as `gym:module:EnvId`: Gymnasium imports the
 /// module (which registers the id), and the bridge serves it like any other.
 #[test]
@@ -208,39 +235,17 @@ fn a_python_plant_of_ones_own_runs_as_module_and_id() {
     if gym_python().is_none() {
         return;
     }
-    let tests = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/bridge");
-    // the module must be importable by the bridge's Python: PYTHONPATH names its folder
-    // (set by a wrapper for the child alone, as the tests of this binary share the process
-    // environment)
-    let path = match std::env::var_os("PYTHONPATH") {
-        Some(p) => format!("{}:{}", tests.display(), p.to_string_lossy()),
-        None => tests.display().to_string(),
-    };
-    let mut env = {
-        let python = firmware_sim::bridge::python();
-        let wrapper = cli::scratch("own-env").join("python");
-        std::fs::write(
-            &wrapper,
-            format!("#!/bin/sh\nPYTHONPATH='{path}' exec '{python}' \"$@\"\n"),
-        )
-        .unwrap();
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
-        let (bridge, spec) = GymBridge::spawn_with(
-            wrapper.to_str().unwrap(),
-            Duration::from_secs(60),
-            "own_env:Integrator-v0",
-            1,
-        )
-        .unwrap();
-        assert_eq!(spec.name, "gym:own_env:Integrator-v0");
-        assert_eq!((spec.obs_dim, spec.max_steps, spec.dt), (1, 50, 0.1));
-        assert_eq!(
-            (spec.action_low.clone(), spec.action_high.clone()),
-            (vec![-2.0], vec![2.0])
-        );
-        GymEnv::handles(bridge, &spec).pop().unwrap()
-    };
+    let (mut env, spec) = module_env(
+        "firmware-sim/tests/bridge",
+        "own_env:Integrator-v0",
+        "own-env",
+    );
+    assert_eq!(spec.name, "gym:own_env:Integrator-v0");
+    assert_eq!((spec.obs_dim, spec.max_steps, spec.dt), (1, 50, 0.1));
+    assert_eq!(
+        (spec.action_low.clone(), spec.action_high.clone()),
+        (vec![-2.0], vec![2.0])
+    );
     let mut obs = [0.0f32];
     env.reset(3, &mut obs).unwrap();
     let x0 = obs[0];
@@ -249,6 +254,46 @@ fn a_python_plant_of_ones_own_runs_as_module_and_id() {
     let step = env.step(&[1.0], &mut obs).unwrap();
     assert!((obs[0] - (x0 + 0.2)).abs() < 1e-6, "{x0} -> {}", obs[0]);
     assert!((step.reward + f64::from(obs[0]).powi(2)).abs() < 1e-6);
+}
+
+/// `scripts/plants/pendulum_offset.py` (docs/comparison/README.md, "SAC-Krep's repeat
+/// ratio and the reward normaliser") is the native Pendulum-v1 with every reward raised
+/// by 16.2736044, the largest cost: the same starts and states, step for step.
+#[test]
+fn the_raised_pendulum_is_pendulum_with_every_reward_raised() {
+    if gym_python().is_none() {
+        return;
+    }
+    let (mut raised, spec) = module_env(
+        "scripts/plants",
+        "pendulum_offset:PendulumPositive-v1",
+        "pendulum-offset",
+    );
+    assert_eq!((spec.obs_dim, spec.max_steps, spec.dt), (3, 200, 0.05));
+    let mut native = firmware_sim::registry::make("Pendulum-v1").unwrap();
+    let (mut a, mut b) = ([0.0f32; 3], [0.0f32; 3]);
+    for seed in [0, 7] {
+        raised.reset(seed, &mut a).unwrap();
+        native.reset(seed, &mut b).unwrap();
+        for t in 0..200 {
+            let u = [(t as f32 * 0.37).sin()];
+            let (r, n) = (
+                raised.step(&u, &mut a).unwrap(),
+                native.step(&u, &mut b).unwrap(),
+            );
+            for (x, y) in a.iter().zip(&b) {
+                assert!(
+                    (x - y).abs() < 1e-5,
+                    "seed {seed} step {t}: {a:?} against {b:?}"
+                );
+            }
+            let lift = r.reward - n.reward;
+            assert!(
+                (lift - 16.273_604_4).abs() < 1e-4,
+                "seed {seed} step {t}: {lift}"
+            );
+        }
+    }
 }
 
 fn stand_in(script: &str) -> PathBuf {
