@@ -163,12 +163,9 @@ fn constant(net: &mut taac_train::nn::Mlp, q: &[f32]) {
     out.b.copy_from_slice(q);
 }
 
-#[test]
-fn macro_transition_targets_by_hand() {
-    // Online critics say (1, 2, 0) for counts (1, 2, 3), the targets (0, ln 2, 0) (both
-    // replicas), and the temperature of the continuous policy is ~0, so each row's target
-    // is y = r + gamma^f (1 - term) V with V = alpha' ln sum_k exp(Qbar_k / alpha'),
-    // alpha' = 1: ln(1 + 2 + 1) = ln 4. The regression fits head f.
+/// SAC-Krep whose critics say (1, 2, 0) for counts (1, 2, 3) and whose targets say
+/// (0, ln 2, 0), both replicas; the continuous policy's temperature ~0, the count's 1.
+fn counts_by_hand() -> (Sac, SegmentBatch) {
     let (mut sac, batch) = setup(Repeat::Learned(3));
     for r in 0..2 {
         constant(&mut sac.core.critics.online[r], &[1.0, 2.0, 0.0]);
@@ -176,6 +173,16 @@ fn macro_transition_targets_by_hand() {
     }
     sac.core.alpha.log[0] = -40.0;
     sac.repeat_alpha.log[0] = 0.0;
+    (sac, batch)
+}
+
+#[test]
+fn macro_transition_targets_by_hand() {
+    // Online critics say (1, 2, 0) for counts (1, 2, 3), the targets (0, ln 2, 0) (both
+    // replicas), and the temperature of the continuous policy is ~0, so each row's target
+    // is y = r + gamma^f (1 - term) V with V = alpha' ln sum_k exp(Qbar_k / alpha'),
+    // alpha' = 1: ln(1 + 2 + 1) = ln 4. The regression fits head f.
+    let (mut sac, batch) = counts_by_hand();
     let stats = sac.gradients(&batch, &mut rng(9));
     let mut want = 0.0;
     for i in 0..batch.reward.len() {
@@ -228,15 +235,9 @@ fn held_rewards_normalised_whole_and_per_frame_by_hand() {
     // a row's target is y = w_i clip((v_i - m1) / sd, -5, 5) + gamma^f (1 - term) ln 4.
     // whole: v_i = r_i and w_i = 1; per-frame: v_i = r_i / w_i, w_i = sum_{j<f} 0.9^j.
     for hold in [HoldRewards::Whole, HoldRewards::PerFrame] {
-        let (mut sac, batch) = setup(Repeat::Learned(3));
+        let (mut sac, batch) = counts_by_hand();
         sac.config.hold_rewards = hold;
         sac.core.normalizer = Some(RewardNormalizer::new(5.0));
-        for r in 0..2 {
-            constant(&mut sac.core.critics.online[r], &[1.0, 2.0, 0.0]);
-            constant(&mut sac.core.critics.targets[r], &[0.0, 2f32.ln(), 0.0]);
-        }
-        sac.core.alpha.log[0] = -40.0;
-        sac.repeat_alpha.log[0] = 0.0;
         let stats = sac.gradients(&batch, &mut rng(9));
         let n = batch.reward.len();
         let weight = |f: u16| match hold {
