@@ -52,17 +52,7 @@ impl Method {
     /// # Errors
     /// A message listing the known names.
     pub fn parse(name: &str) -> Result<Self, Error> {
-        Self::ALL
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, m)| *m)
-            .ok_or_else(|| {
-                let known: Vec<_> = Self::ALL.iter().map(|(n, _)| *n).collect();
-                Error::Invalid(format!(
-                    "unknown method '{name}' (known: {})",
-                    known.join(", ")
-                ))
-            })
+        named(&Self::ALL, "method", name)
     }
 
     /// Its command-line name.
@@ -72,6 +62,21 @@ impl Method {
             .find(|(_, m)| *m == self)
             .map_or("?", |(n, _)| n)
     }
+}
+
+/// The value called `name` in a table of command-line names, else an error naming
+/// `what` and listing the table (`unknown method 'x' (known: taac, ...)`).
+pub(crate) fn named<T: Copy>(all: &[(&str, T)], what: &str, name: &str) -> Result<T, Error> {
+    all.iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, v)| *v)
+        .ok_or_else(|| {
+            let known: Vec<_> = all.iter().map(|(n, _)| *n).collect();
+            Error::Invalid(format!(
+                "unknown {what} '{name}' (known: {})",
+                known.join(", ")
+            ))
+        })
 }
 
 /// Every hyperparameter a run uses.
@@ -168,15 +173,7 @@ impl HoldRewards {
     /// # Errors
     /// A message listing the known names.
     pub fn parse(name: &str) -> Result<Self, Error> {
-        Self::ALL
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, h)| *h)
-            .ok_or_else(|| {
-                Error::Invalid(format!(
-                    "unknown hold_rewards '{name}' (known: whole, per-frame)"
-                ))
-            })
+        named(&Self::ALL, "hold_rewards", name)
     }
 }
 

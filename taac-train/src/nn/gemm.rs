@@ -44,15 +44,7 @@ impl Precision {
     /// # Errors
     /// A message listing the known names.
     pub fn parse(name: &str) -> Result<Self, Error> {
-        Self::ALL
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, p)| *p)
-            .ok_or_else(|| {
-                Error::Invalid(format!(
-                    "unknown precision '{name}' (known: f32, bf16, auto)"
-                ))
-            })
+        crate::config::named(&Self::ALL, "precision", name)
     }
 
     /// Its command-line name.
