@@ -445,4 +445,47 @@ mod tests {
         assert!(read_summary(&found[0]).is_none());
         std::fs::remove_dir_all(root).unwrap();
     }
+
+    /// `hold_rewards` is left out of the serialised `Hyper` (checkpoints keep format 1's
+    /// layout), so a resume has only the overrides to take it from: a per-frame run
+    /// written to and read back from `config.json` resolves per-frame again, and one
+    /// without the override resolves to `whole`.
+    #[test]
+    fn hold_rewards_come_back_from_the_overrides_of_config_json() {
+        use crate::config::HoldRewards;
+        let dir = std::env::temp_dir().join(format!("taac-holds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut args = RunArgs {
+            plant: "Pendulum-v1".into(),
+            method: "sac-krep".into(),
+            seed: 0,
+            frames: 100,
+            preset: "simple-control".into(),
+            overrides: vec!["hold_rewards=per-frame".into()],
+            backend: None,
+            trainer: Some(trainer()),
+            resolved: None,
+        };
+        let (_, hyper) = args.resolve().unwrap();
+        assert_eq!(hyper.hold_rewards, HoldRewards::PerFrame);
+        args.resolved = Some(hyper);
+        crate::checkpoint::save(&dir.join(CONFIG), &args).unwrap();
+        let text = std::fs::read_to_string(dir.join(CONFIG)).unwrap();
+        let resolved = text.split("\"resolved\"").nth(1).unwrap();
+        assert!(
+            !resolved.contains("hold_rewards"),
+            "not in the resolved table: {text}"
+        );
+        let back = read_args(&dir).unwrap();
+        assert_eq!(
+            back.resolve().unwrap().1.hold_rewards,
+            HoldRewards::PerFrame
+        );
+        let plain = RunArgs {
+            overrides: Vec::new(),
+            ..back
+        };
+        assert_eq!(plain.resolve().unwrap().1.hold_rewards, HoldRewards::Whole);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }
