@@ -207,17 +207,7 @@ pub fn json(measured: &[Measured]) -> serde_json::Value {
 pub fn sac_update(peak: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
     let config = SacConfig {
-        common: Common {
-            obs_dim: 3,
-            act_dim: 1,
-            hidden: vec![256, 256],
-            lr: 3e-4,
-            gamma: 0.99,
-            tau: 0.005,
-            log_std_range: (-20.0, 2.0),
-            target_entropy: -1.0,
-            reward_clip: Some(5.0),
-        },
+        common: pendulum_networks(3e-4, -1.0),
         batch: 256,
         repeat: Repeat::Never,
         target_repeat_entropy: 0.0,
@@ -244,17 +234,7 @@ pub fn sac_update(peak: f64, updates: usize) -> Row {
 pub fn taac_update(peak: f64, updates: usize) -> Row {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
     let config = TaacConfig {
-        common: Common {
-            obs_dim: 3,
-            act_dim: 1,
-            hidden: vec![256, 256],
-            lr: 1e-4,
-            gamma: 0.99,
-            tau: 0.005,
-            log_std_range: (-20.0, 2.0),
-            target_entropy: crate::entropy::continuous(1, 0.1) as f32,
-            reward_clip: Some(5.0),
-        },
+        common: pendulum_networks(1e-4, crate::entropy::continuous(1, 0.1) as f32),
         segments: 256,
         length: 4,
         target_beta_entropy: crate::entropy::discrete(2, 0.05) as f32,
@@ -274,6 +254,22 @@ pub fn taac_update(peak: f64, updates: usize) -> Row {
         seconds,
         flops,
         bound_seconds: flops / peak,
+    }
+}
+
+/// The networks both timed updates train: Pendulum's shapes (obs 3, act 1) with hidden
+/// (256, 256); only the learning rate and the entropy target differ by method.
+fn pendulum_networks(lr: f32, target_entropy: f32) -> Common {
+    Common {
+        obs_dim: 3,
+        act_dim: 1,
+        hidden: vec![256, 256],
+        lr,
+        gamma: 0.99,
+        tau: 0.005,
+        log_std_range: (-20.0, 2.0),
+        target_entropy,
+        reward_clip: Some(5.0),
     }
 }
 
