@@ -4,7 +4,8 @@
 //! (`assets/DejaVuSans.ttf`, see `assets/DejaVu-LICENSE`), so a plot has its labels on a
 //! machine without system fonts, such as a fresh CI box. Tick labels are as short as
 //! their spacing allows (`100000`, not `100000.0`; never `-0`), a series may carry a
-//! shaded band (mean +- std over seeds), x windows may be shaded (fault windows), and
+//! shaded band (mean +- std over seeds) and faint lines of its own (a seed that went
+//! further than the mean), x windows may be shaded (fault windows), and
 //! each legend goes into the corner its panel's lines leave emptiest. Only the major
 //! grid is drawn, which keeps the files small (a four-panel trace is about 100 KB).
 
@@ -31,6 +32,10 @@ pub struct Series {
     /// Drawn dashed, in the colour of the series before it: a second view of that
     /// series (what a sensor read of a channel).
     pub dashed: bool,
+    /// Further lines, each `(x, y)` in x order, drawn thin and light in the series'
+    /// colour with no legend entry: single seeds that went on past where the mean
+    /// (`points`) stops, say.
+    pub faint: Vec<Vec<(f64, f64)>>,
 }
 
 impl Series {
@@ -147,6 +152,19 @@ fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - 0.05 * span, hi + 0.05 * span)
 }
 
+/// The pieces of a line between its non-finite points: such a point breaks the line,
+/// so a fault's gap stays visible.
+fn finite_runs(points: &[(f64, f64)]) -> impl Iterator<Item = &[(f64, f64)]> {
+    points
+        .split(|(x, y)| !(x.is_finite() && y.is_finite()))
+        .filter(|run| !run.is_empty())
+}
+
+/// A series' line and its faint lines: what the axes must hold.
+fn every_point(s: &Series) -> impl Iterator<Item = (f64, f64)> + '_ {
+    s.points.iter().chain(s.faint.iter().flatten()).copied()
+}
+
 fn color(i: usize) -> RGBColor {
     const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
@@ -200,20 +218,15 @@ fn draw(
     root.fill(&WHITE).map_err(|e| text(&e))?;
     let root = root.titled(title, (FAMILY, 22)).map_err(|e| text(&e))?;
     let areas = root.split_evenly((panels.len(), 1));
-    let all_x = || {
+    let (x_lo, x_hi) = padded_range(
         panels
             .iter()
             .flat_map(|p| &p.series)
-            .flat_map(|s| s.points.iter().map(|p| p.0))
-    };
-    let (x_lo, x_hi) = padded_range(all_x());
+            .flat_map(every_point)
+            .map(|p| p.0),
+    );
     for (i, (area, panel)) in areas.iter().zip(panels).enumerate() {
-        let (y_lo, y_hi) = padded_range(
-            panel
-                .series
-                .iter()
-                .flat_map(|s| s.points.iter().map(|p| p.1)),
-        );
+        let (y_lo, y_hi) = padded_range(panel.series.iter().flat_map(every_point).map(|p| p.1));
         let (y_lo, y_hi) = padded_range(
             panel
                 .series
@@ -266,12 +279,15 @@ fn draw(
                     .draw_series([Polygon::new(outline, c.mix(0.18).filled())])
                     .map_err(|e| text(&e))?;
             }
-            // a non-finite point breaks the line (a fault's gap stays visible)
-            let runs = series
-                .points
-                .split(|(x, y)| !(x.is_finite() && y.is_finite()))
-                .filter(|run| !run.is_empty());
-            for (k, run) in runs.enumerate() {
+            for run in series.faint.iter().flat_map(|line| finite_runs(line)) {
+                chart
+                    .draw_series(LineSeries::new(
+                        run.iter().copied(),
+                        c.mix(0.45).stroke_width(1),
+                    ))
+                    .map_err(|e| text(&e))?;
+            }
+            for (k, run) in finite_runs(&series.points).enumerate() {
                 let drawn = if series.dashed {
                     chart.draw_series(DashedLineSeries::new(
                         run.iter().copied(),
@@ -290,11 +306,7 @@ fn draw(
                 }
             }
         }
-        let points: Vec<(f64, f64)> = panel
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().copied())
-            .collect();
+        let points: Vec<(f64, f64)> = panel.series.iter().flat_map(every_point).collect();
         chart
             .configure_series_labels()
             .label_font((FAMILY, 13))
@@ -366,6 +378,10 @@ mod tests {
                 Series {
                     dashed: true,
                     ..Series::line("read", vec![(0.0, 1.1), (2.0, 2.9)])
+                },
+                Series {
+                    faint: vec![vec![(2.0, 3.0), (4.0, f64::NAN), (6.0, 5.0)]],
+                    ..Series::line("mean", vec![(0.0, 1.0), (2.0, 3.0)])
                 },
             ],
             shaded: vec![(0.5, 1.5)],

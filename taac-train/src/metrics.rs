@@ -161,10 +161,14 @@ pub struct OverSeeds {
     pub mean: Vec<(f64, f64)>,
     /// `(frame, mean - std, mean + std)`, the sample standard deviation over runs.
     pub band: Vec<(f64, f64, f64)>,
+    /// Each run that goes on past the last frame all runs share: its own points from
+    /// that frame on (so a plotted line joins the mean's end). A run still training
+    /// beside finished seeds shows here; empty when no run is ahead, or for one run.
+    pub beyond: Vec<Vec<(f64, f64)>>,
 }
 
 /// `value` of `runs` (each a run's rows) over seeds: its mean and its band at every
-/// frame all of them evaluated.
+/// frame all of them evaluated, and the curves of the runs that went further.
 pub fn over_seeds(runs: &[&[Row]], value: fn(&Row) -> f64) -> OverSeeds {
     let mut out = OverSeeds::default();
     let Some(first) = runs.first() else {
@@ -181,12 +185,26 @@ pub fn over_seeds(runs: &[&[Row]], value: fn(&Row) -> f64) -> OverSeeds {
             out.band.push((frame as f64, m - s, m + s));
         }
     }
+    if runs.len() > 1 {
+        let shared = out.mean.last().map_or(f64::NEG_INFINITY, |p| p.0);
+        out.beyond = runs
+            .iter()
+            .filter(|rows| rows.iter().any(|r| r.frame as f64 > shared))
+            .map(|rows| {
+                rows.iter()
+                    .filter(|r| r.frame as f64 >= shared)
+                    .map(|r| (r.frame as f64, value(r)))
+                    .collect()
+            })
+            .collect();
+    }
     out
 }
 
 /// Plots learning curves: greedy evaluation return and repeat ratio against frames,
 /// into the PNG file `out`. Runs that share a label are one line, their mean over
-/// seeds, in a band of +- one standard deviation; the legend counts their seeds.
+/// seeds, in a band of +- one standard deviation; the legend counts their seeds. A run
+/// that went further than the others goes on as a thin line of its own.
 ///
 /// # Errors
 /// [`PlotError`] when the file cannot be written.
@@ -213,6 +231,7 @@ pub fn plot(runs: &[(String, Vec<Row>)], title: &str, out: &Path) -> Result<(), 
                     } else {
                         Vec::new()
                     },
+                    faint: seeds.beyond,
                     ..Series::line(label, seeds.mean)
                 }
             })
@@ -287,6 +306,16 @@ mod tests {
         assert_eq!(
             c.band,
             [(2500.0, 2.0 - s, 2.0 + s), (5000.0, 4.0 - s, 4.0 + s)]
+        );
+        // b went on past 5000: its own line from the last shared frame
+        assert_eq!(c.beyond, [vec![(5000.0, 5.0), (7500.0, 9.0)]]);
+        assert!(over_seeds(&[&a, &a], |r| r.eval_return).beyond.is_empty());
+        assert!(over_seeds(&[&b], |r| r.eval_return).beyond.is_empty());
+        // no frame in common: each run is all its own
+        let late = [row(10_000, 7.0)];
+        assert_eq!(
+            over_seeds(&[&a, &late], |r| r.eval_return).beyond,
+            [vec![(2500.0, 1.0), (5000.0, 3.0)], vec![(10_000.0, 7.0)]]
         );
         assert_eq!(std_dev(&[5.0]), 0.0);
         assert_eq!(mean(&[]), 0.0);

@@ -361,6 +361,9 @@ pub struct Line {
     pub curve: Vec<(f64, f64)>,
     /// The curve's band over seeds, `(frame, mean - std, mean + std)`.
     pub band: Vec<(f64, f64, f64)>,
+    /// The curves of the seeds that went on past `curve`'s last frame, each from that
+    /// frame on: a finished seed beside ones still training shows its whole run.
+    pub beyond: Vec<Vec<(f64, f64)>>,
 }
 
 /// One task (plant) of the report.
@@ -464,6 +467,7 @@ pub fn build(
                     frames_per_second: mean_or_nan(&speeds),
                     curve: seeds.mean,
                     band: seeds.band,
+                    beyond: seeds.beyond,
                     first_frames: runs
                         .iter()
                         .map(|r| threshold.and_then(|t| first_frame_at_least(&r.rows, t)))
@@ -781,13 +785,18 @@ pub fn write(
     }
     beside_the_paper(&mut md, tasks, &all);
     warmups(&mut md, tasks);
-    md.push_str("\n## Learning curves\n\n");
+    md.push_str(
+        "\n## Learning curves\n\nEach line is the mean over seeds at the frames they all \
+         have, in a band of +- one standard deviation. Where one seed went further than \
+         another (a run still training), it goes on as a thin line of its own.\n\n",
+    );
     for task in tasks {
         let series = task
             .lines
             .iter()
             .map(|l| Series {
                 band: l.band.clone(),
+                faint: l.beyond.clone(),
                 ..Series::line(
                     format!("{} ({} seeds)", l.method, l.seeds.len()),
                     l.curve.clone(),
@@ -1036,6 +1045,7 @@ mod tests {
         assert_eq!(a.lines[0].mean, 15.0);
         assert!((a.lines[0].std - 50f64.sqrt()).abs() < 1e-12);
         assert_eq!(a.lines[0].curve, [(50.0, 1.0), (100.0, 15.0)]);
+        assert!(a.lines[0].beyond.is_empty(), "both seeds stop at 100");
         assert!((a.lines[1].n_score - 5.0 / 15.0).abs() < 1e-12);
         let b = &tasks[1];
         assert_eq!(b.lines[1].n_score, 1.0, "sac is best on B");
