@@ -215,7 +215,7 @@ pub fn sweeps_under(root: &Path) -> Result<Vec<(std::path::PathBuf, Progress)>, 
 /// Methods, each with its seeds, in the order first met.
 type MethodSeeds = Vec<(String, Vec<u64>)>;
 
-/// `jobs` as one `(plant, "method (seeds 0, 2), method (seeds 1)")` pair per plant, in
+/// `jobs` as one `(plant, "method (seeds 0, 2), method (seed 1)")` pair per plant, in
 /// the order first met: the runs a partial report lacks, short enough to read.
 pub fn by_plant<'a>(jobs: impl IntoIterator<Item = &'a Job>) -> Vec<(String, String)> {
     let mut plants: Vec<(String, MethodSeeds)> = Vec::new();
@@ -240,8 +240,9 @@ pub fn by_plant<'a>(jobs: impl IntoIterator<Item = &'a Job>) -> Vec<(String, Str
             let methods: Vec<String> = methods
                 .into_iter()
                 .map(|(m, seeds)| {
+                    let word = if seeds.len() == 1 { "seed" } else { "seeds" };
                     let seeds: Vec<String> = seeds.iter().map(u64::to_string).collect();
-                    format!("{m} (seeds {})", seeds.join(", "))
+                    format!("{m} ({word} {})", seeds.join(", "))
                 })
                 .collect();
             (plant, methods.join(", "))
@@ -345,6 +346,11 @@ mod tests {
                     "taac (seeds 0, 2), sac (seeds 0, 2)".into()
                 ),
             ]
+        );
+        let one: Vec<&Job> = jobs.iter().filter(|j| j.args.seed == 1).take(1).collect();
+        assert_eq!(
+            by_plant(one),
+            vec![("Pendulum-v1".into(), "taac (seed 1)".into())]
         );
     }
 }

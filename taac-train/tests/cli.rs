@@ -812,7 +812,7 @@ fn a_report_of_a_sweep_in_progress_names_the_runs_to_come() {
     );
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("**A partial report.**"), "{md}");
-    assert!(md.contains("| Pendulum-v1 | sac (seeds 0) |"), "{md}");
+    assert!(md.contains("| Pendulum-v1 | sac (seed 0) |"), "{md}");
     let json: serde_json::Value =
         serde_json::from_str(report(&["--json"]).lines().next().unwrap()).unwrap();
     let sweep = &json["sweeps"][0];
