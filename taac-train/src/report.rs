@@ -8,7 +8,7 @@
 //! episodes and `best` the best mean final score of any method in the report.
 
 use crate::error::Error;
-use crate::metrics::{Row, first_frame_at_least, mean, over_seeds, read, std_dev};
+use crate::metrics::{OverSeeds, Row, first_frame_at_least, mean, over_seeds, read, std_dev};
 use crate::progress::{PLAN_FILE, Progress, by_plant};
 use crate::rundir::{RunArgs, Summary, find_runs, read_args, read_summary};
 use firmware_sim::plot::{Panel, Series, line_panels};
@@ -356,14 +356,10 @@ pub struct Line {
     /// success criterion (`None` before a run finishes, or from a build that did not
     /// count them).
     pub warmups: Vec<Option<(u64, u64)>>,
-    /// Mean over seeds of the learning curve: `(frame, eval return)` at the frames
-    /// every seed has.
-    pub curve: Vec<(f64, f64)>,
-    /// The curve's band over seeds, `(frame, mean - std, mean + std)`.
-    pub band: Vec<(f64, f64, f64)>,
-    /// The curves of the seeds that went on past `curve`'s last frame, each from that
-    /// frame on: a finished seed beside ones still training shows its whole run.
-    pub beyond: Vec<Vec<(f64, f64)>>,
+    /// The learning curve (greedy eval return) over seeds: its mean and band at the
+    /// frames every seed has, and the seeds that went further, each on its own (a
+    /// finished seed beside ones still training shows its whole run).
+    pub curve: OverSeeds,
 }
 
 /// One task (plant) of the report.
@@ -450,7 +446,6 @@ pub fn build(
                 let over_runs =
                     |of: fn(&Record) -> f64| mean(&runs.iter().map(|r| of(r)).collect::<Vec<_>>());
                 let curves: Vec<&[Row]> = runs.iter().map(|r| r.rows.as_slice()).collect();
-                let seeds = over_seeds(&curves, |r| r.eval_return);
                 Line {
                     method: method.to_string(),
                     seeds: runs.iter().map(|r| r.args.seed).collect(),
@@ -465,9 +460,7 @@ pub fn build(
                     late_repeat_ratio: over_runs(Record::late_repeat_ratio),
                     n_score: f64::NAN,
                     frames_per_second: mean_or_nan(&speeds),
-                    curve: seeds.mean,
-                    band: seeds.band,
-                    beyond: seeds.beyond,
+                    curve: over_seeds(&curves, |r| r.eval_return),
                     first_frames: runs
                         .iter()
                         .map(|r| threshold.and_then(|t| first_frame_at_least(&r.rows, t)))
@@ -795,11 +788,11 @@ pub fn write(
             .lines
             .iter()
             .map(|l| Series {
-                band: l.band.clone(),
-                faint: l.beyond.clone(),
+                band: l.curve.band.clone(),
+                faint: l.curve.beyond.clone(),
                 ..Series::line(
                     format!("{} ({} seeds)", l.method, l.seeds.len()),
-                    l.curve.clone(),
+                    l.curve.mean.clone(),
                 )
             })
             .collect();
@@ -824,10 +817,13 @@ pub fn write(
             let curves: Vec<Vec<(f64, f64)>> = tasks
                 .iter()
                 .filter_map(|t| {
-                    t.lines
-                        .iter()
-                        .find(|l| &l.method == method)
-                        .map(|l| l.curve.iter().map(|&(x, y)| (x, t.normalise(y))).collect())
+                    t.lines.iter().find(|l| &l.method == method).map(|l| {
+                        l.curve
+                            .mean
+                            .iter()
+                            .map(|&(x, y)| (x, t.normalise(y)))
+                            .collect()
+                    })
                 })
                 .collect();
             let xs = |c: &Vec<(f64, f64)>| c.iter().map(|p| p.0).collect();
@@ -1044,8 +1040,8 @@ mod tests {
         assert_eq!(a.lines[0].seeds, [0, 1]);
         assert_eq!(a.lines[0].mean, 15.0);
         assert!((a.lines[0].std - 50f64.sqrt()).abs() < 1e-12);
-        assert_eq!(a.lines[0].curve, [(50.0, 1.0), (100.0, 15.0)]);
-        assert!(a.lines[0].beyond.is_empty(), "both seeds stop at 100");
+        assert_eq!(a.lines[0].curve.mean, [(50.0, 1.0), (100.0, 15.0)]);
+        assert!(a.lines[0].curve.beyond.is_empty(), "both seeds stop at 100");
         assert!((a.lines[1].n_score - 5.0 / 15.0).abs() < 1e-12);
         let b = &tasks[1];
         assert_eq!(b.lines[1].n_score, 1.0, "sac is best on B");
