@@ -14,11 +14,34 @@
 #
 #   scripts/keep-runs.sh runs/comparison docs/comparison/runs   # keep what finished
 #   scripts/keep-runs.sh docs/comparison/runs runs/comparison   # fresh machine: skip it
+#
+# --unfinished also keeps each run that has a checkpoint and no summary yet: its
+# config.json, its metrics.csv and its checkpoint, compressed (checkpoint.bin.zst, zstd
+# with a long window, which finds the replay's next observations repeating its
+# observations: about a third of the checkpoint's size). Copying such a record back
+# unpacks the checkpoint, so that the sweep resumes the run where it was kept rather
+# than from frame 0: for a run longer than a machine lives. The compressed checkpoint of
+# a long run is tens of megabytes; once the run finishes, keeping it again replaces the
+# compressed checkpoint with the finished record.
+#
+#   scripts/keep-runs.sh --unfinished runs/hopper docs/comparison/hopper
+#   scripts/keep-runs.sh docs/comparison/hopper runs/hopper     # unpacks; sweep resumes
 set -euo pipefail
+unfinished=false
+if [ "${1:-}" = --unfinished ]; then
+  unfinished=true
+  shift
+fi
 if [ $# -ne 2 ] || [ ! -d "$1" ]; then
-  echo "usage: scripts/keep-runs.sh FROM TO (FROM: a directory of runs)" >&2
+  echo "usage: scripts/keep-runs.sh [--unfinished] FROM TO (FROM: a directory of runs)" >&2
   exit 2
 fi
+need_zstd() {
+  if ! command -v zstd >/dev/null; then
+    echo "keep-runs.sh: $1 needs zstd (Debian: apt-get install zstd)" >&2
+    exit 1
+  fi
+}
 from=${1%/} # without a trailing slash, so that each run's path below it strips cleanly
 to=$2
 kept=0
@@ -28,9 +51,42 @@ while IFS= read -r summary; do
   [ -f "$to/$rel/summary.json" ] && continue
   mkdir -p "$to/$rel"
   cp "$run/config.json" "$run/metrics.csv" "$run/summary.json" "$to/$rel/"
+  rm -f "$to/$rel/checkpoint.bin.zst" # kept while unfinished; the record supersedes it
   echo "kept $rel"
   kept=$((kept + 1))
 done < <(find "$from" -name summary.json -not -path '*/logs/*' | sort)
+carried=0
+# an unfinished run kept here: its checkpoint goes back, unpacked, unless the destination
+# has a checkpoint of that run already (its own, which is never older)
+while IFS= read -r packed; do
+  run=$(dirname "$packed")
+  rel=${run#"$from"/}
+  [ -f "$run/summary.json" ] || [ -f "$to/$rel/summary.json" ] && continue
+  [ -f "$to/$rel/checkpoint.bin" ] && continue
+  need_zstd "unpacking $packed"
+  mkdir -p "$to/$rel"
+  zstd -q -d --long=27 "$packed" -o "$to/$rel/checkpoint.bin.tmp"
+  cp "$run/config.json" "$run/metrics.csv" "$to/$rel/"
+  mv "$to/$rel/checkpoint.bin.tmp" "$to/$rel/checkpoint.bin"
+  echo "unpacked $rel (unfinished; its sweep resumes it)"
+  carried=$((carried + 1))
+done < <(find "$from" -name checkpoint.bin.zst -not -path '*/logs/*' | sort)
+if $unfinished; then
+  while IFS= read -r checkpoint; do
+    run=$(dirname "$checkpoint")
+    rel=${run#"$from"/}
+    [ -f "$run/summary.json" ] || [ -f "$to/$rel/summary.json" ] && continue
+    need_zstd "--unfinished"
+    mkdir -p "$to/$rel"
+    # the checkpoint before the metrics: the trainer writes the metrics first, so a row
+    # the metrics gain meanwhile lies past the checkpoint, and the resume drops it
+    zstd -q -f -19 --long=27 -T0 "$checkpoint" -o "$to/$rel/checkpoint.bin.zst.tmp"
+    cp "$run/config.json" "$run/metrics.csv" "$to/$rel/"
+    mv "$to/$rel/checkpoint.bin.zst.tmp" "$to/$rel/checkpoint.bin.zst"
+    echo "kept $rel unfinished, with its checkpoint ($(du -h "$to/$rel/checkpoint.bin.zst" | cut -f1))"
+    carried=$((carried + 1))
+  done < <(find "$from" -name checkpoint.bin -not -path '*/logs/*' | sort)
+fi
 if [ -f "$from/sweep.json" ]; then
   mkdir -p "$to"
   if [ ! -f "$to/sweep.json" ]; then
@@ -65,3 +121,6 @@ PY
   fi
 fi
 echo "$kept finished run(s) copied from $from to $to"
+if [ "$carried" -gt 0 ]; then
+  echo "$carried unfinished run(s) carried with their checkpoints"
+fi

@@ -496,6 +496,82 @@ fn toy_sweep<'a>(root: &'a Path, seeds: &'a str) -> Vec<&'a str> {
     args
 }
 
+/// What `scripts/keep-runs.sh args` prints, which must succeed.
+fn keep_runs(args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new("bash")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scripts/keep-runs.sh"
+        ))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn an_unfinished_run_is_kept_with_its_checkpoint_and_resumed_from_it() {
+    let dir = scratch("keep-unfinished");
+    let root = dir.join("sweep");
+    let args = toy_sweep(&root, "0");
+    ok(&taac_train(&args));
+    // taac-s0 as a kill between its last checkpoint and its summary leaves it
+    let run = root.join("Pendulum-v1/taac-s0");
+    std::fs::remove_file(run.join("summary.json")).unwrap();
+    let checkpoint = std::fs::read(run.join("checkpoint.bin")).unwrap();
+    let records = dir.join("records");
+    let plain = keep_runs(&[root.as_os_str(), records.as_os_str()]);
+    assert!(plain.contains("1 finished run(s) copied"), "{plain}");
+    assert!(!records.join("Pendulum-v1/taac-s0").exists(), "{plain}");
+    let kept = keep_runs(&[
+        "--unfinished".as_ref(),
+        root.as_os_str(),
+        records.as_os_str(),
+    ]);
+    assert!(
+        kept.contains("kept Pendulum-v1/taac-s0 unfinished"),
+        "{kept}"
+    );
+    assert!(kept.contains("1 unfinished run(s) carried"), "{kept}");
+    let record = records.join("Pendulum-v1/taac-s0");
+    assert!(record.join("checkpoint.bin.zst").is_file());
+    assert!(record.join("metrics.csv").is_file() && record.join("config.json").is_file());
+    assert!(!record.join("checkpoint.bin").exists() && !record.join("summary.json").exists());
+    // back on a fresh machine: the checkpoint comes back byte for byte, and the sweep
+    // resumes the run from it instead of starting it afresh
+    let fresh = dir.join("fresh");
+    let back = keep_runs(&[records.as_os_str(), fresh.as_os_str()]);
+    assert!(back.contains("unpacked Pendulum-v1/taac-s0"), "{back}");
+    let unpacked = fresh.join("Pendulum-v1/taac-s0");
+    assert_eq!(
+        std::fs::read(unpacked.join("checkpoint.bin")).unwrap(),
+        checkpoint
+    );
+    let mut again = args.clone();
+    let at = again.iter().position(|a| *a == "--out").unwrap() + 1;
+    again[at] = fresh.to_str().unwrap();
+    let text = ok(&taac_train(&again));
+    assert!(text.contains("resumed from its checkpoint"), "{text}");
+    assert!(
+        text.contains("2 runs, 1 finished before, 0 failed"),
+        "{text}"
+    );
+    // a second put-back leaves the run's own, newer checkpoint alone
+    let back = keep_runs(&[records.as_os_str(), fresh.as_os_str()]);
+    assert!(!back.contains("unpacked"), "{back}");
+    // finished now: keeping it replaces the compressed checkpoint with the record
+    let done = keep_runs(&[
+        "--unfinished".as_ref(),
+        fresh.as_os_str(),
+        records.as_os_str(),
+    ]);
+    assert!(done.contains("kept Pendulum-v1/taac-s0\n"), "{done}");
+    assert!(!done.contains("unfinished run(s) carried"), "{done}");
+    assert!(record.join("summary.json").is_file());
+    assert!(!record.join("checkpoint.bin.zst").exists());
+}
+
 #[test]
 fn a_sweep_runs_resumes_and_reports() {
     let dir = scratch("sweep");
@@ -525,18 +601,7 @@ fn a_sweep_runs_resumes_and_reports() {
     // the runs' records kept elsewhere (scripts/keep-runs.sh), then put back into a fresh
     // sweep directory: the sweep skips all four and the report reads the records alone
     let records = dir.join("records");
-    let keep = |from: &Path, to: &Path| {
-        let out = Command::new("bash")
-            .arg(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../scripts/keep-runs.sh"
-            ))
-            .args([from, to])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{out:?}");
-        String::from_utf8(out.stdout).unwrap()
-    };
+    let keep = |from: &Path, to: &Path| keep_runs(&[from.as_os_str(), to.as_os_str()]);
     let kept = keep(&root, &records);
     assert!(kept.contains("4 finished run(s) copied"), "{kept}");
     assert!(kept.contains("kept sweep.json"), "{kept}");
