@@ -18,7 +18,7 @@
 # --unfinished also keeps each run that has a checkpoint and no summary yet: its
 # config.json, its metrics.csv and its checkpoint, compressed (checkpoint.bin.zst, zstd
 # with a long window, which finds the replay's next observations repeating its
-# observations: about a third of the checkpoint's size). Copying such a record back
+# observations: about half the checkpoint's size). Copying such a record back
 # unpacks the checkpoint, so that the sweep resumes the run where it was kept rather
 # than from frame 0: for a run longer than a machine lives. The compressed checkpoint of
 # a long run is tens of megabytes; once the run finishes, keeping it again replaces the
