@@ -56,35 +56,41 @@ while IFS= read -r summary; do
   kept=$((kept + 1))
 done < <(find "$from" -name summary.json -not -path '*/logs/*' | sort)
 carried=0
-# an unfinished run kept here: its checkpoint goes back, unpacked, unless the destination
-# has a checkpoint of that run already (its own, which is never older)
-while IFS= read -r packed; do
-  run=$(dirname "$packed")
-  rel=${run#"$from"/}
-  [ -f "$run/summary.json" ] || [ -f "$to/$rel/summary.json" ] && continue
-  [ -f "$to/$rel/checkpoint.bin" ] && continue
-  need_zstd "unpacking $packed"
-  mkdir -p "$to/$rel"
-  zstd -q -d --long=27 "$packed" -o "$to/$rel/checkpoint.bin.tmp"
-  cp "$run/config.json" "$run/metrics.csv" "$to/$rel/"
-  mv "$to/$rel/checkpoint.bin.tmp" "$to/$rel/checkpoint.bin"
-  echo "unpacked $rel (unfinished; its sweep resumes it)"
+# finished FILE: whether the run of FILE (a file in a run's directory under $from) has
+# finished on either side; sets $dest, that run's directory under $to
+finished() {
+  local run
+  run=$(dirname "$1")
+  dest=$to/${run#"$from"/}
+  [ -f "$run/summary.json" ] || [ -f "$dest/summary.json" ]
+}
+# carry FILE NAME ZSTD_ARGS...: FILE, the checkpoint (packed or not) of an unfinished run,
+# goes to $dest as NAME through `zstd ZSTD_ARGS`, with the run's config and metrics. The
+# checkpoint goes before the metrics: the trainer writes the metrics first, so a row the
+# metrics gain meanwhile lies past the checkpoint, and the resume drops it.
+carry() {
+  local file=$1 name=$2 run
+  shift 2
+  run=$(dirname "$file")
+  need_zstd "carrying $file"
+  mkdir -p "$dest"
+  zstd -q -f --long=27 "$@" "$file" -o "$dest/$name.tmp"
+  cp "$run/config.json" "$run/metrics.csv" "$dest/"
+  mv "$dest/$name.tmp" "$dest/$name"
   carried=$((carried + 1))
+}
+# an unfinished run kept here: its checkpoint goes back, unpacked, unless the destination
+# has one of that run already (its own, which is never older)
+while IFS= read -r packed; do
+  finished "$packed" || [ -f "$dest/checkpoint.bin" ] && continue
+  carry "$packed" checkpoint.bin -d
+  echo "unpacked ${dest#"$to"/} (unfinished; its sweep resumes it)"
 done < <(find "$from" -name checkpoint.bin.zst -not -path '*/logs/*' | sort)
 if $unfinished; then
   while IFS= read -r checkpoint; do
-    run=$(dirname "$checkpoint")
-    rel=${run#"$from"/}
-    [ -f "$run/summary.json" ] || [ -f "$to/$rel/summary.json" ] && continue
-    need_zstd "--unfinished"
-    mkdir -p "$to/$rel"
-    # the checkpoint before the metrics: the trainer writes the metrics first, so a row
-    # the metrics gain meanwhile lies past the checkpoint, and the resume drops it
-    zstd -q -f -19 --long=27 -T0 "$checkpoint" -o "$to/$rel/checkpoint.bin.zst.tmp"
-    cp "$run/config.json" "$run/metrics.csv" "$to/$rel/"
-    mv "$to/$rel/checkpoint.bin.zst.tmp" "$to/$rel/checkpoint.bin.zst"
-    echo "kept $rel unfinished, with its checkpoint ($(du -h "$to/$rel/checkpoint.bin.zst" | cut -f1))"
-    carried=$((carried + 1))
+    finished "$checkpoint" && continue
+    carry "$checkpoint" checkpoint.bin.zst -19 -T0
+    echo "kept ${dest#"$to"/} unfinished, with its checkpoint ($(du -h "$dest/checkpoint.bin.zst" | cut -f1))"
   done < <(find "$from" -name checkpoint.bin -not -path '*/logs/*' | sort)
 fi
 if [ -f "$from/sweep.json" ]; then

@@ -557,7 +557,7 @@ fn an_unfinished_run_is_kept_with_its_checkpoint_and_resumed_from_it() {
         text.contains("2 runs, 1 finished before, 0 failed"),
         "{text}"
     );
-    // a second put-back leaves the run's own, newer checkpoint alone
+    // a second put-back leaves the run alone: it has finished, with its own checkpoint
     let back = keep_runs(&[records.as_os_str(), fresh.as_os_str()]);
     assert!(!back.contains("unpacked"), "{back}");
     // finished now: keeping it replaces the compressed checkpoint with the record
