@@ -354,8 +354,6 @@ fn run_file(dir: &std::path::Path, out: &std::path::Path) -> Option<&'static str
         .find(|own| same_dir && name == *own)
 }
 
-/// Exports `learner` to `path` after the parity check on `plant`, and says so; with
-/// `c_array`, also writes the same bytes as a C header there.
 /// How `export_file` writes and checks a file.
 struct Checked<'a> {
     /// The check's action tolerance beyond the quantisation bound.
@@ -366,6 +364,11 @@ struct Checked<'a> {
     weights: WeightEncoding,
 }
 
+/// Exports `trainer`'s networks to `path` after the parity check on `plant`, and says so;
+/// with `c_array`, also writes the same bytes as a C header there. A narrow file gets a
+/// reminder to run it in the loop: its bound is rigorous but loose, and switch decisions
+/// near a tie may go the other way (int8 lost two fifths of a Hopper policy's return in
+/// the loop with the check passed, docs/microcontroller.md).
 fn export_file(
     trainer: &Trainer,
     plant: &str,
@@ -401,6 +404,13 @@ fn export_file(
                 parity.max_action_diff,
                 parity.near_ties
             );
+            if how.weights != WeightEncoding::F32 {
+                firmware_sim::say!(
+                    "{} weights may change what the policy does where the check allows: run the file in the loop (firmware-sim run --policy {} --plant {plant}) before you flash it",
+                    how.weights,
+                    path.display()
+                );
+            }
             if let Some(header) = c_array {
                 let text = firmware_sim::policy_file::c_array(&bytes, "taac_policy");
                 if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {

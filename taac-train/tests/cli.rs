@@ -91,6 +91,46 @@ fn what_the_warm_up_found_is_reported() {
 }
 
 #[test]
+fn narrow_files_export_smaller_and_say_to_run_them_in_the_loop() {
+    let dir = scratch("narrow");
+    let run = dir.join("run");
+    ok(&train(&run, "taac", "300"));
+    // each narrower file is smaller (on these 16-wide toy networks the header, the
+    // normalisers and the per-row scales weigh more than on real ones)
+    let mut wider = std::fs::read(run.join("policy.taac")).unwrap().len() + 1;
+    for weights in ["f32", "f16", "int8"] {
+        let file = dir.join(format!("{weights}.taac"));
+        let text = ok(&taac_train(&[
+            "export",
+            "--run",
+            run.to_str().unwrap(),
+            "--out",
+            file.to_str().unwrap(),
+            "--weights",
+            weights,
+        ]));
+        let bytes = std::fs::read(&file).unwrap().len();
+        assert!(
+            bytes < wider,
+            "{weights}: {bytes} bytes, the wider file {wider}"
+        );
+        wider = bytes;
+        let reminder = format!(
+            "run the file in the loop (firmware-sim run --policy {} --plant Pendulum-v1) before you flash it",
+            file.display()
+        );
+        let narrow = weights != "f32";
+        assert_eq!(
+            text.contains("switches agree on"),
+            narrow,
+            "{weights}: {text}"
+        );
+        assert_eq!(text.contains(&reminder), narrow, "{weights}: {text}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn held_and_learned_switch_runs_export() {
     let dir = scratch("held");
     // SAC-Nrep exports: its file holds each action 3 ticks
