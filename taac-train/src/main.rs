@@ -390,10 +390,12 @@ fn export_file(
                 String::new()
             } else {
                 format!(
-                    "; {} weights: switches agree on {:.1} %, actions within their bound (at most {:.1e})",
-                    how.weights,
+                    "; {w} weights: switches agree on {:.1} %, actions within their bound (at most {:.1e})\n\
+                     {w} weights may change what the policy does where the check allows: run the file in the loop (firmware-sim run --policy {} --plant {plant}) before you flash it",
                     100.0 * parity.switch_agreement(),
-                    parity.max_action_bound
+                    parity.max_action_bound,
+                    path.display(),
+                    w = how.weights,
                 )
             };
             firmware_sim::say!(
@@ -404,13 +406,6 @@ fn export_file(
                 parity.max_action_diff,
                 parity.near_ties
             );
-            if how.weights != WeightEncoding::F32 {
-                firmware_sim::say!(
-                    "{} weights may change what the policy does where the check allows: run the file in the loop (firmware-sim run --policy {} --plant {plant}) before you flash it",
-                    how.weights,
-                    path.display()
-                );
-            }
             if let Some(header) = c_array {
                 let text = firmware_sim::policy_file::c_array(&bytes, "taac_policy");
                 if let Err(e) = rundir::write_atomically(header, text.as_bytes()) {
