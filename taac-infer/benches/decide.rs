@@ -13,6 +13,7 @@ mod common;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
+use taac_infer::format::WeightEncoding;
 use taac_infer::{Decider, Mode, Policy};
 
 type D64<'a> = Decider<'a, 2, 1, 64>;
@@ -89,12 +90,28 @@ fn bench(c: &mut Criterion) {
     let x = vec![0.5f32; 256];
     let mut g = c.benchmark_group("kernel");
     g.throughput(Throughput::Elements(256 * 256));
-    g.bench_function("dot_256x256", |b| {
+    g.bench_function("sum1_256x256", |b| {
         b.iter(|| {
             matrix
                 .chunks_exact(1024)
-                .map(|row| taac_infer::__bench::dot(black_box(row), &x))
+                .map(|row| taac_infer::__bench::sum1(0.0, WeightEncoding::F32, black_box(row), &x))
                 .sum::<f32>()
+        })
+    });
+    g.bench_function("sum4x2_256x256", |b| {
+        b.iter(|| {
+            let mut total = 0.0f32;
+            for rows in matrix.chunks_exact(4096) {
+                let w: [&[u8]; 4] = core::array::from_fn(|r| &rows[r * 1024..(r + 1) * 1024]);
+                let sums = taac_infer::__bench::sum4x2(
+                    [[0.0; 2]; 4],
+                    WeightEncoding::F32,
+                    black_box(w),
+                    [&x, &x],
+                );
+                total += sums.as_flattened().iter().sum::<f32>();
+            }
+            total
         })
     });
     g.finish();

@@ -1,19 +1,24 @@
 //! Forward passes of the actor and the critics over weights read in place.
 //!
+//! Every output is `b + scale * (w . x)`, the sum the plain loop of [`crate::kernel`] in
+//! the order of the input's elements (for a concatenated input `[s, a]`, `s` first), so
+//! the fused and blocked evaluations below give the bits of the textbook one, row by row.
+//!
 //! Memory: two activation vectors of the largest hidden width, whatever the depth. The
-//! last hidden layer is fused with the linear heads that read it (each of its outputs is
-//! used as soon as it is computed and never stored), so a two-layer trunk needs one
-//! vector per input. The critic is evaluated on `(s, a_prev)` and `(s, a_hat)` together
-//! when its trunk has at most two layers: row by row, so each weight comes from memory
-//! once (the second input reads the row from L1), and the `s` part of the first layer
-//! is computed once. Deeper critics are evaluated one input at a time.
+//! last hidden layer is fused with the linear heads that read it (its outputs are used a
+//! block of rows at a time and never stored), so a two-layer trunk needs one vector per
+//! input. The critic is evaluated on `(s, a_prev)` and `(s, a_hat)` together when its
+//! trunk has at most two layers: each weight is loaded once for both inputs, and the `s`
+//! part of the first layer is summed once. Deeper critics are evaluated one input at a
+//! time.
 //!
 //! Every function here trusts the shapes: it is only called on a validated [`Policy`](crate::Policy)
 //! whose widths fit the scratch buffers. Out-of-shape input would give wrong numbers,
 //! never a panic.
 
 use crate::format::{Activation, Critic, Dense, F32Bytes, Floats, WeightEncoding};
-use crate::weights::{Row, biases, row, rows};
+use crate::kernel::{BLOCK, sum1, sum1x2, sum4, sum4x2};
+use crate::weights::{Block, blocks, row};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
 
@@ -32,18 +37,57 @@ impl Net {
         activate(self.activation, x)
     }
 
-    fn rows<'a>(self, layer: &Layer<'a>, inputs: usize) -> impl Iterator<Item = Row<'a>> + 'a {
-        rows(&layer.weight, self.weights, inputs)
-    }
-
-    /// `layer`'s biases, widened to f32.
-    fn biases<'a>(self, layer: &Layer<'a>) -> impl Iterator<Item = f32> + 'a {
-        biases(&layer.bias, self.weights)
+    fn blocks<'a>(self, layer: &Layer<'a>, inputs: usize) -> impl Iterator<Item = Block<'a>> + 'a {
+        blocks(&layer.weight, &layer.bias, self.weights, inputs)
     }
 
     /// `layer`'s outputs.
     fn outputs(self, layer: &Layer<'_>) -> usize {
         self.weights.biases_in(layer.bias.byte_len())
+    }
+
+    /// A block's outputs `b + scale * (w . x)` at one input.
+    fn block(self, b: &Block<'_>, x: Input<'_>) -> [f32; BLOCK] {
+        let (n, m) = (x.head.len(), x.tail.len());
+        let mut sums = [0.0f32; BLOCK];
+        if b.is_whole() {
+            sums = sum4(sums, self.weights, b.segments(0, n), x.head);
+            sums = sum4(sums, self.weights, b.segments(n, m), x.tail);
+        } else {
+            for (r, s) in sums.iter_mut().enumerate().take(b.len) {
+                let (h, t) = b.row(r).split(n);
+                *s = sum1(0.0, self.weights, h.bytes(), x.head);
+                *s = sum1(*s, self.weights, t.bytes(), x.tail);
+            }
+        }
+        b.finish(sums)
+    }
+
+    /// A block's outputs at the two inputs of `x`, each weight loaded once for both.
+    fn block_pair(self, b: &Block<'_>, x: Pair<'_>) -> [[f32; 2]; BLOCK] {
+        let (n, m) = (x.shared.len(), x.lane0.len());
+        let lanes = [x.lane0, x.lane1];
+        let mut sums = [[0.0f32; 2]; BLOCK];
+        if b.is_whole() {
+            let shared = sum4([0.0; BLOCK], self.weights, b.segments(0, n), x.shared);
+            sums = sum4x2(
+                shared.map(|s| [s, s]),
+                self.weights,
+                b.segments(n, m),
+                lanes,
+            );
+        } else {
+            for (r, s) in sums.iter_mut().enumerate().take(b.len) {
+                let (sh, l) = b.row(r).split(n);
+                let base = sum1(0.0, self.weights, sh.bytes(), x.shared);
+                *s = sum1x2([base, base], self.weights, l.bytes(), lanes);
+            }
+        }
+        let [o0, o1] = [0, 1].map(|i| b.finish(sums.map(|s| s.get(i).copied().unwrap_or(0.0))));
+        core::array::from_fn(|r| {
+            let at = |o: &[f32; BLOCK]| o.get(r).copied().unwrap_or(0.0);
+            [at(&o0), at(&o1)]
+        })
     }
 }
 
@@ -67,11 +111,6 @@ impl<'x> Input<'x> {
     fn len(&self) -> usize {
         self.head.len() + self.tail.len()
     }
-
-    fn dot(&self, row: Row<'_>) -> f32 {
-        let (h, t) = row.split(self.head.len());
-        h.dot(self.head) + t.dot(self.tail)
-    }
 }
 
 /// Two input vectors `[shared, lane0]` and `[shared, lane1]`.
@@ -85,13 +124,6 @@ struct Pair<'x> {
 impl Pair<'_> {
     fn len(&self) -> usize {
         self.shared.len() + self.lane0.len()
-    }
-
-    fn dot(&self, row: Row<'_>) -> (f32, f32) {
-        let (s, l) = row.split(self.shared.len());
-        let base = s.dot(self.shared);
-        // The second pass over `l` reads it from L1 (see `kernel`).
-        (base + l.dot(self.lane0), base + l.dot(self.lane1))
     }
 }
 
@@ -120,9 +152,10 @@ pub fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
 
 /// `out = W x + b` (no activation).
 pub fn linear(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
-    let rows = net.rows(layer, x.len()).zip(net.biases(layer));
-    for (o, (row, b)) in out.iter_mut().zip(rows) {
-        *o = b + x.dot(row);
+    for (o, b) in out.chunks_mut(BLOCK).zip(net.blocks(layer, x.len())) {
+        for (o, v) in o.iter_mut().zip(net.block(&b, x)) {
+            *o = v;
+        }
     }
 }
 
@@ -133,8 +166,25 @@ fn hidden(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
     }
 }
 
+/// Head rows' sums `acc_k += W_k[at..at + g.len()] . g`, for the activations `g` of a block
+/// of the last hidden layer starting at output `at`.
+fn accumulate(net: Net, head: &Layer<'_>, width: usize, at: usize, g: &[f32], acc: &mut [f32]) {
+    for (k, a) in acc.iter_mut().enumerate() {
+        let r = row(&head.weight, net.weights, width, k).segment(at, g.len());
+        *a = sum1(*a, net.weights, r.bytes(), g);
+    }
+}
+
+/// `acc_k = b_k + scale_k * acc_k`: a head's sums made its outputs.
+fn finish_head(net: Net, head: &Layer<'_>, width: usize, acc: &mut [f32]) {
+    let biases = crate::weights::biases(&head.bias, net.weights);
+    for (k, (a, b)) in acc.iter_mut().zip(biases).enumerate() {
+        *a = b + row(&head.weight, net.weights, width, k).scale() * *a;
+    }
+}
+
 /// The last hidden layer fused with the linear heads that read it: each head `k` gets
-/// `W_k g + b_k` where `g = act(layer(x))` is consumed element by element.
+/// `W_k g + b_k` where `g = act(layer(x))` is consumed a block at a time.
 fn last_with_heads<const N: usize>(
     net: Net,
     last: &Layer<'_>,
@@ -143,19 +193,18 @@ fn last_with_heads<const N: usize>(
 ) {
     let width = net.outputs(last);
     let mut heads = heads;
-    for (head, out) in heads.iter_mut() {
-        for (o, b) in out.iter_mut().zip(net.biases(head)) {
-            *o = b;
+    for (_, out) in heads.iter_mut() {
+        out.fill(0.0);
+    }
+    for (j, b) in net.blocks(last, x.len()).enumerate() {
+        let g = net.block(&b, x).map(|v| net.activate(v));
+        let g = prefix(&g, b.len);
+        for (head, out) in heads.iter_mut() {
+            accumulate(net, head, width, j * BLOCK, g, out);
         }
     }
-    let rows = net.rows(last, x.len()).zip(net.biases(last));
-    for (j, (r, b)) in rows.enumerate() {
-        let g = net.activate(b + x.dot(r));
-        for (head, out) in heads.iter_mut() {
-            for (k, o) in out.iter_mut().enumerate() {
-                *o += row(&head.weight, net.weights, width, k).get(j) * g;
-            }
-        }
+    for (head, out) in heads.iter_mut() {
+        finish_head(net, head, width, out);
     }
 }
 
@@ -200,31 +249,24 @@ pub fn critic_pair(
     bufs: [&mut [f32]; 2],
 ) -> (f32, f32) {
     let out = &critic.output;
+    let x = Pair {
+        shared: s,
+        lane0: a0,
+        lane1: a1,
+    };
     match critic.trunk.as_slice() {
-        [last] => last_with_output_pair(
-            net,
-            last,
-            Pair {
-                shared: s,
-                lane0: a0,
-                lane1: a1,
-            },
-            out,
-        ),
+        [last] => last_with_output_pair(net, last, x, out),
         [first, last] => {
             let [b0, b1] = bufs;
             let width = net.outputs(first);
             let (h0, h1) = (prefix_mut(b0, width), prefix_mut(b1, width));
-            let rows = net.rows(first, s.len() + a0.len()).zip(net.biases(first));
-            let x = Pair {
-                shared: s,
-                lane0: a0,
-                lane1: a1,
-            };
-            for ((o0, o1), (row, b)) in h0.iter_mut().zip(h1.iter_mut()).zip(rows) {
-                let (d0, d1) = x.dot(row);
-                *o0 = net.activate(b + d0);
-                *o1 = net.activate(b + d1);
+            let rows = h0.chunks_mut(BLOCK).zip(h1.chunks_mut(BLOCK));
+            for ((o0, o1), b) in rows.zip(net.blocks(first, x.len())) {
+                let v = net.block_pair(&b, x);
+                for ((o0, o1), [v0, v1]) in o0.iter_mut().zip(o1.iter_mut()).zip(v) {
+                    *o0 = net.activate(v0);
+                    *o1 = net.activate(v1);
+                }
             }
             let x = Pair {
                 shared: &[],
@@ -259,17 +301,17 @@ pub fn critic_pair(
 
 /// The last hidden layer fused with a scalar output, for two inputs at once.
 fn last_with_output_pair(net: Net, last: &Layer<'_>, x: Pair<'_>, out: &Layer<'_>) -> (f32, f32) {
-    let b_out = net.biases(out).next().unwrap_or(0.0);
-    let (mut q0, mut q1) = (b_out, b_out);
     let width = net.outputs(last);
-    let rows = net
-        .rows(last, x.len())
-        .zip(net.biases(last))
-        .zip(row(&out.weight, net.weights, width, 0).values());
-    for ((r, b), w) in rows {
-        let (d0, d1) = x.dot(r);
-        q0 += w * net.activate(b + d0);
-        q1 += w * net.activate(b + d1);
+    let (mut q0, mut q1) = ([0.0f32], [0.0f32]);
+    for (j, b) in net.blocks(last, x.len()).enumerate() {
+        let v = net.block_pair(&b, x);
+        let g0 = v.map(|[v0, _]| net.activate(v0));
+        let g1 = v.map(|[_, v1]| net.activate(v1));
+        accumulate(net, out, width, j * BLOCK, prefix(&g0, b.len), &mut q0);
+        accumulate(net, out, width, j * BLOCK, prefix(&g1, b.len), &mut q1);
     }
+    finish_head(net, out, width, &mut q0);
+    finish_head(net, out, width, &mut q1);
+    let ([q0], [q1]) = (q0, q1);
     (q0, q1)
 }

@@ -26,11 +26,11 @@ mod weights;
 
 pub use decide::{Decider, Decision, Mode, state_bytes};
 
-/// The kernel, for the benches only (feature `_bench`); not part of the API.
+/// The kernels, for the benches only (feature `_bench`); not part of the API.
 #[cfg(feature = "_bench")]
 #[doc(hidden)]
 pub mod __bench {
-    pub use crate::kernel::dot;
+    pub use crate::kernel::{sum1, sum4x2};
 }
 pub use error::{DecideError, FormatError};
 pub use format::Policy;

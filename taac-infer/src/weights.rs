@@ -1,11 +1,11 @@
-//! Weight matrices read in place in any [`WeightEncoding`]: rows, split points and dot
-//! products, so that the forward passes are written once for all three.
+//! Weight matrices read in place in any [`WeightEncoding`]: rows, blocks of rows, split
+//! points and single weights, so that the forward passes are written once for all three.
 //!
 //! Like the rest of the forward code, nothing here checks shapes: the tensors come from a
 //! validated policy. A short or odd row gives wrong numbers, never a panic.
 
 use crate::format::{F32Bytes, WeightEncoding};
-use crate::kernel::{dot, dot_f16, dot_i8, f16_to_f32};
+use crate::kernel::{BLOCK, f16_to_f32};
 
 /// One row of a weight matrix (the weights into one output), in the file's bytes.
 #[derive(Clone, Copy)]
@@ -41,11 +41,7 @@ impl<'a> Row<'a> {
     }
 
     fn width(&self) -> usize {
-        match self.encoding {
-            WeightEncoding::F32 => 4,
-            WeightEncoding::F16 => 2,
-            WeightEncoding::Int8 => 1,
-        }
+        weight_bytes(self.encoding)
     }
 
     /// The row's first `n` weights and the rest (the boundary of two concatenated
@@ -65,13 +61,20 @@ impl<'a> Row<'a> {
         )
     }
 
-    /// `w . x`. For int8, `s * (q . x)`: the scale once per row (part).
-    pub fn dot(self, x: &[f32]) -> f32 {
-        match self.encoding {
-            WeightEncoding::F32 => dot(self.bytes, x),
-            WeightEncoding::F16 => dot_f16(self.bytes, x),
-            WeightEncoding::Int8 => self.scale * dot_i8(self.bytes, x),
-        }
+    /// The row's weights as the file stores them (after an int8 row's scale).
+    pub fn bytes(self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// What the row's sum is multiplied by: an int8 row's scale, else 1.
+    pub fn scale(self) -> f32 {
+        self.scale
+    }
+
+    /// Weights `start..start + len` (fewer past the end).
+    pub fn segment(self, start: usize, len: usize) -> Self {
+        let (_, rest) = self.split(start);
+        rest.split(len).0
     }
 
     /// Weight `j` (0 past the end).
@@ -92,21 +95,127 @@ impl<'a> Row<'a> {
     }
 }
 
-/// The rows of `weight`, a matrix of `inputs` columns stored as `encoding`.
-pub fn rows<'a>(
+/// Up to [`BLOCK`] consecutive rows of a layer and their biases, as the file stores
+/// them: a whole block, or the layer's last few rows.
+#[derive(Clone, Copy)]
+pub struct Block<'a> {
+    /// The rows' bytes, `len` rows of `step` bytes.
+    rows: &'a [u8],
+    /// The rows' biases' bytes.
+    bias: &'a [u8],
+    step: usize,
+    /// How many rows (1 to [`BLOCK`]).
+    pub len: usize,
+    encoding: WeightEncoding,
+}
+
+impl<'a> Block<'a> {
+    /// Whether this is a whole block.
+    pub fn is_whole(&self) -> bool {
+        self.len == BLOCK
+    }
+
+    /// Row `r` (an empty row past the block).
+    pub fn row(&self, r: usize) -> Row<'a> {
+        let start = r.saturating_mul(self.step);
+        let bytes = self
+            .rows
+            .get(start..start.saturating_add(self.step))
+            .unwrap_or(&[]);
+        Row::new(self.encoding, bytes)
+    }
+
+    /// Weights `start..start + len` of each row (the row's scale left out).
+    ///
+    /// Straight from the block's bytes rather than through [`Block::row`]: this runs
+    /// once per block and segment of every layer, so its few instructions count.
+    pub fn segments(&self, start: usize, len: usize) -> [&'a [u8]; BLOCK] {
+        let width = weight_bytes(self.encoding);
+        let from = lead_bytes(self.encoding).saturating_add(start.saturating_mul(width));
+        let to = from.saturating_add(len.saturating_mul(width));
+        let mut rest = self.rows;
+        core::array::from_fn(|_| {
+            let (row, tail) = rest.split_at_checked(self.step).unwrap_or((rest, &[]));
+            rest = tail;
+            row.get(from..to).unwrap_or(&[])
+        })
+    }
+
+    /// `b + scale * sum` for each row, from its sums `w . x`.
+    pub fn finish(&self, sums: [f32; BLOCK]) -> [f32; BLOCK] {
+        let mut out = sums;
+        if self.encoding == WeightEncoding::Int8 {
+            let mut rest = self.rows;
+            for o in out.iter_mut() {
+                let (row, tail) = rest.split_at_checked(self.step).unwrap_or((rest, &[]));
+                rest = tail;
+                *o *= row
+                    .first_chunk::<4>()
+                    .map_or(0.0, |s| f32::from_le_bytes(*s));
+            }
+        }
+        match self.encoding.bias_encoding() {
+            WeightEncoding::F32 => {
+                for (o, b) in out.iter_mut().zip(self.bias.as_chunks::<4>().0) {
+                    *o += f32::from_le_bytes(*b);
+                }
+            }
+            _ => {
+                for (o, b) in out.iter_mut().zip(self.bias.as_chunks::<2>().0) {
+                    *o += f16_to_f32(u16::from_le_bytes(*b));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Bytes of one weight.
+fn weight_bytes(encoding: WeightEncoding) -> usize {
+    match encoding {
+        WeightEncoding::F32 => 4,
+        WeightEncoding::F16 => 2,
+        WeightEncoding::Int8 => 1,
+    }
+}
+
+/// Bytes before a row's first weight: an int8 row's scale.
+fn lead_bytes(encoding: WeightEncoding) -> usize {
+    match encoding {
+        WeightEncoding::Int8 => 4,
+        _ => 0,
+    }
+}
+
+/// The rows of `weight` and their biases in blocks of [`BLOCK`] (the last one shorter
+/// when the outputs are not a whole number of blocks).
+pub fn blocks<'a>(
     weight: &F32Bytes<'a>,
+    bias: &F32Bytes<'a>,
     encoding: WeightEncoding,
     inputs: usize,
-) -> impl Iterator<Item = Row<'a>> + 'a {
+) -> impl Iterator<Item = Block<'a>> + 'a {
     let step = encoding.row_bytes(inputs);
-    let usable = if inputs == 0 {
-        &[][..]
-    } else {
-        weight.as_bytes()
-    };
-    usable
-        .chunks_exact(step.max(1))
-        .map(move |r| Row::new(encoding, r))
+    let bias_step = encoding.bias_bytes();
+    let (mut rows, mut biases) = (weight.as_bytes(), bias.as_bytes());
+    core::iter::from_fn(move || {
+        let len = rows.len().checked_div(step)?.min(BLOCK);
+        if len == 0 || inputs == 0 {
+            return None;
+        }
+        let (block, rest) = rows.split_at_checked(len * step)?;
+        let (bias, bias_rest) = biases
+            .split_at_checked(len * bias_step)
+            .unwrap_or((biases, &[]));
+        (rows, biases) = (rest, bias_rest);
+        Some(Block {
+            rows: block,
+            bias,
+            step,
+            len,
+            encoding,
+        })
+    })
 }
 
 /// Row `k` of `weight` (an empty row past the end).
