@@ -17,7 +17,7 @@
 //! never a panic.
 
 use crate::format::{Activation, Critic, Dense, F32Bytes, Floats, WeightEncoding};
-use crate::kernel::{BLOCK, sum1, sum1x2, sum4, sum4x2};
+use crate::kernel::{BLOCK, sum_short, sum1, sum1x2, sum4, sum4x2};
 use crate::weights::{Block, blocks, row};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
@@ -52,7 +52,9 @@ impl Net {
         let mut sums = [0.0f32; BLOCK];
         if b.is_whole() {
             sums = sum4(sums, self.weights, b.segments(0, n), x.head);
-            sums = sum4(sums, self.weights, b.segments(n, m), x.tail);
+            if m > 0 {
+                sums = sum4(sums, self.weights, b.segments(n, m), x.tail);
+            }
         } else {
             for (r, s) in sums.iter_mut().enumerate().take(b.len) {
                 let (h, t) = b.row(r).split(n);
@@ -60,7 +62,7 @@ impl Net {
                 *s = sum1(*s, self.weights, t.bytes(), x.tail);
             }
         }
-        b.finish(sums)
+        b.finish(sums.map(|s| [s])).map(|[o]| o)
     }
 
     /// A block's outputs at the two inputs of `x`, each weight loaded once for both.
@@ -69,13 +71,11 @@ impl Net {
         let lanes = [x.lane0, x.lane1];
         let mut sums = [[0.0f32; 2]; BLOCK];
         if b.is_whole() {
-            let shared = sum4([0.0; BLOCK], self.weights, b.segments(0, n), x.shared);
-            sums = sum4x2(
-                shared.map(|s| [s, s]),
-                self.weights,
-                b.segments(n, m),
-                lanes,
-            );
+            if n > 0 {
+                let shared = sum4([0.0; BLOCK], self.weights, b.segments(0, n), x.shared);
+                sums = shared.map(|s| [s, s]);
+            }
+            sums = sum4x2(sums, self.weights, b.segments(n, m), lanes);
         } else {
             for (r, s) in sums.iter_mut().enumerate().take(b.len) {
                 let (sh, l) = b.row(r).split(n);
@@ -83,11 +83,7 @@ impl Net {
                 *s = sum1x2([base, base], self.weights, l.bytes(), lanes);
             }
         }
-        let [o0, o1] = [0, 1].map(|i| b.finish(sums.map(|s| s.get(i).copied().unwrap_or(0.0))));
-        core::array::from_fn(|r| {
-            let at = |o: &[f32; BLOCK]| o.get(r).copied().unwrap_or(0.0);
-            [at(&o0), at(&o1)]
-        })
+        b.finish(sums)
     }
 }
 
@@ -171,7 +167,7 @@ fn hidden(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
 fn accumulate(net: Net, head: &Layer<'_>, width: usize, at: usize, g: &[f32], acc: &mut [f32]) {
     for (k, a) in acc.iter_mut().enumerate() {
         let r = row(&head.weight, net.weights, width, k).segment(at, g.len());
-        *a = sum1(*a, net.weights, r.bytes(), g);
+        *a = sum_short(*a, net.weights, r.bytes(), g);
     }
 }
 

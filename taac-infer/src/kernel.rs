@@ -36,6 +36,24 @@ pub fn sum1(acc: f32, encoding: WeightEncoding, w: &[u8], x: &[f32]) -> f32 {
     }
 }
 
+/// [`sum1`] inlined, for the few weights of a head row that meet one block of
+/// activations (a call would cost more than the sum).
+#[inline(always)]
+pub fn sum_short(acc: f32, encoding: WeightEncoding, w: &[u8], x: &[f32]) -> f32 {
+    let one = |a: f32, (xi, wi): (&f32, f32)| a + wi * xi;
+    match encoding {
+        WeightEncoding::F32 => x
+            .iter()
+            .zip(w.as_chunks::<4>().0.iter().map(|b| F32s.one(*b)))
+            .fold(acc, one),
+        WeightEncoding::F16 => x
+            .iter()
+            .zip(w.as_chunks::<2>().0.iter().map(|b| F16s.one(*b)))
+            .fold(acc, one),
+        WeightEncoding::Int8 => x.iter().zip(w.iter().map(|b| I8s.one([*b]))).fold(acc, one),
+    }
+}
+
 /// [`sum1`] for four rows at once.
 #[inline]
 pub fn sum4(acc: [f32; 4], encoding: WeightEncoding, w: [&[u8]; 4], x: &[f32]) -> [f32; 4] {
@@ -354,6 +372,8 @@ mod tests {
                 for r in 0..4 {
                     let one = sum1(start[r], encoding, w[r], &x0);
                     assert_eq!(one.to_bits(), want0[r].to_bits(), "sum1 {what}");
+                    let short = sum_short(start[r], encoding, w[r], &x0);
+                    assert_eq!(short.to_bits(), want0[r].to_bits(), "sum_short {what}");
                     let [p0, p1] = sum1x2([start[r], -start[r]], encoding, w[r], [&x0, &x1]);
                     assert_eq!(
                         [p0.to_bits(), p1.to_bits()],

@@ -141,28 +141,36 @@ impl<'a> Block<'a> {
         })
     }
 
-    /// `b + scale * sum` for each row, from its sums `w . x`.
-    pub fn finish(&self, sums: [f32; BLOCK]) -> [f32; BLOCK] {
+    /// `b + scale * sum` for each row and each of `L` inputs, from the sums `w . x`.
+    pub fn finish<const L: usize>(&self, sums: [[f32; L]; BLOCK]) -> [[f32; L]; BLOCK] {
         let mut out = sums;
         if self.encoding == WeightEncoding::Int8 {
             let mut rest = self.rows;
             for o in out.iter_mut() {
                 let (row, tail) = rest.split_at_checked(self.step).unwrap_or((rest, &[]));
                 rest = tail;
-                *o *= row
+                let scale = row
                     .first_chunk::<4>()
                     .map_or(0.0, |s| f32::from_le_bytes(*s));
+                for v in o.iter_mut() {
+                    *v *= scale;
+                }
             }
         }
+        let add = |o: &mut [f32; L], b: f32| {
+            for v in o.iter_mut() {
+                *v += b;
+            }
+        };
         match self.encoding.bias_encoding() {
             WeightEncoding::F32 => {
                 for (o, b) in out.iter_mut().zip(self.bias.as_chunks::<4>().0) {
-                    *o += f32::from_le_bytes(*b);
+                    add(o, f32::from_le_bytes(*b));
                 }
             }
             _ => {
                 for (o, b) in out.iter_mut().zip(self.bias.as_chunks::<2>().0) {
-                    *o += f16_to_f32(u16::from_le_bytes(*b));
+                    add(o, f16_to_f32(u16::from_le_bytes(*b)));
                 }
             }
         }
