@@ -74,10 +74,33 @@ enum Command {
         /// `pil` binary) running in qemu-system-arm, and report its instructions.
         #[arg(long, value_name = "ELF")]
         pil: Option<std::path::PathBuf>,
+        #[command(flatten)]
+        real_time: RealTimeArgs,
         /// Print as JSON.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// How `run --pil` measures its decisions against the control period.
+#[derive(clap::Args)]
+struct RealTimeArgs {
+    /// The part's core clock, for the share of the control period a decision takes at
+    /// one instruction per cycle (with --pil; the default is an nRF52840's 64 MHz).
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 64e6,
+        allow_negative_numbers = true
+    )]
+    clock_hz: f64,
+    /// The control period in seconds (with --pil); the default is the policy file's own.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    period: Option<f64>,
+    /// Fail (exit 1, naming the episode and tick) if any decision takes longer than
+    /// the period at --clock-hz (with --pil).
+    #[arg(long)]
+    deadline: bool,
 }
 
 /// Sensor, actuator and fault options of `run`; all off by default.
@@ -378,10 +401,12 @@ struct RunArgs<'a> {
     conditions: &'a ConditionArgs,
     trace: Option<&'a std::path::Path>,
     pil: Option<&'a std::path::Path>,
+    real_time: &'a RealTimeArgs,
     json: bool,
 }
 
 fn run(args: &RunArgs<'_>) -> ExitCode {
+    use firmware_sim::pil::RealTime;
     let RunArgs {
         policy,
         plant,
@@ -402,6 +427,23 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
     } else {
         taac_infer::Mode::Greedy
     };
+    let rt = args.real_time;
+    if args.pil.is_none() && (rt.deadline || rt.period.is_some()) {
+        return bad_input(
+            "--deadline and --period measure the target's decisions: they need --pil",
+        );
+    }
+    if !(rt.clock_hz.is_finite() && rt.clock_hz > 0.0) {
+        return bad_input(format!(
+            "--clock-hz must be positive and finite, not {}",
+            rt.clock_hz
+        ));
+    }
+    if let Some(p) = rt.period
+        && !(p.is_finite() && p > 0.0)
+    {
+        return bad_input(format!("--period must be positive and finite, not {p}"));
+    }
     let conditions = match args.conditions.build() {
         Ok(c) => c,
         Err(e) => return bad_input(e),
@@ -410,6 +452,21 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         Ok(b) => b,
         Err(e) => return bad_input(e),
     };
+    // the period: --period, else the file's own (0 when it does not know it)
+    let period = rt.period.or_else(|| {
+        taac_infer::Policy::from_bytes(&bytes)
+            .ok()
+            .and_then(|p| p.wiring().map(|w| w.control_period))
+            // the f32's shortest decimal, so 0.05 reads as 0.05, not 0.0500000007
+            .and_then(|p| p.to_string().parse::<f64>().ok())
+            .filter(|&p| p > 0.0)
+    });
+    if args.pil.is_some() && rt.deadline && period.is_none() {
+        return bad_input(format!(
+            "--deadline: {} does not say its control period; give it with --period SECONDS",
+            policy.display()
+        ));
+    }
     let mut env = match firmware_sim::make(plant) {
         Ok(e) => e,
         Err(e) => return bad_input(e),
@@ -443,6 +500,9 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         .as_ref()
         .map(firmware_sim::pil::Target::instructions_per_decision);
     let stack = target.as_mut().and_then(|t| t.stack_bytes().ok());
+    let timings = target.as_ref().map_or(&[][..], |t| t.timings.as_slice());
+    let max_instructions = timings.iter().map(|t| t.instructions).max();
+    let real_time = period.and_then(|p| RealTime::of(timings, rt.clock_hz, p));
     let (report, traces) = match result {
         Ok(r) => r,
         Err(e @ (sil::SilError::Env(_) | sil::SilError::Target(_))) => {
@@ -480,7 +540,12 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
                 "flash_bytes": report.flash_bytes, "activation_bytes": report.activation_bytes,
                 "trace_dir": args.trace.map(|d| d.display().to_string()),
                 "target_instructions_per_decision": instructions,
+                "target_instructions_max": max_instructions,
                 "target_stack_bytes": stack,
+                "clock_hz": args.pil.map(|_| rt.clock_hz),
+                "period_s": args.pil.and(period),
+                "period_share_mean": real_time.map(|r| r.shares().0),
+                "period_share_max": real_time.map(|r| r.shares().1),
             })
         );
     } else {
@@ -505,9 +570,25 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
         match instructions {
             Some(i) => {
                 firmware_sim::say!(
-                    "instructions       {i:.0} per decision on the target (QEMU -icount, +-{})",
+                    "instructions       {i:.0} per decision on the target, at most {} (QEMU -icount, +-{})",
+                    max_instructions.unwrap_or(0),
                     firmware_sim::pil::INSTRUCTIONS_PER_COUNT
                 );
+                match (real_time, period) {
+                    (Some(r), Some(p)) => {
+                        let (mean, max) = r.shares();
+                        firmware_sim::say!(
+                            "real time          {:.1} % of the {:.1} ms period at {:.0} MHz, at most {:.1} % (at one instruction per cycle: a lower bound on the time)",
+                            100.0 * mean,
+                            1e3 * p,
+                            rt.clock_hz / 1e6,
+                            100.0 * max
+                        );
+                    }
+                    _ => firmware_sim::say!(
+                        "real time          the file does not say its control period: give --period SECONDS"
+                    ),
+                }
                 if let Some(s) = stack {
                     firmware_sim::say!("stack              {s} bytes at most on the target");
                 }
@@ -522,6 +603,21 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
                 dir.display()
             );
         }
+    }
+    if rt.deadline
+        && let Some(r) = real_time
+        && let Some(late) = RealTime::first_overrun(timings, r.budget)
+    {
+        eprintln!(
+            "error: the decision at episode {} tick {} took {} instructions, {:.2} ms at {:.0} MHz: over the {:.2} ms period (--deadline)",
+            late.episode,
+            late.tick,
+            late.instructions,
+            1e3 * late.instructions as f64 / rt.clock_hz,
+            rt.clock_hz / 1e6,
+            1e3 * r.budget / rt.clock_hz
+        );
+        return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
 }
@@ -594,6 +690,7 @@ fn main() -> ExitCode {
             conditions,
             trace,
             pil,
+            real_time,
             json,
         } => run(&RunArgs {
             policy: policy.path(),
@@ -604,6 +701,7 @@ fn main() -> ExitCode {
             conditions: &conditions,
             trace: trace.as_deref(),
             pil: pil.as_deref(),
+            real_time: &real_time,
             json,
         }),
     }

@@ -37,8 +37,64 @@ pub struct Target {
     child: Child,
     stdin: ChildStdin,
     incoming: Incoming,
-    /// SysTick counts of every decision so far.
-    pub counts: Vec<u32>,
+    /// Every decision so far, with where it was taken and its cost.
+    pub timings: Vec<Timing>,
+    /// Episodes started (the current one's index is this minus one).
+    episodes: u32,
+    /// Decisions asked for in the current episode.
+    ticks: u32,
+}
+
+/// One decision the target took: which episode and tick (both from 0), and how long.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// Episode of the run, from 0.
+    pub episode: u32,
+    /// Tick of the episode, from 0.
+    pub tick: u32,
+    /// Instructions the decision took (SysTick counts times [`INSTRUCTIONS_PER_COUNT`]).
+    pub instructions: u64,
+}
+
+/// What the decisions of a run cost against a control period at a clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RealTime {
+    /// Mean instructions per decision.
+    pub mean: f64,
+    /// The most instructions any decision took, and that decision.
+    pub max: Timing,
+    /// Instructions one period holds at one instruction per cycle.
+    pub budget: f64,
+}
+
+impl RealTime {
+    /// The costs of `timings` against `period_s` seconds at `clock_hz`; `None` for no
+    /// decisions.
+    pub fn of(timings: &[Timing], clock_hz: f64, period_s: f64) -> Option<Self> {
+        let max = *timings.iter().max_by_key(|t| t.instructions)?;
+        let total: u64 = timings.iter().map(|t| t.instructions).sum();
+        Some(Self {
+            mean: total as f64 / timings.len() as f64,
+            max,
+            budget: clock_hz * period_s,
+        })
+    }
+
+    /// The share of the period the mean and the longest decision take.
+    pub fn shares(&self) -> (f64, f64) {
+        (
+            self.mean / self.budget,
+            self.max.instructions as f64 / self.budget,
+        )
+    }
+
+    /// The first decision over the period, if any.
+    pub fn first_overrun(timings: &[Timing], budget: f64) -> Option<Timing> {
+        timings
+            .iter()
+            .copied()
+            .find(|t| t.instructions as f64 > budget)
+    }
 }
 
 impl Target {
@@ -71,7 +127,9 @@ impl Target {
             child,
             stdin,
             incoming: Incoming::new(stdout),
-            counts: Vec::new(),
+            timings: Vec::new(),
+            episodes: 0,
+            ticks: 0,
         };
         if target.take(1)? != b"R" {
             return Err(fail(format!("{} is not the PIL firmware", elf.display())));
@@ -102,8 +160,8 @@ impl Target {
 
     /// Mean instructions per decision so far.
     pub fn instructions_per_decision(&self) -> f64 {
-        let total: u64 = self.counts.iter().map(|&c| u64::from(c)).sum();
-        (total * INSTRUCTIONS_PER_COUNT) as f64 / self.counts.len().max(1) as f64
+        let total: u64 = self.timings.iter().map(|t| t.instructions).sum();
+        total as f64 / self.timings.len().max(1) as f64
     }
 
     fn send(&mut self, bytes: &[u8]) -> Result<(), SilError> {
@@ -148,6 +206,8 @@ impl Target {
 
 impl Decide for Target {
     fn reset(&mut self) -> Result<(), SilError> {
+        self.episodes += 1;
+        self.ticks = 0;
         self.send(b"E")?;
         self.status()
     }
@@ -161,13 +221,19 @@ impl Decide for Target {
             msg.extend_from_slice(&x.to_le_bytes());
         }
         self.send(&msg)?;
+        let tick = self.ticks;
+        self.ticks += 1;
         match self.take(1)?[0] {
             0 => {
                 let switched = self.take(1)?[0] == 1;
                 let (q_repeat, q_switch) = (self.f32()?, self.f32()?);
                 let c = self.take(4)?;
-                self.counts
-                    .push(u32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+                let counts = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                self.timings.push(Timing {
+                    episode: self.episodes.saturating_sub(1),
+                    tick,
+                    instructions: u64::from(counts) * INSTRUCTIONS_PER_COUNT,
+                });
                 let m = usize::from(self.take(1)?[0]);
                 let action = (0..m).map(|_| self.f32()).collect::<Result<_, _>>()?;
                 Ok(Some(Decided {
@@ -199,5 +265,32 @@ impl Drop for Target {
         }
         let _ = self.child.kill();
         let _ = self.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(episode: u32, tick: u32, instructions: u64) -> Timing {
+        Timing {
+            episode,
+            tick,
+            instructions,
+        }
+    }
+
+    #[test]
+    fn real_time_is_the_decisions_against_the_period_at_the_clock() {
+        // 64 MHz x 20 ms = 1 280 000 instructions in a period
+        let timings = [at(0, 0, 640_000), at(0, 1, 320_000), at(1, 0, 1_600_000)];
+        let r = RealTime::of(&timings, 64e6, 0.02).unwrap();
+        assert_eq!(r.budget, 1_280_000.0);
+        assert_eq!(r.mean, 853_333.333_333_333_4);
+        assert_eq!(r.max, at(1, 0, 1_600_000));
+        assert_eq!(r.shares(), (853_333.333_333_333_4 / 1_280_000.0, 1.25));
+        assert_eq!(RealTime::first_overrun(&timings, r.budget), Some(at(1, 0, 1_600_000)));
+        assert_eq!(RealTime::first_overrun(&timings, 1_600_000.0), None, "equal is in time");
+        assert_eq!(RealTime::of(&[], 64e6, 0.02), None);
     }
 }

@@ -76,3 +76,59 @@ fn the_target_decides_every_tick_as_the_host_does() {
         assert!((256..128 * 1024).contains(&stack), "{stack} bytes of stack");
     }
 }
+
+/// `run --pil` reports each decision's cost against the control period at a clock, and
+/// `--deadline` fails (exit 1) naming the first decision over it.
+#[test]
+fn run_holds_the_target_to_its_control_period() {
+    let Some(elf) = std::env::var_os("TAAC_PIL_ELF") else {
+        skip::skip("TAAC_PIL_ELF names no PIL firmware", "TAAC_REQUIRE_PIL");
+        return;
+    };
+    let elf = elf.to_str().unwrap().to_string();
+    let mut model = common::random(&common::Shape::mcc(16), 3);
+    (model.action_low, model.action_high) = (vec![-1.0], vec![1.0]);
+    let dir = std::env::temp_dir().join(format!("taac-pil-deadline-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let policy = dir.join("mcc.taac");
+    std::fs::write(&policy, common::bytes(&model)).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--plant",
+            "MountainCarContinuous-v0",
+            "--episodes",
+            "1",
+            "--pil",
+            &elf,
+            "--period",
+            "0.02",
+        ];
+        args.extend_from_slice(extra);
+        std::process::Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    // at 64 MHz a (16, 16) decision takes a small share of 20 ms
+    let out = run(&["--deadline", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (mean, max) = (&report["period_share_mean"], &report["period_share_max"]);
+    let (mean, max) = (mean.as_f64().unwrap(), max.as_f64().unwrap());
+    assert!(0.0 < mean && mean <= max && max < 0.1, "{mean} {max}");
+    let most = report["target_instructions_max"].as_f64().unwrap();
+    assert_eq!(max, most / (64e6 * 0.02));
+    // at 1 kHz a period holds 20 instructions: the first decision is already late
+    let out = run(&["--deadline", "--clock-hz", "1e3"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("episode 0 tick 0") && err.contains("--deadline"), "{err}");
+    // without --deadline the same run is reported, not failed
+    let out = run(&["--clock-hz", "1e3"]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("real time"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
