@@ -295,15 +295,18 @@ fn step4x2<const K: usize>(a: &mut [[f32; 2]; 4], x: [&[f32]; 2], v: [[f32; K]; 
 /// An IEEE half's bits widened to `f32`, exactly, for every finite half (validated files
 /// hold no others).
 ///
-/// Branch-free, so that the dot loop stays a straight line: the half's exponent and
-/// mantissa, shifted into an `f32`'s places, are the value times `2^-112` (for normal and
-/// subnormal halves alike), and multiplying by `2^112` is exact. The `half` crate (the
-/// encoder's, and this function's reference in the tests) branches on subnormals.
+/// Branch-free, so that the loops stay a straight line: the half's sign, exponent and
+/// mantissa, shifted into an `f32`'s places, are the value times `2^-112` (for normal
+/// and subnormal halves alike), and multiplying by `2^112` is exact. The `half` crate
+/// (the encoder's, and this function's reference in the tests) branches on subnormals.
+/// (Cortex-M FPUs widen a half in one `VCVTB`, but Rust's `asm!` gives their registers
+/// only to targets with its `vfp2` feature, which the single-precision M-profile targets
+/// do not have; this costs about five instructions instead.)
 #[inline(always)]
 pub fn f16_to_f32(h: u16) -> f32 {
     const TWO_POW_112: f32 = 5.192_297e33;
-    let magnitude = f32::from_bits(u32::from(h & 0x7fff) << 13) * TWO_POW_112;
-    f32::from_bits(magnitude.to_bits() | (u32::from(h & 0x8000) << 16))
+    let h = u32::from(h);
+    f32::from_bits(((h & 0x7fff) << 13) | ((h & 0x8000) << 16)) * TWO_POW_112
 }
 
 #[cfg(test)]
