@@ -18,6 +18,27 @@ fn main() {
     if let Err(e) = std::fs::copy(dir.join(map), out.join("memory.x")) {
         panic!("cannot copy {map} into the build directory: {e}");
     }
+    // the PIL firmware's decider capacities: OBS,ACT,HID (the host decider's by
+    // default, so that any file it runs runs here); a build for one file gives that
+    // file's (`firmware-sim inspect` prints them), and so the RAM that file needs
+    let capacities = std::env::var("TAAC_PIL_CAPACITIES").unwrap_or_else(|_| "64,16,1024".into());
+    let dims: Vec<usize> = capacities
+        .split(',')
+        .map(|d| d.trim().parse().unwrap_or(0))
+        .collect();
+    let [obs, act, hid] = dims[..] else {
+        panic!("TAAC_PIL_CAPACITIES must be OBS,ACT,HID (e.g. 2,1,256), not {capacities:?}");
+    };
+    if obs == 0 || act == 0 || hid == 0 {
+        panic!("TAAC_PIL_CAPACITIES must be three positive numbers, not {capacities:?}");
+    }
+    let alias = format!(
+        "/// The decider's capacities (build.rs, from TAAC_PIL_CAPACITIES).\ntype Target = taac_infer::Decider<'static, {obs}, {act}, {hid}>;\n"
+    );
+    if let Err(e) = std::fs::write(out.join("capacities.rs"), alias) {
+        panic!("cannot write capacities.rs into the build directory: {e}");
+    }
+    println!("cargo:rerun-if-env-changed=TAAC_PIL_CAPACITIES");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory");
     println!("cargo:rustc-link-arg=-Tlink.x");

@@ -1,7 +1,8 @@
 //! The decision loop of a firmware that runs a taac policy, as a firmware engineer would
 //! write it for a Cortex-M4F (here the memory map of a Nordic nRF52840, run under QEMU's
-//! mps2-an386 board): the policy file in flash, the `Decider` in a static, one decision
-//! per control period timed by SysTick, and on any error the last command held.
+//! mps2-an386 board): the policy file in flash, the `Decider` a static bound in place,
+//! one decision per control period (the file's own, timed by SysTick), a decision that
+//! overruns its period reported, and on any error the last command held.
 //!
 //! The sensor is a scripted list of readings (the board has none), and the actuator a
 //! line on the semihosting console per tick. The first reading is the format tests'
@@ -25,8 +26,8 @@ type Policy = Decider<'static, 2, 1, 2>;
 
 /// SysTick counts the core clock: 25 MHz on mps2-an386.
 const CORE_HZ: u32 = 25_000_000;
-/// The control period: 50 Hz.
-const PERIOD_TICKS: u32 = CORE_HZ / 50;
+/// The control period when the file does not say its own: 50 Hz.
+const DEFAULT_PERIOD_S: f32 = 0.02;
 
 /// What the sensor reads, tick by tick (a NaN: a broken wire).
 const READINGS: [[f32; 2]; 5] = [
@@ -40,30 +41,51 @@ const READINGS: [[f32; 2]; 5] = [
 #[entry]
 fn main() -> ! {
     // cortex-m-rt makes a `static mut` declared here a safe `&'static mut`: the decider
-    // lives in .bss, not on the stack, and is built once
-    static mut DECIDER: Option<Policy> = None;
+    // is a constant in RAM, bound to the file in place (no copy of it on the stack)
+    static mut DECIDER: Policy = Policy::unbound();
     let Some(mut peripherals) = cortex_m::Peripherals::take() else {
         finish(false, "the core peripherals were taken")
     };
+    let decider = &mut *DECIDER;
+    if let Err(e) = decider.bind(core::hint::black_box(POLICY), 1) {
+        hprintln!("the policy file is refused: {}", e);
+        finish(false, "the policy loads")
+    }
+    // the control period the policy was trained at, when its file says it
+    let period = match decider.policy().wiring().map(|w| w.control_period) {
+        Some(p) if p > 0.0 => p,
+        _ => {
+            hprintln!(
+                "the file does not say its control period: {} s",
+                DEFAULT_PERIOD_S
+            );
+            DEFAULT_PERIOD_S
+        }
+    };
+    // SysTick's reload is 24 bits: periods up to 0.67 s at 25 MHz
+    let period_ticks = ((period * CORE_HZ as f32) as u32).clamp(2, 1 << 24);
     let syst = &mut peripherals.SYST;
     syst.set_clock_source(SystClkSource::Core);
-    syst.set_reload(PERIOD_TICKS - 1);
+    syst.set_reload(period_ticks - 1);
     syst.clear_current();
     syst.enable_counter();
 
-    let decider = match Decider::from_bytes(core::hint::black_box(POLICY), 1) {
-        Ok(d) => DECIDER.insert(d),
-        Err(e) => {
-            hprintln!("the policy file is refused: {}", e);
-            finish(false, "the policy loads")
-        }
-    };
     let mut command = [0.0f32; 1];
     let (mut first_ok, mut held_on_error) = (false, false);
     for (tick, reading) in READINGS.iter().enumerate() {
         // one decision per period: wait for SysTick to wrap
         while !syst.has_wrapped() {}
-        match decider.decide(reading, Mode::Greedy) {
+        let decision = decider.decide(reading, Mode::Greedy);
+        // a wrap during the decision: it took longer than the period, and the next
+        // tick starts late (reported, not hidden)
+        if syst.has_wrapped() {
+            hprintln!(
+                "tick {}: the decision overran its {} s period",
+                tick,
+                period
+            );
+        }
+        match decision {
             Ok(d) => {
                 command.copy_from_slice(d.action());
                 hprintln!(

@@ -68,6 +68,21 @@ struct Scratch<const OBS: usize, const ACT: usize, const HID: usize> {
     actions: [[f32; ACT]; 2],
 }
 
+impl<const OBS: usize, const ACT: usize, const HID: usize> Scratch<OBS, ACT, HID> {
+    /// All zeros.
+    const ZERO: Self = Self {
+        obs: [0.0; OBS],
+        projection: [0.0; OBS],
+        hidden: [[0.0; HID]; 2],
+        mean: [0.0; ACT],
+        log_std: [0.0; ACT],
+        proposal: [0.0; ACT],
+        counts: [[0.0; MAX_HOLD_COUNTS]; 2],
+        logits: [0.0; 2],
+        actions: [[0.0; ACT]; 2],
+    };
+}
+
 /// Bytes of decision state (the previous action and every scratch buffer) of a
 /// [`Decider`] whose capacities are exactly `obs_dim`, `act_dim` and `hidden` (the widest
 /// hidden layer): the activation RAM a firmware sized to its file needs, beside the
@@ -103,29 +118,54 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     /// [`FormatError::OverCapacity`] when a dimension of the policy exceeds `OBS`, `ACT`
     /// or `HID`.
     pub fn new(policy: Policy<'a>, seed: u64) -> Result<Self, FormatError> {
+        let mut decider = Self::unbound();
+        decider.bind_policy(policy, seed)?;
+        Ok(decider)
+    }
+
+    /// A decider with no policy, to be bound in place by [`Decider::bind`]: a constant,
+    /// so a firmware's `static` of it lives in `.bss` and no copy of it is ever built on
+    /// the stack (a [`Decider::new`] returned by value is, and moved). It refuses to
+    /// decide ([`DecideError::Unbound`]) until bound.
+    pub const fn unbound() -> Self {
+        Self {
+            policy: Policy::EMPTY,
+            prev: [0.0; ACT],
+            held: 0,
+            rng: Rng::UNSEEDED,
+            scratch: Scratch::ZERO,
+        }
+    }
+
+    /// Decodes `bytes` ([`Policy::from_bytes`]) and binds it to this decider in place,
+    /// with fresh state (`a_prev = 0`) and a generator seeded `seed`; the policy it held
+    /// before, if any, is let go.
+    ///
+    /// # Errors
+    /// Any [`FormatError`] of decoding, or [`FormatError::OverCapacity`]; the decider is
+    /// then unchanged.
+    pub fn bind(&mut self, bytes: &'a [u8], seed: u64) -> Result<(), FormatError> {
+        self.bind_policy(Policy::from_bytes(bytes)?, seed)
+    }
+
+    /// Whether a policy is bound (always, except for an [`Decider::unbound`] one).
+    pub fn is_bound(&self) -> bool {
+        self.policy.file_len() > 0
+    }
+
+    /// Binds a decoded policy in place (see [`Decider::bind`]).
+    fn bind_policy(&mut self, policy: Policy<'a>, seed: u64) -> Result<(), FormatError> {
         let m = policy.model();
         fits(Dim::Obs, m.obs_dim, OBS)?;
         fits(Dim::Act, m.act_dim, ACT)?;
         for (i, &h) in m.hidden.iter().enumerate() {
             fits(Dim::Hidden(i as u8), h, HID)?;
         }
-        Ok(Self {
-            policy,
-            prev: [0.0; ACT],
-            held: 0,
-            rng: Rng::new(seed),
-            scratch: Scratch {
-                obs: [0.0; OBS],
-                projection: [0.0; OBS],
-                hidden: [[0.0; HID]; 2],
-                mean: [0.0; ACT],
-                log_std: [0.0; ACT],
-                proposal: [0.0; ACT],
-                counts: [[0.0; MAX_HOLD_COUNTS]; 2],
-                logits: [0.0; 2],
-                actions: [[0.0; ACT]; 2],
-            },
-        })
+        self.policy = policy;
+        self.prev = [0.0; ACT];
+        self.held = 0;
+        self.rng = Rng::new(seed);
+        Ok(())
     }
 
     /// Decodes `bytes` ([`Policy::from_bytes`]) and binds it ([`Decider::new`]).
@@ -195,6 +235,9 @@ impl<'a, const OBS: usize, const ACT: usize, const HID: usize> Decider<'a, OBS, 
     /// A wrong-length or non-finite observation, or networks that overflow on an extreme
     /// one. On any error the state (previous action and generator) is unchanged.
     pub fn decide(&mut self, obs: &[f32], mode: Mode) -> Result<Decision<ACT>, DecideError> {
+        if !self.is_bound() {
+            return Err(DecideError::Unbound);
+        }
         self.check_reading(obs)?;
         let (_, n_act) = self.dims();
         if self.held > 0 {

@@ -257,6 +257,9 @@ pub enum DecideError {
         /// Index of the first offending element.
         index: u16,
     },
+    /// The decider has no policy yet ([`crate::Decider::unbound`] before
+    /// [`crate::Decider::bind`]).
+    Unbound,
 }
 
 impl fmt::Display for Net {
@@ -441,6 +444,7 @@ impl fmt::Display for DecideError {
             DecideError::InvalidAction { index } => {
                 write!(f, "action element {index} is not finite or outside [-1, 1]")
             }
+            DecideError::Unbound => f.write_str("the decider has no policy bound to it"),
         }
     }
 }

@@ -5,18 +5,25 @@ use rand_xoshiro::Xoshiro128PlusPlus;
 use rand_xoshiro::rand_core::{Rng as _, SeedableRng as _};
 
 /// Seeded generator for sampled decisions; cloning it snapshots the stream.
+///
+/// `None` only in an unbound decider, which draws nothing (the generator has no
+/// constant constructor, and an unbound decider is a constant).
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Rng(Xoshiro128PlusPlus);
+pub struct Rng(Option<Xoshiro128PlusPlus>);
 
 impl Rng {
+    /// The generator of an unbound decider.
+    pub const UNSEEDED: Self = Self(None);
+
     /// A generator whose stream depends only on `seed`.
     pub fn new(seed: u64) -> Self {
-        Self(Xoshiro128PlusPlus::seed_from_u64(seed))
+        Self(Some(Xoshiro128PlusPlus::seed_from_u64(seed)))
     }
 
     /// Uniform on `[0, 1)` with 24 bits of resolution (every value exact in `f32`).
     pub fn uniform(&mut self) -> f32 {
-        (self.0.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+        let bits = self.0.as_mut().map_or(0, |g| g.next_u32());
+        (bits >> 8) as f32 * (1.0 / 16_777_216.0)
     }
 
     /// Standard normal by Box-Muller (one of the pair; the other is discarded so that

@@ -472,3 +472,39 @@ fn the_previous_action_can_be_set_and_is_checked() {
     );
     close(d.prev_action()[0], TANH_1_25);
 }
+
+#[test]
+fn an_unbound_decider_refuses_to_decide_until_bound_in_place() {
+    // a constant: a firmware's `static` of it is zeros in .bss
+    static UNBOUND: Tiny<'static> = Tiny::unbound();
+    assert!(!UNBOUND.is_bound());
+    let bytes = common::bytes(&common::tiny());
+    let wide = common::bytes(&common::random(&common::Shape::mcc(3), 1));
+    let mut d = Tiny::unbound();
+    assert!(!d.is_bound());
+    assert_eq!(
+        d.decide(&[3.0, 0.25], Mode::Greedy),
+        Err(DecideError::Unbound)
+    );
+    // a file that does not fit is refused and leaves it unbound
+    assert!(d.bind(&wide, 0).is_err());
+    assert!(!d.is_bound());
+    d.bind(&bytes, 0).unwrap();
+    assert!(d.is_bound());
+    let mut fresh = Tiny::from_bytes(&bytes, 0).unwrap();
+    for obs in [[3.0, 0.25], [1.0, -2.0], [0.5, 0.5]] {
+        let mode = Mode::Sampled;
+        assert_eq!(d.decide(&obs, mode), fresh.decide(&obs, mode));
+    }
+    // binding again starts afresh (a_prev 0, the generator reseeded), and a refused
+    // file leaves the bound policy deciding as before
+    assert!(d.bind(&bytes[..bytes.len() - 1], 0).is_err());
+    assert!(d.is_bound());
+    d.bind(&bytes, 0).unwrap();
+    assert_eq!(d.prev_action(), [0.0]);
+    let mut fresh = Tiny::from_bytes(&bytes, 0).unwrap();
+    assert_eq!(
+        d.decide(&[3.0, 0.25], Mode::Sampled),
+        fresh.decide(&[3.0, 0.25], Mode::Sampled)
+    );
+}

@@ -14,11 +14,12 @@ mod board;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
-use taac_infer::{DecideError, Decider, Mode};
+use taac_infer::{DecideError, Mode};
 
-/// The decider's capacities: those of `firmware-sim`'s host decider, so that any file it
-/// runs runs here.
-type Target = Decider<'static, 64, 16, 1024>;
+// `type Target = Decider<'static, OBS, ACT, HID>`: by default the capacities of
+// `firmware-sim`'s host decider, so that any file it runs runs here; built with
+// `TAAC_PIL_CAPACITIES=OBS,ACT,HID`, one file's own (the RAM a firmware for it needs).
+include!(concat!(env!("OUT_DIR"), "/capacities.rs"));
 
 /// The largest policy file received.
 const MAX_POLICY: usize = 3 << 20;
@@ -29,7 +30,8 @@ const RELOAD: u32 = 0x00ff_ffff;
 #[entry]
 fn main() -> ! {
     static mut POLICY: [u8; MAX_POLICY] = [0; MAX_POLICY];
-    static mut DECIDER: Option<Target> = None;
+    // a constant, bound in place below: no copy of the decider on the stack
+    static mut DECIDER: Target = Target::unbound();
     board::paint_stack();
     board::init();
     let Some(mut core) = cortex_m::Peripherals::take() else {
@@ -67,19 +69,17 @@ fn main() -> ! {
             b'S' => {
                 let mut s = [0u8; 8];
                 board::receive_into(&mut s);
-                match Target::from_bytes(policy, u64::from_le_bytes(s)) {
-                    Ok(d) => {
-                        *DECIDER = Some(d);
-                        board::send(&[0]);
+                match DECIDER.bind(policy, u64::from_le_bytes(s)) {
+                    Ok(()) => board::send(&[0]),
+                    Err(taac_infer::FormatError::OverCapacity { .. }) => {
+                        refuse(b"the policy is larger than this build's decider capacities")
                     }
                     Err(_) => refuse(b"the policy file is refused"),
                 }
             }
             // E: a new episode
             b'E' => {
-                if let Some(d) = DECIDER.as_mut() {
-                    d.reset();
-                }
+                DECIDER.reset();
                 board::send(&[0]);
             }
             // D mode:u8 n:u8 obs:f32*n: one decision; reply status, then on 0 the
@@ -93,10 +93,11 @@ fn main() -> ! {
                     board::receive_into(&mut b);
                     *o = f32::from_le_bytes(b);
                 }
-                let Some(d) = DECIDER.as_mut() else {
+                let d = &mut *DECIDER;
+                if !d.is_bound() {
                     refuse(b"no policy is bound");
                     continue;
-                };
+                }
                 let mode = if mode == 1 {
                     Mode::Sampled
                 } else {

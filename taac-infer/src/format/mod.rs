@@ -69,6 +69,49 @@ pub struct Policy<'a> {
     crc32: u32,
 }
 
+impl Policy<'static> {
+    /// No policy: zero dimensions, no networks, no file (`file_len` 0). What an unbound
+    /// `Decider` holds; never the result of decoding.
+    pub(crate) const EMPTY: Self = {
+        const NONE: F32Bytes<'static> = F32Bytes::new(&[]);
+        const LAYER: Dense<F32Bytes<'static>> = Dense {
+            weight: NONE,
+            bias: NONE,
+        };
+        Policy {
+            model: Model {
+                obs_dim: 0,
+                act_dim: 0,
+                hidden: heapless::Vec::new(),
+                activation: Activation::Relu,
+                obs_norm: None,
+                action_low: NONE,
+                action_high: NONE,
+                log_std_min: 0.0,
+                log_std_max: 0.0,
+                actor: Actor {
+                    prev_projection: LAYER,
+                    trunk: heapless::Vec::new(),
+                    mean: LAYER,
+                    log_std: LAYER,
+                },
+                critic: Critic {
+                    trunk: heapless::Vec::new(),
+                    output: LAYER,
+                },
+                critic2: None,
+                switch_alpha: 1.0,
+                advantage_clip: false,
+                switching: Switching::Critic,
+            },
+            wiring: None,
+            version: 0,
+            file_len: 0,
+            crc32: 0,
+        }
+    };
+}
+
 impl<'a> Policy<'a> {
     /// Decodes and validates a policy file, reading the weights in place.
     ///
