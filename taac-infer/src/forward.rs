@@ -5,11 +5,11 @@
 //! the fused and blocked evaluations below give the bits of the textbook one, row by row.
 //!
 //! Memory: two activation vectors of the largest hidden width, whatever the depth. The
-//! last hidden layer is fused with the linear heads that read it (its outputs are used a
-//! block of rows at a time and never stored), so a two-layer trunk needs one vector per
-//! input. The critic is evaluated on `(s, a_prev)` and `(s, a_hat)` together when its
-//! trunk has at most two layers: each weight is loaded once for both inputs, and the `s`
-//! part of the first layer is summed once. Deeper critics are evaluated one input at a
+//! critic is evaluated on `(s, a_prev)` and `(s, a_hat)` together when its trunk has at
+//! most two layers: each weight is loaded once for both inputs, the `s` part of the
+//! first layer is summed once, and the last hidden layer is fused with the output (its
+//! outputs used a block of rows at a time, never stored), so the two vectors hold the
+//! first layer's outputs for both inputs. Deeper critics are evaluated one input at a
 //! time.
 //!
 //! Every function here trusts the shapes: it is only called on a validated [`Policy`](crate::Policy)
@@ -162,49 +162,11 @@ fn hidden(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
     }
 }
 
-/// Head rows' sums `acc_k += W_k[at..at + g.len()] . g`, for the activations `g` of a block
-/// of the last hidden layer starting at output `at`.
-fn accumulate(net: Net, head: &Layer<'_>, width: usize, at: usize, g: &[f32], acc: &mut [f32]) {
-    for (k, a) in acc.iter_mut().enumerate() {
-        let r = row(&head.weight, net.weights, width, k).segment(at, g.len());
-        *a = sum_short(*a, net.weights, r.bytes(), g);
-    }
-}
-
-/// `acc_k = b_k + scale_k * acc_k`: a head's sums made its outputs.
-fn finish_head(net: Net, head: &Layer<'_>, width: usize, acc: &mut [f32]) {
-    let biases = crate::weights::biases(&head.bias, net.weights);
-    for (k, (a, b)) in acc.iter_mut().zip(biases).enumerate() {
-        *a = b + row(&head.weight, net.weights, width, k).scale() * *a;
-    }
-}
-
-/// The last hidden layer fused with the linear heads that read it: each head `k` gets
-/// `W_k g + b_k` where `g = act(layer(x))` is consumed a block at a time.
-fn last_with_heads<const N: usize>(
-    net: Net,
-    last: &Layer<'_>,
-    x: Input<'_>,
-    heads: [(&Layer<'_>, &mut [f32]); N],
-) {
-    let width = net.outputs(last);
-    let mut heads = heads;
-    for (_, out) in heads.iter_mut() {
-        out.fill(0.0);
-    }
-    for (j, b) in net.blocks(last, x.len()).enumerate() {
-        let g = net.block(&b, x).map(|v| net.activate(v));
-        let g = prefix(&g, b.len);
-        for (head, out) in heads.iter_mut() {
-            accumulate(net, head, width, j * BLOCK, g, out);
-        }
-    }
-    for (head, out) in heads.iter_mut() {
-        finish_head(net, head, width, out);
-    }
-}
-
 /// A trunk followed by linear heads, for one input; `bufs` are the two activation vectors.
+///
+/// The last hidden layer goes into whichever vector is free, and the heads read it as
+/// any layer reads its input (four rows at a time: a head of one row is a single sum
+/// along the layer).
 pub fn mlp<const N: usize>(
     net: Net,
     trunk: &[Layer<'_>],
@@ -212,16 +174,13 @@ pub fn mlp<const N: usize>(
     bufs: [&mut [f32]; 2],
     heads: [(&Layer<'_>, &mut [f32]); N],
 ) {
-    let Some((last, inner)) = trunk.split_last() else {
+    let Some((first, rest)) = trunk.split_first() else {
         return;
-    };
-    let Some((first, middle)) = inner.split_first() else {
-        return last_with_heads(net, last, input, heads);
     };
     let [mut cur, mut next] = bufs;
     let mut width = net.outputs(first);
     hidden(net, first, input, prefix_mut(cur, width));
-    for layer in middle {
+    for layer in rest {
         let out = net.outputs(layer);
         hidden(
             net,
@@ -232,7 +191,9 @@ pub fn mlp<const N: usize>(
         core::mem::swap(&mut cur, &mut next);
         width = out;
     }
-    last_with_heads(net, last, Input::one(prefix(cur, width)), heads);
+    for (head, out) in heads {
+        linear(net, head, Input::one(prefix(cur, width)), out);
+    }
 }
 
 /// `(Q(s, a0), Q(s, a1))` for one critic replica.
@@ -295,19 +256,23 @@ pub fn critic_pair(
     }
 }
 
-/// The last hidden layer fused with a scalar output, for two inputs at once.
+/// The last hidden layer fused with a scalar output, for two inputs at once: the
+/// layer's outputs are used a block at a time, never stored (the two activation vectors
+/// hold the first layer's).
 fn last_with_output_pair(net: Net, last: &Layer<'_>, x: Pair<'_>, out: &Layer<'_>) -> (f32, f32) {
     let width = net.outputs(last);
-    let (mut q0, mut q1) = ([0.0f32], [0.0f32]);
+    let w = row(&out.weight, net.weights, width, 0);
+    let (mut q0, mut q1) = (0.0f32, 0.0f32);
     for (j, b) in net.blocks(last, x.len()).enumerate() {
         let v = net.block_pair(&b, x);
         let g0 = v.map(|[v0, _]| net.activate(v0));
         let g1 = v.map(|[_, v1]| net.activate(v1));
-        accumulate(net, out, width, j * BLOCK, prefix(&g0, b.len), &mut q0);
-        accumulate(net, out, width, j * BLOCK, prefix(&g1, b.len), &mut q1);
+        let seg = w.segment(j * BLOCK, b.len).bytes();
+        q0 = sum_short(q0, net.weights, seg, prefix(&g0, b.len));
+        q1 = sum_short(q1, net.weights, seg, prefix(&g1, b.len));
     }
-    finish_head(net, out, width, &mut q0);
-    finish_head(net, out, width, &mut q1);
-    let ([q0], [q1]) = (q0, q1);
-    (q0, q1)
+    let bias = crate::weights::biases(&out.bias, net.weights)
+        .next()
+        .unwrap_or(0.0);
+    (bias + w.scale() * q0, bias + w.scale() * q1)
 }

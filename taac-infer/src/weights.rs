@@ -130,14 +130,19 @@ impl<'a> Block<'a> {
     /// Straight from the block's bytes rather than through [`Block::row`]: this runs
     /// once per block and segment of every layer, so its few instructions count.
     pub fn segments(&self, start: usize, len: usize) -> [&'a [u8]; BLOCK] {
+        // wrapping, not saturating: a validated file's offsets are far from overflow, and
+        // an out-of-range one still gives an empty segment, never a panic
         let width = weight_bytes(self.encoding);
-        let from = lead_bytes(self.encoding).saturating_add(start.saturating_mul(width));
-        let to = from.saturating_add(len.saturating_mul(width));
-        let mut rest = self.rows;
+        let from = lead_bytes(self.encoding).wrapping_add(start.wrapping_mul(width));
+        let to = from.wrapping_add(len.wrapping_mul(width));
+        let mut at = 0usize;
         core::array::from_fn(|_| {
-            let (row, tail) = rest.split_at_checked(self.step).unwrap_or((rest, &[]));
-            rest = tail;
-            row.get(from..to).unwrap_or(&[])
+            let segment = self
+                .rows
+                .get(at.wrapping_add(from)..at.wrapping_add(to))
+                .unwrap_or(&[]);
+            at = at.wrapping_add(self.step);
+            segment
         })
     }
 

@@ -53,6 +53,15 @@ fn a_bf16_run_exports_and_runs_in_the_loop_as_the_trainer_evaluates_it() {
                 "{method:?}: SIL {sil} vs trainer {ours}"
             );
         }
-        assert!((report.repeat_ratio - eval.repeat_ratio).abs() < 1e-3);
+        // the trainer's networks sum in faer's order and the file's in the plain loop's
+        // (taac-infer's kernels), so a near-tie between the two values can fall either
+        // way: at most two of the ~800 switches may differ (bf16-rounded weights in the
+        // file would move many more, and the returns above)
+        assert!(
+            (report.repeat_ratio - eval.repeat_ratio).abs() < 3e-3,
+            "{method:?}: repeat ratio SIL {} vs trainer {}",
+            report.repeat_ratio,
+            eval.repeat_ratio
+        );
     }
 }
