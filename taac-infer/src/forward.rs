@@ -18,9 +18,13 @@
 
 use crate::format::{Activation, Critic, Dense, F32Bytes, Floats, WeightEncoding};
 use crate::kernel::{BLOCK, sum_short, sum1, sum1x2, sum4, sum4x2};
-use crate::weights::{Block, blocks, row};
+use crate::weights::{Block, biases, blocks, row, rows};
 
 type Layer<'a> = Dense<F32Bytes<'a>>;
+
+/// Inputs this short (a first layer's observation, action and projection) are summed
+/// row by row and inline: for them a blocked kernel's set-up costs more than its sums.
+const SHORT: usize = 16;
 
 /// What every layer of a policy shares: its hidden activation and how its weights are
 /// stored.
@@ -148,6 +152,21 @@ pub fn prefix_mut(buf: &mut [f32], n: usize) -> &mut [f32] {
 
 /// `out = W x + b` (no activation).
 pub fn linear(net: Net, layer: &Layer<'_>, x: Input<'_>, out: &mut [f32]) {
+    let enc = net.weights;
+    if x.len() <= SHORT {
+        let rows = rows(&layer.weight, enc, x.len()).zip(biases(&layer.bias, enc));
+        for (o, (r, b)) in out.iter_mut().zip(rows) {
+            let (h, t) = r.split(x.head.len());
+            let sum = sum_short(
+                sum_short(0.0, enc, h.bytes(), x.head),
+                enc,
+                t.bytes(),
+                x.tail,
+            );
+            *o = b + r.scale() * sum;
+        }
+        return;
+    }
     for (o, b) in out.chunks_mut(BLOCK).zip(net.blocks(layer, x.len())) {
         for (o, v) in o.iter_mut().zip(net.block(&b, x)) {
             *o = v;
@@ -217,12 +236,16 @@ pub fn critic_pair(
             let [b0, b1] = bufs;
             let width = net.outputs(first);
             let (h0, h1) = (prefix_mut(b0, width), prefix_mut(b1, width));
-            let rows = h0.chunks_mut(BLOCK).zip(h1.chunks_mut(BLOCK));
-            for ((o0, o1), b) in rows.zip(net.blocks(first, x.len())) {
-                let v = net.block_pair(&b, x);
-                for ((o0, o1), [v0, v1]) in o0.iter_mut().zip(o1.iter_mut()).zip(v) {
-                    *o0 = net.activate(v0);
-                    *o1 = net.activate(v1);
+            if x.len() <= SHORT {
+                short_pair(net, first, x, [&mut *h0, &mut *h1]);
+            } else {
+                let outs = h0.chunks_mut(BLOCK).zip(h1.chunks_mut(BLOCK));
+                for ((o0, o1), b) in outs.zip(net.blocks(first, x.len())) {
+                    let v = net.block_pair(&b, x);
+                    for ((o0, o1), [v0, v1]) in o0.iter_mut().zip(o1.iter_mut()).zip(v) {
+                        *o0 = net.activate(v0);
+                        *o1 = net.activate(v1);
+                    }
                 }
             }
             let x = Pair {
@@ -253,6 +276,21 @@ pub fn critic_pair(
             let ([q0], [q1]) = (q0, q1);
             (q0, q1)
         }
+    }
+}
+
+/// `layer` at both inputs of a short `x`, row by row (see [`SHORT`]), activated.
+fn short_pair(net: Net, layer: &Layer<'_>, x: Pair<'_>, out: [&mut [f32]; 2]) {
+    let enc = net.weights;
+    let [h0, h1] = out;
+    let rows = rows(&layer.weight, enc, x.len()).zip(biases(&layer.bias, enc));
+    for ((o0, o1), (r, b)) in h0.iter_mut().zip(h1.iter_mut()).zip(rows) {
+        let (shared, lane) = r.split(x.shared.len());
+        let base = sum_short(0.0, enc, shared.bytes(), x.shared);
+        let v0 = sum_short(base, enc, lane.bytes(), x.lane0);
+        let v1 = sum_short(base, enc, lane.bytes(), x.lane1);
+        *o0 = net.activate(b + r.scale() * v0);
+        *o1 = net.activate(b + r.scale() * v1);
     }
 }
 

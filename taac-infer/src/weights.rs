@@ -95,6 +95,23 @@ impl<'a> Row<'a> {
     }
 }
 
+/// The rows of `weight`, a matrix of `inputs` columns stored as `encoding`.
+pub fn rows<'a>(
+    weight: &F32Bytes<'a>,
+    encoding: WeightEncoding,
+    inputs: usize,
+) -> impl Iterator<Item = Row<'a>> + 'a {
+    let step = encoding.row_bytes(inputs);
+    let usable = if inputs == 0 {
+        &[][..]
+    } else {
+        weight.as_bytes()
+    };
+    usable
+        .chunks_exact(step.max(1))
+        .map(move |r| Row::new(encoding, r))
+}
+
 /// Up to [`BLOCK`] consecutive rows of a layer and their biases, as the file stores
 /// them: a whole block, or the layer's last few rows.
 #[derive(Clone, Copy)]
