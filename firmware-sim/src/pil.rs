@@ -289,8 +289,15 @@ mod tests {
         assert_eq!(r.mean, 853_333.333_333_333_4);
         assert_eq!(r.max, at(1, 0, 1_600_000));
         assert_eq!(r.shares(), (853_333.333_333_333_4 / 1_280_000.0, 1.25));
-        assert_eq!(RealTime::first_overrun(&timings, r.budget), Some(at(1, 0, 1_600_000)));
-        assert_eq!(RealTime::first_overrun(&timings, 1_600_000.0), None, "equal is in time");
+        assert_eq!(
+            RealTime::first_overrun(&timings, r.budget),
+            Some(at(1, 0, 1_600_000))
+        );
+        assert_eq!(
+            RealTime::first_overrun(&timings, 1_600_000.0),
+            None,
+            "equal is in time"
+        );
         assert_eq!(RealTime::of(&[], 64e6, 0.02), None);
     }
 }

@@ -228,7 +228,10 @@ fn bad_input_is_one_line_and_exit_status_2() {
     assert_bad_input(&run(&["--pil", "/no/elf", "--clock-hz", "0"]), "--clock-hz");
     assert_bad_input(&run(&["--pil", "/no/elf", "--period", "-1"]), "--period");
     // a file that does not say its control period cannot be held to it
-    assert_bad_input(&run(&["--pil", "/no/elf", "--deadline"]), "--period SECONDS");
+    assert_bad_input(
+        &run(&["--pil", "/no/elf", "--deadline"]),
+        "--period SECONDS",
+    );
     assert_bad_input(&run(&["--sensor-bits", "40"]), "--sensor-bits");
     // a value clap itself refuses: still one line
     assert_bad_input(&run(&["--episodes", "many"]), "many");

@@ -114,7 +114,11 @@ fn run_holds_the_target_to_its_control_period() {
     };
     // at 64 MHz a (16, 16) decision takes a small share of 20 ms
     let out = run(&["--deadline", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let (mean, max) = (&report["period_share_mean"], &report["period_share_max"]);
     let (mean, max) = (mean.as_f64().unwrap(), max.as_f64().unwrap());
@@ -125,7 +129,10 @@ fn run_holds_the_target_to_its_control_period() {
     let out = run(&["--deadline", "--clock-hz", "1e3"]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("episode 0 tick 0") && err.contains("--deadline"), "{err}");
+    assert!(
+        err.contains("episode 0 tick 0") && err.contains("--deadline"),
+        "{err}"
+    );
     // without --deadline the same run is reported, not failed
     let out = run(&["--clock-hz", "1e3"]);
     assert!(out.status.success());
