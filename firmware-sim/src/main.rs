@@ -505,8 +505,16 @@ fn run(args: &RunArgs<'_>) -> ExitCode {
     let real_time = period.and_then(|p| RealTime::of(timings, rt.clock_hz, p));
     let (report, traces) = match result {
         Ok(r) => r,
-        Err(e @ (sil::SilError::Env(_) | sil::SilError::Target(_))) => {
+        Err(e @ sil::SilError::Env(_)) => {
             eprintln!("error: {plant}: {e}");
+            return ExitCode::FAILURE;
+        }
+        // the target, not the plant, failed: name the firmware
+        Err(e @ sil::SilError::Target(_)) => {
+            let elf = args
+                .pil
+                .map_or_else(String::new, |p| p.display().to_string());
+            eprintln!("error: the target {elf}: {e}");
             return ExitCode::FAILURE;
         }
         Err(sil::SilError::Format(e)) => {

@@ -21,9 +21,10 @@
 
 use crate::pipe::{Incoming, Silence};
 use crate::sil::{Decide, Decided, SilError};
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
 use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Instructions per SysTick count under `-icount shift=0` on mps2-an386.
@@ -32,11 +33,24 @@ pub const INSTRUCTIONS_PER_COUNT: u64 = 40;
 /// How long the target may take to answer one request.
 const TIMEOUT: Duration = Duration::from_secs(30);
 
+/// The most of QEMU's own messages kept for an error (its last bytes).
+const STDERR_KEPT: usize = 4096;
+
+/// The emulator: `qemu-system-arm`, or the program `TAAC_QEMU` names (another build of
+/// QEMU, or a stand-in in the tests).
+fn qemu() -> std::ffi::OsString {
+    std::env::var_os("TAAC_QEMU").unwrap_or_else(|| "qemu-system-arm".into())
+}
+
 /// The firmware build running in QEMU, deciding for the host's loop.
 pub struct Target {
     child: Child,
     stdin: ChildStdin,
     incoming: Incoming,
+    /// The last of what QEMU wrote to its standard error, for the errors.
+    stderr: Arc<Mutex<Vec<u8>>>,
+    /// The policy's action dimension: a reply with another count is the target's fault.
+    act_dim: usize,
     /// Every decision so far, with where it was taken and its cost.
     pub timings: Vec<Timing>,
     /// Episodes started (the current one's index is this minus one).
@@ -104,29 +118,43 @@ impl Target {
     /// QEMU cannot start, the target does not answer or refuses the file.
     pub fn start(elf: &Path, policy: &[u8], seed: u64) -> Result<Self, SilError> {
         let fail = |e: String| SilError::Target(e);
-        let mut child = Command::new("qemu-system-arm")
-            .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-display", "none"])
+        let mut child = Command::new(qemu())
+            .args([
+                "-machine",
+                "mps2-an386",
+                "-cpu",
+                "cortex-m4",
+                "-display",
+                "none",
+            ])
             .args(["-monitor", "none", "-chardev", "stdio,id=uart,signal=off"])
             .args(["-serial", "chardev:uart", "-icount", "shift=0"])
             .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
             .arg(elf)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| {
                 fail(format!(
-                    "cannot start qemu-system-arm: {e} (install qemu-system-arm; firmware-m4/README.md)"
+                    "cannot start {}: {e} (install qemu-system-arm; firmware-m4/README.md)",
+                    qemu().to_string_lossy()
                 ))
             })?;
-        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+        let (Some(stdin), Some(stdout), Some(stderr)) =
+            (child.stdin.take(), child.stdout.take(), child.stderr.take())
+        else {
             let _ = child.kill();
             return Err(fail("QEMU's standard streams could not be piped".into()));
         };
+        let act_dim =
+            taac_infer::Policy::from_bytes(policy).map_or(0, |p| usize::from(p.model().act_dim));
         let mut target = Self {
             child,
             stdin,
             incoming: Incoming::new(stdout),
+            stderr: keep_tail(stderr),
+            act_dim,
             timings: Vec::new(),
             episodes: 0,
             ticks: 0,
@@ -174,9 +202,18 @@ impl Target {
     fn take(&mut self, n: usize) -> Result<Vec<u8>, SilError> {
         self.incoming.take(n, TIMEOUT).map_err(|silence| {
             let _ = self.child.kill();
+            let said = self.stderr.lock().map_or_else(
+                |_| String::new(),
+                |s| String::from_utf8_lossy(&s).trim().to_string(),
+            );
+            let said = if said.is_empty() {
+                String::new()
+            } else {
+                format!("; QEMU said: {said}")
+            };
             SilError::Target(match silence {
-                Silence::Timeout => format!("no answer in {} s", TIMEOUT.as_secs()),
-                Silence::Closed => "QEMU exited".into(),
+                Silence::Timeout => format!("no answer in {} s{said}", TIMEOUT.as_secs()),
+                Silence::Closed => format!("QEMU exited{said}"),
             })
         })
     }
@@ -202,6 +239,23 @@ impl Target {
             other => Err(SilError::Target(format!("status byte {other}"))),
         }
     }
+}
+
+/// Keeps the last [`STDERR_KEPT`] bytes `stream` gives, read by a thread of its own (so
+/// that a child that writes much to it neither blocks nor grows this process).
+fn keep_tail(mut stream: impl Read + Send + 'static) -> Arc<Mutex<Vec<u8>>> {
+    let kept = Arc::new(Mutex::new(Vec::new()));
+    let sink = Arc::clone(&kept);
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 1024];
+        while let Ok(n @ 1..) = stream.read(&mut buf) {
+            let Ok(mut tail) = sink.lock() else { break };
+            tail.extend_from_slice(&buf[..n]);
+            let excess = tail.len().saturating_sub(STDERR_KEPT);
+            tail.drain(..excess);
+        }
+    });
+    kept
 }
 
 impl Decide for Target {
@@ -235,7 +289,19 @@ impl Decide for Target {
                     instructions: u64::from(counts) * INSTRUCTIONS_PER_COUNT,
                 });
                 let m = usize::from(self.take(1)?[0]);
-                let action = (0..m).map(|_| self.f32()).collect::<Result<_, _>>()?;
+                let action: Vec<f32> = (0..m).map(|_| self.f32()).collect::<Result<_, _>>()?;
+                if m != self.act_dim {
+                    return Err(SilError::Target(format!(
+                        "the target answered tick {tick} with {m} action values; the policy acts on {}",
+                        self.act_dim
+                    )));
+                }
+                if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+                    return Err(SilError::Target(format!(
+                        "the target answered tick {tick} with a non-finite action value ({} at {i})",
+                        action[i]
+                    )));
+                }
                 Ok(Some(Decided {
                     switched,
                     q_repeat,

@@ -316,6 +316,13 @@ pub fn closed_loop_with(
                         repeats += u64::from(!d.switched);
                         decisions += 1;
                     }
+                    if d.action.len() != command.len() {
+                        return Err(SilError::Target(format!(
+                            "a decision of {} action values; the policy acts on {}",
+                            d.action.len(),
+                            command.len()
+                        )));
+                    }
                     if d.action != command {
                         changes += 1;
                     }
