@@ -372,6 +372,14 @@ fn summary(info: &serde_json::Value) -> String {
         caps["hidden"],
         text("decision_state_bytes")
     );
+    // what a firmware declares for it, bound in place (no copy on the stack), and the
+    // PIL build's capacities for it
+    let _ = write!(
+        out,
+        "\nin a firmware: static mut DECIDER: Decider<'static, {}, {}, {}> = Decider::unbound(); \
+         then DECIDER.bind(POLICY, seed) (PIL build: TAAC_PIL_CAPACITIES={},{},{})",
+        caps["obs"], caps["act"], caps["hidden"], caps["obs"], caps["act"], caps["hidden"],
+    );
     out
 }
 

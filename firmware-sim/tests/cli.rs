@@ -105,6 +105,8 @@ fn plants_and_inspect_print_json() {
         "[-inf, inf]",
         "force (N)",
         "Decider<'_, 2, 1, 2>: 192 bytes of decision state",
+        "static mut DECIDER: Decider<'static, 2, 1, 2> = Decider::unbound()",
+        "TAAC_PIL_CAPACITIES=2,1,2",
     ] {
         assert!(text.contains(expected), "{expected:?} not in:\n{text}");
     }
