@@ -16,12 +16,12 @@ $T sweep --methods taac,sac --plants MountainCarContinuous-v0 --seeds 0,1,2 \
   --frames 100000 --out runs/results
 $T sweep --methods taac,sac --plants Pendulum-v1 --seeds 0,1,2 --frames 20000 \
   --set lr=1e-3 --set initial_collect_steps=1000 --out runs/results
-# issue 8: the real SimpleControl tasks through the bridge (needs scripts/setup-gym.sh)
+# the real SimpleControl tasks through the bridge (needs scripts/setup-gym.sh)
 $T sweep --methods taac,sac --plants gym:LunarLanderContinuous-v3,gym:InvertedDoublePendulum-v5 \
   --seeds 0,1,2 --frames 100000 --out runs/results
 $K runs/results docs/results/runs
 $T report runs/results --out docs/results
-# issue 15: the paper's eight methods on its three SimpleControl tasks, f32 (many hours
+# the paper's eight methods on its three SimpleControl tasks, f32 (many hours
 # here; finished runs' records are in docs/comparison/runs)
 $T sweep --methods taac,taac-1td,taac-ntd,sac-nrep,sac-krep,sac-ez,sac-hybrid,sac \
   --plants MountainCarContinuous-v0,gym:LunarLanderContinuous-v3,gym:InvertedDoublePendulum-v5 \

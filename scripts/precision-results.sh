@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The runs behind the table in docs/results.md of bf16 against f32 (issue 14): the same seeds and
+# The runs behind the table in docs/results.md of bf16 against f32: the same seeds and
 # budgets as the f32 results already there, trained with --set precision=bf16 on AMX.
 # About 45 minutes of wall time here, two runs at once. Finished runs are skipped and
 # interrupted ones resumed; records are kept in docs/results/bf16-runs.

@@ -1,4 +1,4 @@
-//! A learning claim CI checks (issue 20): TAAC and SAC learn Pendulum-v1 at a budget CI
+//! A learning claim CI checks: TAAC and SAC learn Pendulum-v1 at a budget CI
 //! can afford, and TAAC repeats where SAC cannot.
 //!
 //! The protocol: 1.5e4 frames of the simple-control preset with `lr=1e-3`,

@@ -1,4 +1,4 @@
-//! Nothing lost, nothing panics (issue 17), shown on the binary as a user runs it:
+//! Nothing lost, nothing panics, shown on the binary as a user runs it:
 //!
 //! - a run killed inside any of its writes, at any stage, resumes to the metrics rows of
 //!   a run never interrupted (no frame missing or twice), and finishes with its policy;
