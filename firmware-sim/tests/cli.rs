@@ -15,12 +15,7 @@ fn firmware_sim(args: &[&str]) -> Output {
 
 /// A random policy with MountainCarContinuous' dimensions and actuator bounds.
 fn mcc_policy(dir: &Path) -> PathBuf {
-    let mut model = common::random(&common::Shape::mcc(16), 5);
-    model.action_low = vec![-1.0];
-    model.action_high = vec![1.0];
-    let path = dir.join("mcc.taac");
-    std::fs::write(&path, common::bytes(&model)).unwrap();
-    path
+    common::mcc_file(dir, 16, 5)
 }
 
 #[test]

@@ -86,12 +86,8 @@ fn run_holds_the_target_to_its_control_period() {
         return;
     };
     let elf = elf.to_str().unwrap().to_string();
-    let mut model = common::random(&common::Shape::mcc(16), 3);
-    (model.action_low, model.action_high) = (vec![-1.0], vec![1.0]);
-    let dir = std::env::temp_dir().join(format!("taac-pil-deadline-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let policy = dir.join("mcc.taac");
-    std::fs::write(&policy, common::bytes(&model)).unwrap();
+    let dir = taac_test_support::cli::scratch("pil-deadline");
+    let policy = common::mcc_file(&dir, 16, 3);
     let run = |extra: &[&str]| {
         let mut args = vec![
             "run",
@@ -107,10 +103,7 @@ fn run_holds_the_target_to_its_control_period() {
             "0.02",
         ];
         args.extend_from_slice(extra);
-        std::process::Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-            .args(&args)
-            .output()
-            .unwrap()
+        taac_test_support::cli::run(env!("CARGO_BIN_EXE_firmware-sim"), &args)
     };
     // at 64 MHz a (16, 16) decision takes a small share of 20 ms
     let out = run(&["--deadline", "--json"]);

@@ -48,10 +48,7 @@ fn a_target_that_answers_wrongly_or_dies_is_named_and_nothing_panics() {
     let script = dir.join("fake_pil.py");
     std::fs::write(&script, FAKE).unwrap();
     let qemu = python_stand_in(&dir, &script);
-    let mut model = common::random(&common::Shape::mcc(8), 2);
-    (model.action_low, model.action_high) = (vec![-1.0], vec![1.0]);
-    let policy = dir.join("mcc.taac");
-    std::fs::write(&policy, common::bytes(&model)).unwrap();
+    let policy = common::mcc_file(&dir, 8, 2);
     for (mode, says) in [
         (
             "three",

@@ -265,6 +265,16 @@ pub fn unknown() -> Wiring<'static, F32Slice<'static>> {
     Wiring::unknown(WeightEncoding::F32)
 }
 
+/// A random policy of `width`-wide layers with MountainCarContinuous' dimensions and
+/// actuator bounds, written as `dir/mcc.taac` (for the command-line and PIL tests).
+pub fn mcc_file(dir: &std::path::Path, width: u16, seed: u64) -> std::path::PathBuf {
+    let mut model = random(&Shape::mcc(width), seed);
+    (model.action_low, model.action_high) = (vec![-1.0], vec![1.0]);
+    let path = dir.join("mcc.taac");
+    std::fs::write(&path, bytes(&model)).unwrap();
+    path
+}
+
 /// The file of `m` with f32 weights and nothing said about its plant.
 pub fn bytes(m: &Owned) -> Vec<u8> {
     encode_to_vec(&view(m), &unknown()).expect("encodes")
